@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.20)
+project(grainflow LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(GRAINFLOW_NATIVE "Tune for this machine's CPU (-march=native)" ON)
+option(GRAINFLOW_WERROR "Treat warnings as errors" OFF)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.2 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+
+add_library(grainflow_warnings INTERFACE)
+target_compile_options(grainflow_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  $<$<BOOL:${GRAINFLOW_WERROR}>:-Werror>)
+
+# The engine: engine/, broadphase/, contact/ (no JSON, no files).
+file(GLOB GRAINFLOW_ENGINE_SOURCES CONFIGURE_DEPENDS
+  engine/*.cpp broadphase/*.cpp contact/*.cpp)
+add_library(grainflow_engine STATIC ${GRAINFLOW_ENGINE_SOURCES})
+target_include_directories(grainflow_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(grainflow_engine PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX fmt::fmt
+  PRIVATE grainflow_warnings)
+if(GRAINFLOW_NATIVE AND CMAKE_BUILD_TYPE MATCHES "Release|RelWithDebInfo")
+  target_compile_options(grainflow_engine PUBLIC -march=native)
+endif()
+# Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise
+# reproducibility and IEEE results are part of the contract).
+
+# Input/output: case files, CSV/JSON/VTK writers, pictures, checkpoints, the CLI pieces.
+file(GLOB GRAINFLOW_IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
+list(FILTER GRAINFLOW_IO_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(grainflow_io STATIC ${GRAINFLOW_IO_SOURCES})
+target_link_libraries(grainflow_io PUBLIC grainflow_engine nlohmann_json::nlohmann_json
+  PkgConfig::CAIRO PRIVATE grainflow_warnings)
+
+file(GLOB GRAINFLOW_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
+add_executable(grainflow io/main.cpp ${GRAINFLOW_BENCH_SOURCES})
+target_link_libraries(grainflow PRIVATE grainflow_io grainflow_warnings)
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(Catch2 2 REQUIRED)
+  include(Catch)
+  file(GLOB GRAINFLOW_TEST_SOURCES CONFIGURE_DEPENDS tests/test_*.cpp)
+  add_executable(grainflow_tests ${GRAINFLOW_TEST_SOURCES})
+  target_link_libraries(grainflow_tests PRIVATE grainflow_io Catch2::Catch2WithMain
+    grainflow_warnings)
+  target_compile_definitions(grainflow_tests PRIVATE
+    GRAINFLOW_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    GRAINFLOW_BINARY="$<TARGET_FILE:grainflow>")
+  catch_discover_tests(grainflow_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+    PROPERTIES TIMEOUT 600)
+endif()

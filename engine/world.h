@@ -1,0 +1,150 @@
+// The world: all simulation state as structure-of-arrays, owned in one place.
+//
+// Layout (dense indices; a body's pebbles are contiguous and in body order):
+//
+//   bodies   b = 0 .. B-1 : x y angle vx vy omega | fx fy torque | mass inv_mass inertia ... | id
+//                              |
+//   pebbles  p = first_pebble[b] .. first_pebble[b] + pebble_count[b] - 1
+//                           : body offset_x offset_y radius material | x y (world, per step)
+//
+//   walls    w = 0 .. W-1   : segment, motion, material, accumulated force
+//   pairs    the Verlet candidate list with contact history, coloured (broadphase/pair_list.h)
+//
+// Stable body ids survive re-sorting and deletion; dense indices do not. Structural changes
+// (insertion, deletion, re-sorting) happen between steps in one serial place (world.cpp), which
+// keeps results identical at any thread count.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "broadphase/pair_list.h"
+#include "engine/defs.h"
+#include "engine/materials.h"
+#include "engine/templates.h"
+
+namespace gf {
+
+using Vec2 = Eigen::Vector2d;
+
+struct Bodies {
+  // Hot: touched every step.
+  std::vector<double> x, y, angle;      // centroid (m), orientation (rad)
+  std::vector<double> vx, vy, omega;    // m/s, rad/s; leapfrog: at the half step t - dt/2
+  std::vector<double> fx, fy, torque;   // contact force (N per m thickness) and torque (N m / m)
+  std::vector<double> inv_mass, inv_inertia;
+  std::vector<double> local_damping;    // PFC alpha of the body's material
+  // Cold.
+  std::vector<double> mass, inertia;    // kg (per m thickness), kg m^2
+  std::vector<std::uint32_t> first_pebble;
+  std::vector<std::uint16_t> pebble_count;
+  std::vector<std::uint16_t> template_id;
+  std::vector<float> scale;             // size scale applied to the template
+  std::vector<std::uint32_t> id;        // stable id
+
+  std::size_t size() const { return x.size(); }
+};
+
+struct Pebbles {
+  std::vector<double> x, y;                  // world position (m), refreshed after integration
+  std::vector<double> radius;                // m
+  std::vector<double> offset_x, offset_y;    // body frame (m), relative to the body centroid
+  std::vector<std::uint32_t> body;           // owner (dense body index)
+  std::vector<std::uint16_t> material;
+  std::vector<std::uint8_t> slot;            // index within its body
+  std::vector<double> x_at_build, y_at_build;  // positions at the last pair-list build
+
+  std::size_t size() const { return x.size(); }
+};
+
+struct Walls {
+  std::vector<double> x0, y0, x1, y1;   // current end points (m)
+  std::vector<std::uint16_t> material;
+  std::vector<std::uint8_t> motion;     // WallMotion
+  std::vector<double> vx, vy, omega;    // m/s, rad/s
+  std::vector<double> pivot_x, pivot_y; // m
+  std::vector<std::uint8_t> active;     // 0 once removed (an opened outlet plate)
+  std::vector<std::uint8_t> cap_start, cap_end;  // end point acts as a contact (free corner)
+  // Accumulated over the last step: force the wall receives (N/m) and moment about its pivot.
+  std::vector<double> force_x, force_y, moment;
+  std::vector<double> x0_at_build, y0_at_build, x1_at_build, y1_at_build;
+  std::vector<std::string> name, group;
+
+  std::size_t size() const { return x0.size(); }
+};
+
+struct WorldSettings {
+  Vec2 gravity{0.0, -9.81};
+  DampingMode damping_mode = DampingMode::per_component;
+  bool damp_gravity = true;
+  bool viscous = false;  // any pair has a dashpot: selects the damped force kernel
+  double dt = 0.0;       // s
+  double skin = 0.0;     // m
+  Vec2 domain_min{-1, -1}, domain_max{1, 1};
+  int sort_interval = 50;
+};
+
+// Counters of things that should not happen; the scenario reports them, never ignores them.
+struct WorldConditions {
+  std::uint64_t escaped_bodies = 0;   // pebbles found outside the domain box at a rebuild
+  std::uint64_t non_finite = 0;       // NaN/inf positions seen at a rebuild
+  std::uint64_t overflow_contacts = 0;  // contacts in the serial overflow colour (last rebuild)
+};
+
+struct World {
+  WorldSettings settings;
+  MaterialTable materials;
+  std::vector<Template> templates;
+  Bodies bodies;
+  Pebbles pebbles;
+  Walls walls;
+  PairList pairs;
+  WorldConditions conditions;
+  double time = 0.0;         // s
+  std::uint64_t step_count = 0;
+  std::uint32_t next_body_id = 0;
+  bool rebuild_needed = true;  // structure changed: pair list must be rebuilt before the next step
+  std::uint64_t rebuild_count = 0;
+  double max_pebble_radius = 0.0, min_pebble_radius = 0.0;
+};
+
+// Builds materials, templates, walls and settings from a definition; no bodies yet. Throws
+// std::invalid_argument naming the offending entry on an inconsistent definition.
+World build_world(const WorldDef& def);
+
+// Adds a body of template t at (x, y) with orientation angle and velocity; returns its dense index.
+// scale multiplies the template's pebble offsets and radii (mass and inertia scale accordingly).
+std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double y, double angle,
+                       double vx = 0, double vy = 0, double omega = 0, double scale = 1.0);
+
+// Removes the bodies whose flag is set (dense indices), keeping the order of the others and the
+// contact history of surviving pairs.
+void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag);
+
+// Reorders bodies by the given permutation (new_order[k] = old index of the body placed at k);
+// contact history follows the bodies.
+void reorder_bodies(World& world, std::span<const std::uint32_t> new_order);
+
+// Spatial order: bodies sorted by the cell of their centroid (row-major, cell = pair-list cell).
+void sort_bodies_spatially(World& world);
+
+// Refreshes pebble world positions from their bodies.
+void update_pebble_positions(World& world);
+
+// Removes a wall from the simulation (it no longer makes contacts); end caps are recomputed.
+void deactivate_wall(World& world, std::size_t wall);
+
+// Decides which wall end points act as free corners (see world.cpp).
+void update_wall_caps(Walls& walls);
+
+// Sets the friction of every particle-particle pair (walls untouched), e.g. the paper's fill with
+// friction 0; restore_friction() puts the case's values back.
+void set_particle_friction(World& world, double friction);
+void restore_friction(World& world);
+
+int find_template(const World& world, const std::string& name);  // -1 if absent
+
+}  // namespace gf
