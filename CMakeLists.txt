@@ -46,6 +46,7 @@ target_link_libraries(grainflow_io PUBLIC grainflow_engine nlohmann_json::nlohma
 file(GLOB GRAINFLOW_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
 add_executable(grainflow io/main.cpp ${GRAINFLOW_BENCH_SOURCES})
 target_link_libraries(grainflow PRIVATE grainflow_io grainflow_warnings)
+target_compile_definitions(grainflow_io PRIVATE GRAINFLOW_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 include(CTest)
 if(BUILD_TESTING)

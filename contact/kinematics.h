@@ -22,12 +22,18 @@ namespace gf::contact {
 using Vec2 = Eigen::Vector2d;
 
 // omega x r for a rotation about z in the plane.
-inline Vec2 cross(double omega, const Vec2& r) { return {-omega * r.y(), omega * r.x()}; }
+inline Vec2 cross(double omega, const Vec2& r) {
+  return {-omega * r.y(), omega * r.x()};
+}
 
 // Scalar z-component of r x f (torque of force f applied at lever r).
-inline double cross(const Vec2& r, const Vec2& f) { return r.x() * f.y() - r.y() * f.x(); }
+inline double cross(const Vec2& r, const Vec2& f) {
+  return r.x() * f.y() - r.y() * f.x();
+}
 
-inline Vec2 tangent_of(const Vec2& n) { return {-n.y(), n.x()}; }
+inline Vec2 tangent_of(const Vec2& n) {
+  return {-n.y(), n.x()};
+}
 
 // Velocity of the material point at lever r from the centre of a body (v, omega): Eq. 3, 4, 15.
 inline Vec2 point_velocity(const Vec2& v, double omega, const Vec2& r) {

@@ -7,15 +7,26 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace gf {
 
+// A definition the engine cannot accept. `path` names the place in the case's vocabulary
+// (for example "integration.time_step" or "templates.grain.pebbles[1].radius"), so the CLI can
+// point at the key in the case file.
+struct DefinitionError : std::invalid_argument {
+  std::string path;
+  DefinitionError(std::string key_path, const std::string& message)
+      : std::invalid_argument(key_path + ": " + message), path(std::move(key_path)) {}
+};
+
 // A surface material: bodies' pebbles and walls both carry one.
 struct MaterialDef {
   std::string name;
-  double density = 0.0;        // kg/m^3 (unused for walls); 2D: mass = density * area * 1 m
+  double density = 0.0;           // kg/m^3 (unused for walls); 2D: mass = density * area * 1 m
   double normal_stiffness = 0.0;  // kn, N/m (entity value, combined per pair; see PairDef)
   double shear_stiffness = 0.0;   // ks, N/m
   double friction = 0.0;          // Coulomb coefficient, dimensionless
@@ -99,7 +110,8 @@ struct WorldDef {
   int sort_interval = 50;
 };
 
-// ----- Scenario (silo pipeline) -------------------------------------------------------------------
+// ----- Scenario (silo pipeline)
+// -------------------------------------------------------------------
 
 // Geometry of a 2D flat silo with a symmetric hopper, as in Feng & Yuan (2019), Fig. 1.
 struct SiloDef {
@@ -127,7 +139,8 @@ enum class FillMode : std::uint8_t { central, rain };
 struct FillDef {
   FillMode mode = FillMode::central;
   double inlet_width = 0.1;     // m, width of the central inlet (central mode)
-  double inlet_height = 0.1;    // m, height of the insertion band above the fill
+  double inlet_height = 0.1;    // m, height of the insertion band
+  double drop_height = 0.05;    // m, gap between the pack's surface and the bottom of the band
   double insertion_rate = 0;    // bodies/s; 0: as fast as the inlet band admits
   double inlet_velocity = 0.0;  // m/s downward initial speed
   double friction = 0.0;        // inter-particle friction during the fill (paper: 0)
@@ -146,7 +159,7 @@ struct SettleDef {
 };
 
 struct DischargeDef {
-  double max_time = 120.0;     // s
+  double max_time = 120.0;       // s
   double stop_after_idle = 1.0;  // s without any body leaving ends the discharge
 };
 
@@ -164,20 +177,37 @@ struct PaperValues {
 };
 
 struct OutputDef {
-  double pressure_interval = 0.01;  // s, averaging window of pressure.csv
-  double discharge_interval = 0.05; // s, sampling of discharge.csv
-  double snapshot_interval = 0.5;   // s, VTK snapshots (0: none)
+  double pressure_interval = 0.01;   // s, averaging window of pressure.csv
+  double discharge_interval = 0.05;  // s, sampling of discharge.csv
+  double snapshot_interval = 0.5;    // s, VTK snapshots (0: none)
   bool vtk_binary = true;
-  double force_chain_time = 2.4;    // s after the outlet opens
-  double checkpoint_interval = 0;   // s of wall-clock between checkpoints (0: only on signal)
+  double force_chain_time = 2.4;   // s after the outlet opens
+  double checkpoint_interval = 0;  // s of wall-clock between checkpoints (0: only on signal)
   std::vector<MeasureCircleDef> circles;
   double relative_compaction = 0.0;  // D_r of Eq. 37
+};
+
+// A body placed explicitly by the case (verification cases, small scenes).
+struct BodyDef {
+  std::string template_name;
+  std::array<double, 2> position{};  // m
+  double angle = 0.0;                // rad
+  std::array<double, 2> velocity{};  // m/s
+  double angular_velocity = 0.0;     // rad/s
+};
+
+// A plain run: explicit bodies, for a fixed simulated time (no silo stages).
+struct PlainRunDef {
+  double duration = 0.0;  // s
 };
 
 struct CaseDef {
   std::string name;
   WorldDef world;
-  std::optional<SiloDef> silo;  // generates walls; cases without it give walls explicitly
+  std::vector<BodyDef> bodies;           // explicit bodies, checked for overlap
+  bool allow_initial_overlap = false;    // otherwise an overlapping start is an error
+  std::optional<PlainRunDef> plain_run;  // a case has either plain_run or silo stages
+  std::optional<SiloDef> silo;           // generates walls; cases without it give walls explicitly
   std::vector<GenerationDef> generation;
   FillDef fill;
   SettleDef settle;

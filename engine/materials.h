@@ -12,22 +12,24 @@
 namespace gf {
 
 struct PairParams {
-  double normal_stiffness = 0.0;  // kn of the contact, N/m
-  double shear_stiffness = 0.0;   // ks of the contact, N/m
-  double friction = 0.0;          // in force now (the fill may set it to 0)
-  double case_friction = 0.0;     // the case's value, restored after the fill
+  double normal_stiffness = 0.0;      // kn of the contact, N/m
+  double shear_stiffness = 0.0;       // ks of the contact, N/m
+  double friction = 0.0;              // in force now (the fill may set it to 0)
+  double case_friction = 0.0;         // the case's value, restored after the fill
   double normal_damping_ratio = 0.0;  // zeta_n (0 unless viscous damping is enabled)
   double shear_damping_ratio = 0.0;   // zeta_s
 };
 
+// Two tables resolved by the same rules: particle-particle contacts and particle-wall contacts
+// (kept apart so that the fill can switch inter-particle friction off without touching walls).
 struct MaterialTable {
   std::vector<MaterialDef> materials;
-  std::vector<PairParams> pairs;  // materials.size()^2, symmetric, row-major
+  std::vector<PairParams> pairs;       // particle-particle, materials.size()^2, row-major
+  std::vector<PairParams> wall_pairs;  // [particle material][wall material]
   std::size_t count() const { return materials.size(); }
-  const PairParams& operator()(std::size_t a, std::size_t b) const {
-    return pairs[a * materials.size() + b];
+  std::uint32_t index(std::size_t a, std::size_t b) const {
+    return static_cast<std::uint32_t>(a * materials.size() + b);
   }
-  PairParams& operator()(std::size_t a, std::size_t b) { return pairs[a * materials.size() + b]; }
   int find(const std::string& name) const;  // -1 if absent
 };
 

@@ -20,9 +20,9 @@ struct Disk {
 
 // Geometry of a union of disks (unit thickness).
 struct UnionGeometry {
-  double area = 0.0;                      // m^2
+  double area = 0.0;                          // m^2
   double centroid_x = 0.0, centroid_y = 0.0;  // m
-  double polar_moment = 0.0;  // integral of |r - centroid|^2 over the union, m^4
+  double polar_moment = 0.0;                  // integral of |r - centroid|^2 over the union, m^4
 };
 
 // Exact area, centroid and polar second moment of the union of the disks (overlaps once).
@@ -34,10 +34,10 @@ struct Template {
   std::uint16_t material = 0;
   // Pebbles relative to the centroid of the union, in the body frame (m).
   std::vector<double> offset_x, offset_y, radius;
-  double area = 0.0;     // m^2
-  double mass = 0.0;     // kg (unit thickness: density * area * 1 m)
-  double inertia = 0.0;  // kg m^2, about the centroid
-  double bounding_radius = 0.0;  // max over pebbles of |offset| + radius (m)
+  double area = 0.0;                          // m^2
+  double mass = 0.0;                          // kg (unit thickness: density * area * 1 m)
+  double inertia = 0.0;                       // kg m^2, about the centroid
+  double bounding_radius = 0.0;               // max over pebbles of |offset| + radius (m)
   double min_radius = 0.0, max_radius = 0.0;  // of its pebbles (m)
   std::size_t pebble_count() const { return radius.size(); }
 };

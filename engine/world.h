@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "broadphase/cell_grid.h"
 #include "broadphase/pair_list.h"
 #include "engine/defs.h"
 #include "engine/materials.h"
@@ -32,41 +33,42 @@ using Vec2 = Eigen::Vector2d;
 
 struct Bodies {
   // Hot: touched every step.
-  std::vector<double> x, y, angle;      // centroid (m), orientation (rad)
-  std::vector<double> vx, vy, omega;    // m/s, rad/s; leapfrog: at the half step t - dt/2
-  std::vector<double> fx, fy, torque;   // contact force (N per m thickness) and torque (N m / m)
+  std::vector<double> x, y, angle;           // centroid (m), orientation (rad)
+  std::vector<double> cos_angle, sin_angle;  // rotation of the body frame, kept with the angle
+  std::vector<double> vx, vy, omega;         // m/s, rad/s; leapfrog: at the half step t - dt/2
+  std::vector<double> fx, fy, torque;  // contact force (N per m thickness) and torque (N m / m)
   std::vector<double> inv_mass, inv_inertia;
-  std::vector<double> local_damping;    // PFC alpha of the body's material
+  std::vector<double> local_damping;  // PFC alpha of the body's material
   // Cold.
-  std::vector<double> mass, inertia;    // kg (per m thickness), kg m^2
+  std::vector<double> mass, inertia;  // kg (per m thickness), kg m^2
   std::vector<std::uint32_t> first_pebble;
   std::vector<std::uint16_t> pebble_count;
   std::vector<std::uint16_t> template_id;
-  std::vector<float> scale;             // size scale applied to the template
-  std::vector<std::uint32_t> id;        // stable id
+  std::vector<float> scale;       // size scale applied to the template
+  std::vector<std::uint32_t> id;  // stable id
 
   std::size_t size() const { return x.size(); }
 };
 
 struct Pebbles {
-  std::vector<double> x, y;                  // world position (m), refreshed after integration
-  std::vector<double> radius;                // m
-  std::vector<double> offset_x, offset_y;    // body frame (m), relative to the body centroid
-  std::vector<std::uint32_t> body;           // owner (dense body index)
+  std::vector<double> x, y;                // world position (m), refreshed after integration
+  std::vector<double> radius;              // m
+  std::vector<double> offset_x, offset_y;  // body frame (m), relative to the body centroid
+  std::vector<std::uint32_t> body;         // owner (dense body index)
   std::vector<std::uint16_t> material;
-  std::vector<std::uint8_t> slot;            // index within its body
+  std::vector<std::uint8_t> slot;              // index within its body
   std::vector<double> x_at_build, y_at_build;  // positions at the last pair-list build
 
   std::size_t size() const { return x.size(); }
 };
 
 struct Walls {
-  std::vector<double> x0, y0, x1, y1;   // current end points (m)
+  std::vector<double> x0, y0, x1, y1;  // current end points (m)
   std::vector<std::uint16_t> material;
-  std::vector<std::uint8_t> motion;     // WallMotion
-  std::vector<double> vx, vy, omega;    // m/s, rad/s
-  std::vector<double> pivot_x, pivot_y; // m
-  std::vector<std::uint8_t> active;     // 0 once removed (an opened outlet plate)
+  std::vector<std::uint8_t> motion;              // WallMotion
+  std::vector<double> vx, vy, omega;             // m/s, rad/s
+  std::vector<double> pivot_x, pivot_y;          // m
+  std::vector<std::uint8_t> active;              // 0 once removed (an opened outlet plate)
   std::vector<std::uint8_t> cap_start, cap_end;  // end point acts as a contact (free corner)
   // Accumulated over the last step: force the wall receives (N/m) and moment about its pivot.
   std::vector<double> force_x, force_y, moment;
@@ -89,8 +91,8 @@ struct WorldSettings {
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.
 struct WorldConditions {
-  std::uint64_t escaped_bodies = 0;   // pebbles found outside the domain box at a rebuild
-  std::uint64_t non_finite = 0;       // NaN/inf positions seen at a rebuild
+  std::uint64_t escaped_bodies = 0;     // pebbles found outside the domain box at a rebuild
+  std::uint64_t non_finite = 0;         // NaN/inf positions seen at a rebuild
   std::uint64_t overflow_contacts = 0;  // contacts in the serial overflow colour (last rebuild)
 };
 
@@ -102,18 +104,26 @@ struct World {
   Pebbles pebbles;
   Walls walls;
   PairList pairs;
+  CellGrid grid;
+  BroadphaseScratch scratch;
   WorldConditions conditions;
-  double time = 0.0;         // s
+  double time = 0.0;  // s
   std::uint64_t step_count = 0;
   std::uint32_t next_body_id = 0;
-  bool rebuild_needed = true;  // structure changed: pair list must be rebuilt before the next step
+  bool rebuild_needed = true;  // the pair list must be rebuilt before the next force evaluation
+  double max_pebble_displacement = 0.0;  // m, since the last build (set by integration)
+  double max_wall_displacement = 0.0;    // m, since the last build
   std::uint64_t rebuild_count = 0;
-  double max_pebble_radius = 0.0, min_pebble_radius = 0.0;
+  double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
+  bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation
+  double critical_dt = 0.0;       // s, the stable limit estimated when the world was built
+  std::string critical_dt_limit;  // which contact sets it
 };
 
 // Builds materials, templates, walls and settings from a definition; no bodies yet. Throws
 // std::invalid_argument naming the offending entry on an inconsistent definition.
-World build_world(const WorldDef& def);
+// template_min_scale[t]: smallest size scale template t will be created with (default 1).
+World build_world(const WorldDef& def, std::span<const double> template_min_scale = {});
 
 // Adds a body of template t at (x, y) with orientation angle and velocity; returns its dense index.
 // scale multiplies the template's pebble offsets and radii (mass and inertia scale accordingly).

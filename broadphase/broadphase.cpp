@@ -1,0 +1,424 @@
+#include "broadphase/broadphase.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+
+namespace gf {
+
+namespace {
+
+// Candidate search runs over this many contiguous chunks of cells, whatever the thread count,
+// and concatenates them in chunk order: the pair order never depends on the number of threads.
+constexpr int kSearchChunks = 64;
+constexpr int kMaxColors = 63;  // colour bits 0..62 in a 64-bit mask; the rest overflow
+constexpr std::size_t kMaxCells = std::size_t{1} << 24;
+
+void configure_grid(World& world) {
+  CellGrid& g = world.grid;
+  const WorldSettings& s = world.settings;
+  double h = 2.0 * world.max_pebble_radius + s.skin;
+  const double width = s.domain_max.x() - s.domain_min.x();
+  const double height = s.domain_max.y() - s.domain_min.y();
+  // A huge domain with tiny pebbles would need too many cells: coarser cells stay correct.
+  while (std::ceil(width / h) * std::ceil(height / h) > static_cast<double>(kMaxCells))
+    h *= 1.5;
+  g.cell_size = h;
+  g.origin_x = s.domain_min.x();
+  g.origin_y = s.domain_min.y();
+  g.nx = std::max(1, static_cast<int>(std::ceil(width / h)));
+  g.ny = std::max(1, static_cast<int>(std::ceil(height / h)));
+  g.cell_start.assign(g.cell_count() + 1, 0);
+  g.wall_start.assign(g.cell_count() + 1, 0);
+  g.walls_valid = false;
+}
+
+void bin_pebbles(World& world) {
+  CellGrid& g = world.grid;
+  const Pebbles& p = world.pebbles;
+  const std::size_t n = p.size();
+  const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
+  g.pebble_cell.resize(n);
+  std::fill(g.cell_start.begin(), g.cell_start.end(), 0);
+  std::uint64_t escaped = 0, non_finite = 0;
+  const double inv_h = 1.0 / g.cell_size;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double x = p.x[k], y = p.y[k];
+    std::uint32_t cell = 0;
+    if (!std::isfinite(x) || !std::isfinite(y)) {
+      ++non_finite;
+    } else {
+      if (x < lo.x() || x > hi.x() || y < lo.y() || y > hi.y()) ++escaped;
+      const double fx = std::clamp((x - g.origin_x) * inv_h, 0.0, g.nx - 1.0);
+      const double fy = std::clamp((y - g.origin_y) * inv_h, 0.0, g.ny - 1.0);
+      cell = static_cast<std::uint32_t>(static_cast<int>(fy) * g.nx + static_cast<int>(fx));
+    }
+    g.pebble_cell[k] = cell;
+    ++g.cell_start[cell + 1];
+  }
+  for (std::size_t c = 1; c < g.cell_start.size(); ++c)
+    g.cell_start[c] += g.cell_start[c - 1];
+  g.cell_pebbles.resize(n);
+  std::vector<std::uint32_t>& fill = world.scratch.color_fill;  // reused as a cursor
+  fill.assign(g.cell_start.begin(), g.cell_start.end() - 1);
+  for (std::uint32_t k = 0; k < n; ++k)
+    g.cell_pebbles[fill[g.pebble_cell[k]]++] = k;
+  world.conditions.escaped_bodies = escaped;
+  world.conditions.non_finite = non_finite;
+}
+
+void rasterize_walls(World& world) {
+  CellGrid& g = world.grid;
+  const Walls& w = world.walls;
+  const double reach = world.max_pebble_radius + world.settings.skin;
+  const double half_diagonal = 0.5 * std::sqrt(2.0) * g.cell_size;
+  const double limit = reach + half_diagonal;
+  // Two passes over the same cells: count, then fill.
+  auto visit = [&](auto&& emit) {
+    for (std::size_t wall = 0; wall < w.size(); ++wall) {
+      if (!w.active[wall]) continue;
+      const double xmin = std::min(w.x0[wall], w.x1[wall]) - limit;
+      const double xmax = std::max(w.x0[wall], w.x1[wall]) + limit;
+      const double ymin = std::min(w.y0[wall], w.y1[wall]) - limit;
+      const double ymax = std::max(w.y0[wall], w.y1[wall]) + limit;
+      const int i0 =
+          std::clamp(static_cast<int>(std::floor((xmin - g.origin_x) / g.cell_size)), 0, g.nx - 1);
+      const int i1 =
+          std::clamp(static_cast<int>(std::floor((xmax - g.origin_x) / g.cell_size)), 0, g.nx - 1);
+      const int j0 =
+          std::clamp(static_cast<int>(std::floor((ymin - g.origin_y) / g.cell_size)), 0, g.ny - 1);
+      const int j1 =
+          std::clamp(static_cast<int>(std::floor((ymax - g.origin_y) / g.cell_size)), 0, g.ny - 1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) {
+          const double cx = g.origin_x + (i + 0.5) * g.cell_size;
+          const double cy = g.origin_y + (j + 0.5) * g.cell_size;
+          double t;
+          const double d2 = distance_squared_to_segment(cx, cy, w.x0[wall], w.y0[wall], w.x1[wall],
+                                                        w.y1[wall], t);
+          if (d2 <= limit * limit) emit(static_cast<std::size_t>(j) * g.nx + i, wall);
+        }
+    }
+  };
+  std::fill(g.wall_start.begin(), g.wall_start.end(), 0);
+  visit([&](std::size_t cell, std::size_t) { ++g.wall_start[cell + 1]; });
+  for (std::size_t c = 1; c < g.wall_start.size(); ++c)
+    g.wall_start[c] += g.wall_start[c - 1];
+  g.cell_walls.resize(g.wall_start.back());
+  std::vector<std::uint32_t> cursor(g.wall_start.begin(), g.wall_start.end() - 1);
+  visit([&](std::size_t cell, std::size_t wall) {
+    g.cell_walls[cursor[cell]++] = static_cast<std::uint16_t>(wall);
+  });
+  g.walls_valid = true;
+}
+
+// Candidate pairs of one chunk of cells, appended as (a, b) with a < b.
+void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_end,
+                  std::vector<std::uint32_t>& out_pairs, std::vector<std::uint32_t>& out_walls) {
+  const CellGrid& g = world.grid;
+  const Pebbles& p = world.pebbles;
+  const Walls& w = world.walls;
+  const double skin = world.settings.skin;
+  // Half stencil: the cell itself (pairs after i), then E, NW, N, NE.
+  constexpr int kOffsets[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
+  out_pairs.clear();
+  out_walls.clear();
+  for (std::size_t cell = cell_begin; cell < cell_end; ++cell) {
+    const std::uint32_t begin = g.cell_start[cell], end = g.cell_start[cell + 1];
+    if (begin == end) continue;
+    const int ci = static_cast<int>(cell % g.nx), cj = static_cast<int>(cell / g.nx);
+    for (std::uint32_t s = begin; s < end; ++s) {
+      const std::uint32_t a = g.cell_pebbles[s];
+      const double ax = p.x[a], ay = p.y[a], ar = p.radius[a] + skin;
+      const std::uint32_t abody = p.body[a];
+      auto test = [&](std::uint32_t b) {
+        if (p.body[b] == abody) return;  // pebbles of one body never touch
+        const double dx = p.x[b] - ax, dy = p.y[b] - ay, reach = ar + p.radius[b];
+        if (dx * dx + dy * dy < reach * reach) {
+          out_pairs.push_back(std::min(a, b));
+          out_pairs.push_back(std::max(a, b));
+        }
+      };
+      for (std::uint32_t s2 = s + 1; s2 < end; ++s2)
+        test(g.cell_pebbles[s2]);
+      for (const auto& off : kOffsets) {
+        const int ni = ci + off[0], nj = cj + off[1];
+        if (ni < 0 || ni >= g.nx || nj >= g.ny) continue;
+        const std::size_t ncell = static_cast<std::size_t>(nj) * g.nx + ni;
+        for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2)
+          test(g.cell_pebbles[s2]);
+      }
+      for (std::uint32_t s2 = g.wall_start[cell]; s2 < g.wall_start[cell + 1]; ++s2) {
+        const std::uint16_t wall = g.cell_walls[s2];
+        double t;
+        const double d2 =
+            distance_squared_to_segment(ax, ay, w.x0[wall], w.y0[wall], w.x1[wall], w.y1[wall], t);
+        if (d2 < ar * ar) {
+          out_walls.push_back(a);
+          out_walls.push_back(wall);
+        }
+      }
+    }
+  }
+}
+
+// Contact history of the previous list as CSR over the lower pebble, touching contacts only.
+void collect_history(World& world) {
+  BroadphaseScratch& s = world.scratch;
+  const PairList& old = world.pairs;
+  const std::size_t n = world.pebbles.size();
+  s.history_start.assign(n + 1, 0);
+  for (std::size_t k = 0; k < old.pebble_a.size(); ++k)
+    if (old.shear[k] != 0.0) ++s.history_start[old.pebble_a[k] + 1];
+  for (std::size_t i = 1; i <= n; ++i)
+    s.history_start[i] += s.history_start[i - 1];
+  s.history_partner.resize(s.history_start[n]);
+  s.history_shear.resize(s.history_start[n]);
+  s.color_fill.assign(s.history_start.begin(), s.history_start.end() - 1);
+  for (std::size_t k = 0; k < old.pebble_a.size(); ++k) {
+    if (old.shear[k] == 0.0) continue;
+    const std::uint32_t slot = s.color_fill[old.pebble_a[k]]++;
+    s.history_partner[slot] = old.pebble_b[k];
+    s.history_shear[slot] = old.shear[k];
+  }
+  s.wall_history_start.assign(n + 1, 0);
+  for (std::size_t k = 0; k < old.wall_pebble.size(); ++k)
+    if (old.wall_shear[k] != 0.0) ++s.wall_history_start[old.wall_pebble[k] + 1];
+  for (std::size_t i = 1; i <= n; ++i)
+    s.wall_history_start[i] += s.wall_history_start[i - 1];
+  s.wall_history_partner.resize(s.wall_history_start[n]);
+  s.wall_history_shear.resize(s.wall_history_start[n]);
+  s.color_fill.assign(s.wall_history_start.begin(), s.wall_history_start.end() - 1);
+  for (std::size_t k = 0; k < old.wall_pebble.size(); ++k) {
+    if (old.wall_shear[k] == 0.0) continue;
+    const std::uint32_t slot = s.color_fill[old.wall_pebble[k]]++;
+    s.wall_history_partner[slot] = old.wall_index[k];
+    s.wall_history_shear[slot] = old.wall_shear[k];
+  }
+}
+
+double find_history(const std::vector<std::uint32_t>& start,
+                    const std::vector<std::uint32_t>& partner, const std::vector<double>& shear,
+                    std::uint32_t a, std::uint32_t b) {
+  for (std::uint32_t k = start[a]; k < start[a + 1]; ++k)
+    if (partner[k] == b) return shear[k];
+  return 0.0;
+}
+
+// Greedy colouring by owner body: each contact takes the lowest colour that neither of its
+// bodies uses yet (a wall contact only marks its body). Contacts beyond 63 colours overflow.
+void color_and_store(World& world) {
+  BroadphaseScratch& s = world.scratch;
+  PairList& pl = world.pairs;
+  const Pebbles& p = world.pebbles;
+  const std::size_t pair_count = s.canonical_a.size();
+  const std::size_t wall_count = s.canonical_wall_pebble.size();
+  s.body_colors.assign(world.bodies.size(), 0);
+  s.pair_color.resize(pair_count);
+  s.wall_color.resize(wall_count);
+  int highest = -1;
+  std::uint64_t overflow = 0;
+  constexpr std::uint64_t kRegular = (std::uint64_t{1} << kMaxColors) - 1;
+  for (std::size_t k = 0; k < pair_count; ++k) {
+    const std::uint32_t ba = p.body[s.canonical_a[k]], bb = p.body[s.canonical_b[k]];
+    const std::uint64_t free = ~(s.body_colors[ba] | s.body_colors[bb]) & kRegular;
+    if (free == 0) {
+      s.pair_color[k] = kMaxColors;
+      ++overflow;
+      continue;
+    }
+    const int c = std::countr_zero(free);
+    s.pair_color[k] = static_cast<std::uint8_t>(c);
+    s.body_colors[ba] |= std::uint64_t{1} << c;
+    s.body_colors[bb] |= std::uint64_t{1} << c;
+    highest = std::max(highest, c);
+  }
+  for (std::size_t k = 0; k < wall_count; ++k) {
+    const std::uint32_t ba = p.body[s.canonical_wall_pebble[k]];
+    const std::uint64_t free = ~s.body_colors[ba] & kRegular;
+    if (free == 0) {
+      s.wall_color[k] = kMaxColors;
+      ++overflow;
+      continue;
+    }
+    const int c = std::countr_zero(free);
+    s.wall_color[k] = static_cast<std::uint8_t>(c);
+    s.body_colors[ba] |= std::uint64_t{1} << c;
+    highest = std::max(highest, c);
+  }
+  // Colours 0..highest, then the overflow as the last colour.
+  const int colors = highest + 2;
+  pl.color_count = colors;
+  auto slot_of = [&](std::uint8_t c) { return c == kMaxColors ? colors - 1 : c; };
+  pl.pair_color_begin.assign(static_cast<std::size_t>(colors) + 1, 0);
+  pl.wall_color_begin.assign(static_cast<std::size_t>(colors) + 1, 0);
+  for (std::size_t k = 0; k < pair_count; ++k)
+    ++pl.pair_color_begin[slot_of(s.pair_color[k]) + 1];
+  for (std::size_t k = 0; k < wall_count; ++k)
+    ++pl.wall_color_begin[slot_of(s.wall_color[k]) + 1];
+  for (int c = 1; c <= colors; ++c) {
+    pl.pair_color_begin[c] += pl.pair_color_begin[c - 1];
+    pl.wall_color_begin[c] += pl.wall_color_begin[c - 1];
+  }
+
+  pl.pebble_a.resize(pair_count);
+  pl.pebble_b.resize(pair_count);
+  pl.body_a.resize(pair_count);
+  pl.body_b.resize(pair_count);
+  pl.params.resize(pair_count);
+  pl.shear.resize(pair_count);
+  pl.normal_force.assign(pair_count, 0.0);
+  pl.sliding.assign(pair_count, 0);
+  s.color_fill.assign(pl.pair_color_begin.begin(), pl.pair_color_begin.end() - 1);
+  for (std::size_t k = 0; k < pair_count; ++k) {
+    const std::uint32_t slot = s.color_fill[slot_of(s.pair_color[k])]++;
+    const std::uint32_t a = s.canonical_a[k], b = s.canonical_b[k];
+    pl.pebble_a[slot] = a;
+    pl.pebble_b[slot] = b;
+    pl.body_a[slot] = p.body[a];
+    pl.body_b[slot] = p.body[b];
+    pl.params[slot] = world.materials.index(p.material[a], p.material[b]);
+    pl.shear[slot] = s.canonical_shear[k];
+  }
+
+  pl.wall_pebble.resize(wall_count);
+  pl.wall_body.resize(wall_count);
+  pl.wall_index.resize(wall_count);
+  pl.wall_params.resize(wall_count);
+  pl.wall_shear.resize(wall_count);
+  pl.wall_normal_force.assign(wall_count, 0.0);
+  pl.wall_sliding.assign(wall_count, 0);
+  pl.wall_force_x.assign(wall_count, 0.0);
+  pl.wall_force_y.assign(wall_count, 0.0);
+  pl.wall_point_x.assign(wall_count, 0.0);
+  pl.wall_point_y.assign(wall_count, 0.0);
+  s.color_fill.assign(pl.wall_color_begin.begin(), pl.wall_color_begin.end() - 1);
+  for (std::size_t k = 0; k < wall_count; ++k) {
+    const std::uint32_t slot = s.color_fill[slot_of(s.wall_color[k])]++;
+    const std::uint32_t a = s.canonical_wall_pebble[k];
+    const std::uint16_t wall = s.canonical_wall[k];
+    pl.wall_pebble[slot] = a;
+    pl.wall_body[slot] = p.body[a];
+    pl.wall_index[slot] = wall;
+    pl.wall_params[slot] = world.materials.index(p.material[a], world.walls.material[wall]);
+    pl.wall_shear[slot] = s.canonical_wall_shear[k];
+  }
+  world.conditions.overflow_contacts = overflow;
+}
+
+}  // namespace
+
+double distance_squared_to_segment(double px, double py, double ax, double ay, double bx, double by,
+                                   double& t) {
+  const double ex = bx - ax, ey = by - ay;
+  const double length2 = ex * ex + ey * ey;
+  t = length2 > 0.0 ? std::clamp(((px - ax) * ex + (py - ay) * ey) / length2, 0.0, 1.0) : 0.0;
+  const double dx = ax + t * ex - px, dy = ay + t * ey - py;
+  return dx * dx + dy * dy;
+}
+
+bool pair_list_stale(const World& world) {
+  const double skin = world.settings.skin;
+  return world.rebuild_needed || 2.0 * world.max_pebble_displacement > skin ||
+         world.max_pebble_displacement + world.max_wall_displacement > skin;
+}
+
+void rebuild_pair_list(World& world) {
+  CellGrid& g = world.grid;
+  const double needed_cell = 2.0 * world.max_pebble_radius + world.settings.skin;
+  if (g.cell_size < needed_cell || g.cell_start.size() != g.cell_count() + 1) configure_grid(world);
+  bin_pebbles(world);
+  bool walls_moving = false;
+  for (std::size_t w = 0; w < world.walls.size(); ++w)
+    walls_moving |= world.walls.active[w] && world.walls.motion[w] != 0;
+  if (!g.walls_valid || walls_moving) rasterize_walls(world);
+
+  // Chunk boundaries that split the pebbles evenly over the cells (fixed count, see above).
+  BroadphaseScratch& s = world.scratch;
+  s.thread_pairs.resize(kSearchChunks);
+  s.thread_wall_pairs.resize(kSearchChunks);
+  std::array<std::size_t, kSearchChunks + 1> chunk_cell{};
+  {
+    const std::size_t n = world.pebbles.size();
+    std::size_t cell = 0;
+    for (int c = 1; c < kSearchChunks; ++c) {
+      const std::size_t target = n * static_cast<std::size_t>(c) / kSearchChunks;
+      while (cell < g.cell_count() && g.cell_start[cell] < target)
+        ++cell;
+      chunk_cell[c] = cell;
+    }
+    chunk_cell[kSearchChunks] = g.cell_count();
+  }
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int c = 0; c < kSearchChunks; ++c)
+    search_chunk(world, chunk_cell[c], chunk_cell[c + 1], s.thread_pairs[c],
+                 s.thread_wall_pairs[c]);
+
+  collect_history(world);
+  s.canonical_a.clear();
+  s.canonical_b.clear();
+  s.canonical_shear.clear();
+  s.canonical_wall_pebble.clear();
+  s.canonical_wall.clear();
+  s.canonical_wall_shear.clear();
+  for (int c = 0; c < kSearchChunks; ++c) {
+    const auto& pairs = s.thread_pairs[c];
+    for (std::size_t k = 0; k < pairs.size(); k += 2) {
+      s.canonical_a.push_back(pairs[k]);
+      s.canonical_b.push_back(pairs[k + 1]);
+      s.canonical_shear.push_back(find_history(s.history_start, s.history_partner, s.history_shear,
+                                               pairs[k], pairs[k + 1]));
+    }
+    const auto& walls = s.thread_wall_pairs[c];
+    for (std::size_t k = 0; k < walls.size(); k += 2) {
+      s.canonical_wall_pebble.push_back(walls[k]);
+      s.canonical_wall.push_back(static_cast<std::uint16_t>(walls[k + 1]));
+      s.canonical_wall_shear.push_back(find_history(s.wall_history_start, s.wall_history_partner,
+                                                    s.wall_history_shear, walls[k], walls[k + 1]));
+    }
+  }
+  color_and_store(world);
+
+  Pebbles& p = world.pebbles;
+  std::copy(p.x.begin(), p.x.end(), p.x_at_build.begin());
+  std::copy(p.y.begin(), p.y.end(), p.y_at_build.begin());
+  Walls& w = world.walls;
+  w.x0_at_build = w.x0;
+  w.y0_at_build = w.y0;
+  w.x1_at_build = w.x1;
+  w.y1_at_build = w.y1;
+  world.max_pebble_displacement = 0.0;
+  world.max_wall_displacement = 0.0;
+  world.rebuild_needed = false;
+  ++world.rebuild_count;
+}
+
+void brute_force_pairs(const World& world, double reach,
+                       std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
+                       std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs) {
+  const Pebbles& p = world.pebbles;
+  const Walls& w = world.walls;
+  pebble_pairs.clear();
+  wall_pairs.clear();
+  for (std::uint32_t a = 0; a < p.size(); ++a) {
+    for (std::uint32_t b = a + 1; b < p.size(); ++b) {
+      if (p.body[a] == p.body[b]) continue;
+      const double dx = p.x[b] - p.x[a], dy = p.y[b] - p.y[a];
+      const double limit = p.radius[a] + p.radius[b] + reach;
+      if (dx * dx + dy * dy < limit * limit) pebble_pairs.emplace_back(a, b);
+    }
+    for (std::uint16_t wall = 0; wall < w.size(); ++wall) {
+      if (!w.active[wall]) continue;
+      double t;
+      const double d2 = distance_squared_to_segment(p.x[a], p.y[a], w.x0[wall], w.y0[wall],
+                                                    w.x1[wall], w.y1[wall], t);
+      const double limit = p.radius[a] + reach;
+      if (d2 < limit * limit) wall_pairs.emplace_back(a, wall);
+    }
+  }
+}
+
+}  // namespace gf

@@ -1,0 +1,52 @@
+// A uniform cell grid over the domain box, filled by counting sort.
+//
+//   cell (i, j), i = 0 .. nx-1 (x), j = 0 .. ny-1 (y), index c = j * nx + i
+//   cell_start[c] .. cell_start[c+1]-1 index into cell_pebbles, the pebbles of cell c in
+//   increasing pebble order (the sort is stable, so the layout never depends on thread count)
+//   wall_start[c] .. wall_start[c+1]-1 index into cell_walls: the walls that pass within
+//   reach (largest pebble radius + skin) of cell c
+//
+// The cell side is at least the largest pebble diameter plus the skin, so every candidate
+// partner of a pebble lies in its own cell or one of the 8 around it; the half stencil (own,
+// E, NE, N, NW) visits each pair of cells once. Pebbles outside the box are clamped into the
+// border cells: clamping never separates two points that are within one cell of each other, so
+// the pair search stays exact, and the count of such pebbles is reported.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace gf {
+
+struct CellGrid {
+  double origin_x = 0.0, origin_y = 0.0;  // m, lower-left corner
+  double cell_size = 0.0;                 // m
+  int nx = 0, ny = 0;
+  std::vector<std::uint32_t> cell_start;    // nx*ny + 1
+  std::vector<std::uint32_t> cell_pebbles;  // pebble indices sorted by cell
+  std::vector<std::uint32_t> pebble_cell;   // cell of each pebble
+  std::vector<std::uint32_t> wall_start;    // nx*ny + 1
+  std::vector<std::uint16_t> cell_walls;
+  bool walls_valid = false;  // wall lists match the current wall positions
+
+  std::size_t cell_count() const { return static_cast<std::size_t>(nx) * ny; }
+};
+
+// Scratch reused across rebuilds so that a rebuild does not allocate once capacities settle.
+struct BroadphaseScratch {
+  std::vector<std::vector<std::uint32_t>> thread_pairs;       // per thread: (a, b) interleaved
+  std::vector<std::vector<std::uint32_t>> thread_wall_pairs;  // per thread: (pebble, wall)
+  std::vector<std::uint32_t> history_start;  // CSR over pebbles of the old contacts
+  std::vector<std::uint32_t> history_partner;
+  std::vector<double> history_shear;
+  std::vector<std::uint32_t> wall_history_start, wall_history_partner;
+  std::vector<double> wall_history_shear;
+  std::vector<std::uint64_t> body_colors;  // colour bitmask per body
+  std::vector<std::uint8_t> pair_color, wall_color;
+  std::vector<std::uint32_t> color_fill;
+  std::vector<double> canonical_shear, canonical_wall_shear;
+  std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
+  std::vector<std::uint16_t> canonical_wall;
+};
+
+}  // namespace gf

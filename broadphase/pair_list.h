@@ -1,0 +1,52 @@
+// The Verlet pair list: candidate pebble-pebble and pebble-wall pairs within reach + skin, with
+// the contact history of each candidate, partitioned into colours for the parallel force loop.
+//
+// Built from a uniform cell grid (cell_grid.h) filled by counting sort. It is rebuilt only when
+// some pebble has moved more than half the skin since the last build (or a wall has moved, or
+// the set of bodies changed), so most steps reuse it and only evaluate the pairs it holds.
+//
+// Storage, all in colour order:
+//
+//   pebble pairs  k = 0 .. P-1 : pebble_a < pebble_b (dense pebble indices), body_a, body_b,
+//                                material pair index, shear (history), normal_force, sliding
+//   wall pairs    k = 0 .. Q-1 : pebble, body, wall, shear, normal_force, sliding, force on wall
+//
+//   colour c holds pebble pairs [pair_color_begin[c], pair_color_begin[c+1]) and wall pairs
+//   [wall_color_begin[c], wall_color_begin[c+1]); no body appears twice within a colour, so a
+//   colour's contacts can add forces to both bodies in parallel without atomics. The last colour
+//   (overflow) may repeat bodies and is processed by one thread.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace gf {
+
+struct PairList {
+  // Pebble-pebble candidates.
+  std::vector<std::uint32_t> pebble_a, pebble_b;
+  std::vector<std::uint32_t> body_a, body_b;
+  std::vector<std::uint32_t> params;  // index into MaterialTable::pairs
+  std::vector<double> shear;          // shear force on a along t (N/m), the history
+  std::vector<double> normal_force;   // normal force of the last step (N/m), 0 if apart
+  std::vector<std::uint8_t> sliding;  // 1 if at the Coulomb limit in the last step
+
+  // Pebble-wall candidates.
+  std::vector<std::uint32_t> wall_pebble, wall_body;
+  std::vector<std::uint16_t> wall_index;
+  std::vector<std::uint32_t> wall_params;
+  std::vector<double> wall_shear, wall_normal_force;
+  std::vector<std::uint8_t> wall_sliding;
+  // Force this contact exerts on its wall (N/m) and the contact point (m), summed per wall after
+  // the parallel loop in a fixed order.
+  std::vector<double> wall_force_x, wall_force_y, wall_point_x, wall_point_y;
+
+  // Colour ranges, color_count + 1 entries each; the last colour is the serial overflow.
+  std::vector<std::uint32_t> pair_color_begin, wall_color_begin;
+  int color_count = 0;  // including the overflow colour
+
+  std::size_t pair_count() const { return pebble_a.size(); }
+  std::size_t wall_pair_count() const { return wall_pebble.size(); }
+};
+
+}  // namespace gf

@@ -1,0 +1,28 @@
+// Time integration as PFC does it (Feng & Yuan 2019, Eq. 26-33): central differences with
+// velocities at half steps, gravity, and PFC local damping on every degree of freedom.
+//
+//   F = F_contact + m g                 (gravity inside the damped force: PFC; switchable)
+//   F_k <- F_k (1 - alpha sign(F_k v_k))  per component (PFC; or on the vector: F . v)
+//   v(t + dt/2) = v(t - dt/2) + F/m dt,   x(t + dt) = x(t) + v(t + dt/2) dt
+//   omega(t + dt/2) = omega(t - dt/2) + T/I dt,   theta(t + dt) = theta(t) + omega dt
+// (Eq. 33 prints v where omega belongs.) Damping uses the stored mid-step velocity, as PFC.
+#pragma once
+
+#include "engine/world.h"
+
+namespace gf {
+
+// Advances bodies and walls by one step, zeroes the force accumulators, refreshes pebble
+// positions and the displacement since the last pair-list build. Returns the largest body speed
+// after the step (m/s), for the kinematic check.
+double integrate(World& world);
+
+// The damping law on one force component (or the force vector's projection), exposed for tests:
+// returns force * (1 - alpha sign(force * velocity)).
+inline double local_damping(double force, double velocity, double alpha) {
+  const double power = force * velocity;
+  const double sign = (power > 0.0) - (power < 0.0);
+  return force * (1.0 - alpha * sign);
+}
+
+}  // namespace gf

@@ -1,0 +1,431 @@
+#include "engine/scenario.h"
+
+#include <fmt/format.h>
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+namespace gf {
+
+namespace {
+
+// splitmix64: a small generator with the same output everywhere (std distributions are not).
+std::uint64_t splitmix64(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+constexpr int kFillCheckInterval = 20;    // steps between inlet checks
+constexpr int kSettleCheckInterval = 50;  // steps between rest checks
+constexpr int kDeleteCheckInterval = 5;   // steps between outlet deletions
+constexpr int kStaticWindows = 5;         // pressure windows averaged for the static state
+
+}  // namespace
+
+const char* phase_name(Phase phase) {
+  switch (phase) {
+    case Phase::fill:
+      return "fill";
+    case Phase::settle:
+      return "settle";
+    case Phase::discharge:
+      return "discharge";
+    case Phase::done:
+      return "done";
+  }
+  return "?";
+}
+
+SiloScenario::SiloScenario(World& world, const CaseDef& def, SiloLayout layout)
+    : world_(world), def_(def), layout_(std::move(layout)), rng_state_(def.fill.seed) {
+  for (const Template& t : world_.templates) {
+    results_.template_names.push_back(t.name);
+    max_bounding_radius_ = std::max(max_bounding_radius_, t.bounding_radius);
+  }
+  double max_spread = 0.0;
+  for (const GenerationDef& g : def_.generation)
+    max_spread = std::max(max_spread, g.size_spread);
+  max_bounding_radius_ *= 1.0 + max_spread;
+  results_.filled_count.assign(world_.templates.size(), 0);
+  results_.filled_mass.assign(world_.templates.size(), 0.0);
+  for (std::size_t g = 0; g < def_.generation.size(); ++g) {
+    const int t = find_template(world_, def_.generation[g].template_name);
+    if (t < 0)
+      throw DefinitionError(
+          fmt::format("generation[{}].template", g),
+          fmt::format("unknown template \"{}\"", def_.generation[g].template_name));
+    generation_template_.push_back(static_cast<std::uint16_t>(t));
+    remaining_.push_back(static_cast<std::uint64_t>(def_.generation[g].count));
+    total_to_fill_ += static_cast<std::uint64_t>(def_.generation[g].count);
+  }
+  const std::size_t sections = layout_.left_sections.size();
+  pressure_sum_left_.assign(sections, 0.0);
+  pressure_sum_right_.assign(sections, 0.0);
+  pressure_window_end_ = world_.time + def_.output.pressure_interval;
+  set_particle_friction(world_, def_.fill.friction);
+  phase_start_ = world_.time;
+}
+
+double SiloScenario::next_uniform() {
+  return static_cast<double>(splitmix64(rng_state_) >> 11) * 0x1.0p-53;
+}
+
+double SiloScenario::phase_target_time() const {
+  switch (phase_) {
+    case Phase::fill:
+      return phase_start_ + def_.fill.max_time;
+    case Phase::settle:
+      return phase_start_ + def_.settle.max_time;
+    case Phase::discharge:
+      return phase_start_ + def_.discharge.max_time;
+    case Phase::done:
+      return world_.time;
+  }
+  return world_.time;
+}
+
+std::uint64_t SiloScenario::bodies_in_silo(double* mass) const {
+  const Bodies& b = world_.bodies;
+  std::uint64_t count = 0;
+  double total = 0.0;
+  for (std::size_t k = 0; k < b.size(); ++k) {
+    if (b.y[k] < layout_.outlet_y || b.y[k] > layout_.top_y) continue;
+    if (std::abs(b.x[k]) > layout_.interior_half_width(b.y[k])) continue;
+    ++count;
+    total += b.mass[k];
+  }
+  if (mass) *mass = total;
+  return count;
+}
+
+void SiloScenario::begin_phase(Phase phase) {
+  phase_ = phase;
+  phase_start_ = world_.time;
+  steps_in_phase_ = 0;
+}
+
+void SiloScenario::sample_pressure() {
+  const std::size_t sections = layout_.left_sections.size();
+  for (std::size_t s = 0; s < sections; ++s) {
+    pressure_sum_left_[s] += wall_normal_pressure(world_, layout_.left_sections[s]);
+    pressure_sum_right_[s] += wall_normal_pressure(world_, layout_.right_sections[s]);
+  }
+  ++pressure_samples_;
+  if (world_.time + 1e-12 < pressure_window_end_) return;
+  PressureRow row;
+  row.time = world_.time;
+  row.left.resize(sections);
+  row.right.resize(sections);
+  for (std::size_t s = 0; s < sections; ++s) {
+    row.left[s] = pressure_sum_left_[s] / static_cast<double>(pressure_samples_);
+    row.right[s] = pressure_sum_right_[s] / static_cast<double>(pressure_samples_);
+    pressure_sum_left_[s] = pressure_sum_right_[s] = 0.0;
+  }
+  pressure_samples_ = 0;
+  pressure_window_end_ += def_.output.pressure_interval;
+  if (phase_ == Phase::discharge) {
+    for (std::size_t s = 0; s < sections; ++s) {
+      results_.peak_left[s] = std::max(results_.peak_left[s], row.left[s]);
+      results_.peak_right[s] = std::max(results_.peak_right[s], row.right[s]);
+    }
+  }
+  results_.pressure.push_back(std::move(row));
+}
+
+void SiloScenario::remove_escaped() {
+  if (world_.conditions.non_finite > 0)
+    throw std::runtime_error(fmt::format(
+        "{} pebble positions became non-finite at t = {:.6g} s: the run is unstable (time step "
+        "{:.3g} s against a stable limit of {:.3g} s)",
+        world_.conditions.non_finite, world_.time, world_.settings.dt, world_.critical_dt));
+  if (world_.conditions.escaped_bodies == 0) return;
+  const Bodies& b = world_.bodies;
+  const Vec2 lo = world_.settings.domain_min, hi = world_.settings.domain_max;
+  remove_flag_.assign(b.size(), 0);
+  for (std::size_t k = 0; k < b.size(); ++k) {
+    if (b.x[k] < lo.x() || b.x[k] > hi.x() || b.y[k] < lo.y() || b.y[k] > hi.y()) {
+      remove_flag_[k] = 1;
+      ++results_.lost_count;
+      results_.lost_mass += b.mass[k];
+    }
+  }
+  world_.conditions.escaped_bodies = 0;
+  remove_bodies(world_, remove_flag_);
+}
+
+void SiloScenario::fill_step_hook() {
+  const Pebbles& p = world_.pebbles;
+  const Bodies& b = world_.bodies;
+  // The surface of the slow part of the pack; the inlet band sits a drop height above it.
+  double slow_top = layout_.outlet_y, highest = -std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const double top = p.y[k] + p.radius[k];
+    highest = std::max(highest, top);
+    const std::uint32_t owner = p.body[k];
+    const double speed2 = b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner];
+    if (speed2 < 0.25 * 0.25) slow_top = std::max(slow_top, top);
+  }
+  const bool all_in = inserted_ == total_to_fill_;
+  if (all_in) {
+    if (last_max_speed_ < def_.fill.settle_speed) {
+      results_.fill_end_time = world_.time;
+      restore_friction(world_);
+      begin_phase(Phase::settle);
+    }
+    return;
+  }
+  const double band_height = def_.fill.inlet_height;
+  const double cap = std::min(layout_.top_y + 0.5 * band_height,
+                              world_.settings.domain_max.y() - band_height - max_bounding_radius_);
+  const double band_bottom = std::min(cap, slow_top + def_.fill.drop_height);
+  if (highest >= band_bottom) return;  // the band is not clear yet
+
+  // A jittered lattice of sites, each far enough from the others that no two bodies overlap.
+  const double spacing = 2.0 * max_bounding_radius_ * 1.1;
+  const double half = def_.fill.mode == FillMode::central
+                          ? 0.5 * def_.fill.inlet_width
+                          : layout_.half_width - max_bounding_radius_ * 1.5;
+  const int columns = std::max(1, static_cast<int>(std::floor(2.0 * half / spacing)));
+  const int rows = std::max(1, static_cast<int>(std::floor(band_height / spacing)));
+  const double jitter = 0.5 * (spacing - 2.0 * max_bounding_radius_);
+  std::uint64_t budget = total_to_fill_ - inserted_;
+  if (def_.fill.insertion_rate > 0.0) {
+    const double allowed = def_.fill.insertion_rate * (world_.time - phase_start_ + 1e-9);
+    const double room = std::max(0.0, allowed - static_cast<double>(inserted_));
+    budget = std::min<std::uint64_t>(budget, static_cast<std::uint64_t>(room) + 1);
+  }
+  for (int row = 0; row < rows && budget > 0; ++row) {
+    for (int col = 0; col < columns && budget > 0; ++col) {
+      // Pick the generation entry in proportion to what is left, so kinds mix evenly.
+      const std::uint64_t left = total_to_fill_ - inserted_;
+      auto pick = static_cast<std::uint64_t>(next_uniform() * static_cast<double>(left));
+      std::size_t g = 0;
+      while (pick >= remaining_[g])
+        pick -= remaining_[g++];
+      const double x =
+          -half + (col + 0.5) * (2.0 * half / columns) + jitter * (2.0 * next_uniform() - 1.0);
+      const double y = band_bottom + max_bounding_radius_ + row * spacing +
+                       jitter * (2.0 * next_uniform() - 1.0);
+      const double angle = 2.0 * std::numbers::pi * next_uniform();
+      const double spread = def_.generation[g].size_spread;
+      const double scale = 1.0 + spread * (2.0 * next_uniform() - 1.0);
+      const std::uint16_t t = generation_template_[g];
+      const std::uint32_t index =
+          add_body(world_, t, x, y, angle, 0.0, -def_.fill.inlet_velocity, 0.0, scale);
+      --remaining_[g];
+      ++inserted_;
+      --budget;
+      ++results_.filled_count[t];
+      results_.filled_mass[t] += world_.bodies.mass[index];
+    }
+  }
+}
+
+void SiloScenario::settle_check() {
+  const double elapsed = world_.time - phase_start_;
+  const Energies e = kinetic_energy(world_);
+  const double per_body = world_.bodies.size() ? e.total() / world_.bodies.size() : 0.0;
+  const bool at_rest =
+      per_body < def_.settle.kinetic_energy_per_body && last_max_speed_ < def_.settle.max_speed;
+  if (elapsed < def_.settle.min_time) return;
+  if (!at_rest && elapsed < def_.settle.max_time) return;
+  results_.settle_converged = at_rest;
+  results_.settle_end_time = world_.time;
+  record_static_state();
+  // Open the outlet.
+  deactivate_wall(world_, layout_.outlet_plate);
+  results_.discharge_start_time = world_.time;
+  bodies_in_silo(&initial_mass_);
+  results_.peak_left.assign(layout_.left_sections.size(), 0.0);
+  results_.peak_right.assign(layout_.right_sections.size(), 0.0);
+  next_discharge_sample_ = world_.time;
+  last_discharge_sample_time_ = world_.time;
+  last_discharge_sample_mass_ = 0.0;
+  begin_phase(Phase::discharge);
+  sample_discharge(true);
+}
+
+void SiloScenario::record_static_state() {
+  StaticState& s = results_.static_state;
+  s.time = world_.time;
+  s.storage_height = surface_height(world_, -layout_.half_width, layout_.half_width, 20);
+  const std::vector<std::uint32_t> numbers = body_contact_numbers(world_);
+  s.circles.clear();
+  double porosity = 0.0, coordination = 0.0, coordination_kept = 0.0;
+  for (const MeasureCircleDef& c : def_.output.circles) {
+    CircleMeasurement m = measure_circle(world_, c.centre[0], c.centre[1], c.radius, numbers);
+    porosity += m.porosity_2d;
+    coordination += m.coordination;
+    coordination_kept += m.coordination_without_rattlers;
+    s.circles.push_back(m);
+  }
+  const auto n = static_cast<double>(std::max<std::size_t>(1, s.circles.size()));
+  s.mean_porosity_2d = porosity / n;
+  s.mean_porosity_3d = porosity_3d_from_2d(s.mean_porosity_2d, def_.output.relative_compaction);
+  s.mean_coordination = coordination / n;
+  s.mean_coordination_without_rattlers = coordination_kept / n;
+  s.contacts = count_contacts(world_);
+  s.bodies_total = world_.bodies.size();
+  s.bodies_in_silo = bodies_in_silo(nullptr);
+  s.global_coordination =
+      s.bodies_total ? 2.0 * static_cast<double>(s.contacts.body_pairs) / s.bodies_total : 0.0;
+  // Bulk density over the circles: solid fraction times the mass-weighted particle density.
+  double mass = 0.0, area = 0.0;
+  for (std::size_t k = 0; k < world_.bodies.size(); ++k) {
+    const Template& t = world_.templates[world_.bodies.template_id[k]];
+    mass += world_.bodies.mass[k];
+    area += t.area * world_.bodies.scale[k] * world_.bodies.scale[k];
+  }
+  s.solid_area = area;
+  s.bulk_density = area > 0.0 ? (1.0 - s.mean_porosity_2d) * mass / area : 0.0;
+  const std::size_t sections = layout_.left_sections.size();
+  s.pressure_left.assign(sections, 0.0);
+  s.pressure_right.assign(sections, 0.0);
+  const std::size_t rows = std::min<std::size_t>(kStaticWindows, results_.pressure.size());
+  for (std::size_t r = results_.pressure.size() - rows; r < results_.pressure.size(); ++r)
+    for (std::size_t k = 0; k < sections; ++k) {
+      s.pressure_left[k] += results_.pressure[r].left[k] / static_cast<double>(rows);
+      s.pressure_right[k] += results_.pressure[r].right[k] / static_cast<double>(rows);
+    }
+}
+
+void SiloScenario::sample_discharge(bool force) {
+  if (!force && world_.time + 1e-12 < next_discharge_sample_) return;
+  DischargeRow row;
+  row.time = world_.time;
+  row.bodies_in_silo = bodies_in_silo(&row.mass_in_silo);
+  row.discharged_mass = results_.discharged_mass;
+  const double dt = world_.time - last_discharge_sample_time_;
+  row.mass_flow_rate = dt > 0.0 ? (row.discharged_mass - last_discharge_sample_mass_) / dt : 0.0;
+  last_discharge_sample_time_ = world_.time;
+  last_discharge_sample_mass_ = row.discharged_mass;
+  next_discharge_sample_ += def_.output.discharge_interval;
+  results_.discharge.push_back(row);
+}
+
+void SiloScenario::discharge_step_hook() {
+  const Bodies& b = world_.bodies;
+  const double delete_y = layout_.outlet_y - def_.silo->delete_below;
+  remove_flag_.assign(b.size(), 0);
+  bool any = false;
+  for (std::size_t k = 0; k < b.size(); ++k) {
+    if (b.y[k] >= delete_y) continue;
+    remove_flag_[k] = 1;
+    any = true;
+    ++results_.discharged_count;
+    results_.discharged_mass += b.mass[k];
+  }
+  if (any) {
+    remove_bodies(world_, remove_flag_);
+    results_.last_exit_time = world_.time;
+    if (results_.time_to_95_percent < 0.0 && results_.discharged_mass >= 0.95 * initial_mass_)
+      results_.time_to_95_percent = world_.time - results_.discharge_start_time;
+  }
+}
+
+Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
+  if (phase_ == Phase::done) return Event::finished;
+  const double min_radius = world_.min_pebble_radius;
+  for (std::uint64_t n = 0; n < max_steps; ++n) {
+    const Phase before = phase_;
+    const StepReport report = step(world_, profile);
+    ++steps_in_phase_;
+    last_max_speed_ = report.max_speed;
+    results_.max_speed_seen = std::max(results_.max_speed_seen, report.max_speed);
+    if (report.max_speed * world_.settings.dt > 0.25 * min_radius) ++results_.kinematic_warnings;
+    if (report.rebuilt) remove_escaped();
+    sample_pressure();
+
+    switch (phase_) {
+      case Phase::fill:
+        if (steps_in_phase_ % kFillCheckInterval == 0) fill_step_hook();
+        if (phase_ == Phase::fill && world_.time - phase_start_ > def_.fill.max_time)
+          throw std::runtime_error(fmt::format(
+              "the fill did not finish within stages.fill.max_time = {} s ({} of {} bodies in, "
+              "max speed {:.3g} m/s)",
+              def_.fill.max_time, inserted_, total_to_fill_, last_max_speed_));
+        break;
+      case Phase::settle:
+        if (steps_in_phase_ % kSettleCheckInterval == 0) settle_check();
+        break;
+      case Phase::discharge: {
+        if (steps_in_phase_ % kDeleteCheckInterval == 0) discharge_step_hook();
+        sample_discharge(false);
+        const double since_open = world_.time - results_.discharge_start_time;
+        if (!results_.force_chain_recorded && since_open >= def_.output.force_chain_time) {
+          results_.force_chain_recorded = true;
+          results_.force_chain_time = world_.time;
+          results_.contacts_at_force_chain_time = count_contacts(world_);
+          results_.bodies_at_force_chain_time = world_.bodies.size();
+          return Event::force_chain_time;
+        }
+        const bool empty = bodies_in_silo(nullptr) == 0 && world_.bodies.size() == 0;
+        const bool idle =
+            world_.time - std::max(results_.last_exit_time, results_.discharge_start_time) >
+            def_.discharge.stop_after_idle;
+        const bool too_long = since_open > def_.discharge.max_time;
+        if (empty || idle || too_long) {
+          results_.discharge_end_reason =
+              empty ? "silo empty" : (idle ? "flow stopped" : "stages.discharge.max_time reached");
+          results_.discharge_end_time = world_.time;
+          sample_discharge(true);
+          double mass = 0.0;
+          results_.residual_count = bodies_in_silo(&mass);
+          results_.residual_mass = mass;
+          // Bodies neither in the silo nor deleted yet (falling below the outlet) are counted
+          // as discharged: they have left the silo.
+          const std::uint64_t falling = world_.bodies.size() - results_.residual_count;
+          if (falling > 0) {
+            double falling_mass = 0.0;
+            for (std::size_t k = 0; k < world_.bodies.size(); ++k)
+              falling_mass += world_.bodies.mass[k];
+            falling_mass -= mass;
+            results_.discharged_count += falling;
+            results_.discharged_mass += falling_mass;
+          }
+          begin_phase(Phase::done);
+          return Event::finished;
+        }
+        break;
+      }
+      case Phase::done:
+        return Event::finished;
+    }
+    if (phase_ != before) return Event::phase_changed;
+  }
+  return Event::none;
+}
+
+}  // namespace gf
+
+namespace gf {
+
+World build_case_world(const CaseDef& def, SiloLayout* layout) {
+  WorldDef world_def = def.world;
+  if (def.silo) {
+    SiloLayout made = make_silo(*def.silo, world_def.walls);
+    if (layout) *layout = made;
+  }
+  std::vector<double> min_scale(world_def.templates.size(), 1.0);
+  for (std::size_t g = 0; g < def.generation.size(); ++g) {
+    for (std::size_t t = 0; t < world_def.templates.size(); ++t)
+      if (world_def.templates[t].name == def.generation[g].template_name)
+        min_scale[t] = std::min(min_scale[t], 1.0 - def.generation[g].size_spread);
+  }
+  World world = build_world(world_def, min_scale);
+  for (std::size_t k = 0; k < def.bodies.size(); ++k) {
+    const BodyDef& b = def.bodies[k];
+    const int t = find_template(world, b.template_name);
+    if (t < 0)
+      throw DefinitionError(fmt::format("bodies[{}].template", k),
+                            fmt::format("unknown template \"{}\"", b.template_name));
+    add_body(world, static_cast<std::uint16_t>(t), b.position[0], b.position[1], b.angle,
+             b.velocity[0], b.velocity[1], b.angular_velocity);
+  }
+  return world;
+}
+
+}  // namespace gf

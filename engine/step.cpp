@@ -1,0 +1,65 @@
+#include "engine/step.h"
+
+#include <omp.h>
+
+#include "broadphase/broadphase.h"
+#include "contact/forces.h"
+#include "engine/integrate.h"
+
+namespace gf {
+
+namespace {
+
+class StageTimer {
+ public:
+  StageTimer(StepProfile* profile, Stage stage)
+      : profile_(profile), stage_(stage), start_(profile ? omp_get_wtime() : 0.0) {}
+  ~StageTimer() {
+    if (profile_) profile_->seconds[static_cast<int>(stage_)] += omp_get_wtime() - start_;
+  }
+  StageTimer(const StageTimer&) = delete;
+  StageTimer& operator=(const StageTimer&) = delete;
+
+ private:
+  StepProfile* profile_;
+  Stage stage_;
+  double start_;
+};
+
+}  // namespace
+
+StepReport step(World& world, StepProfile* profile) {
+  StepReport report;
+  {
+    StageTimer timer(profile, Stage::broadphase);
+    if (pair_list_stale(world)) {
+      if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
+          world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
+        sort_bodies_spatially(world);  // keeps memory traffic local; history follows
+      rebuild_pair_list(world);
+      report.rebuilt = true;
+      if (profile) ++profile->rebuilds;
+    }
+  }
+  {
+    StageTimer timer(profile, Stage::forces);
+    compute_contact_forces(world);
+  }
+  {
+    StageTimer timer(profile, Stage::integrate);
+    report.max_speed = integrate(world);
+  }
+  world.time += world.settings.dt;
+  ++world.step_count;
+  if (profile) ++profile->steps;
+  return report;
+}
+
+StepReport advance(World& world, std::uint64_t steps, StepProfile* profile) {
+  StepReport report;
+  for (std::uint64_t k = 0; k < steps; ++k)
+    report = step(world, profile);
+  return report;
+}
+
+}  // namespace gf

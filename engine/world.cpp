@@ -1,0 +1,395 @@
+// Building the world and the structural changes between steps (insert, delete, re-sort).
+// Everything here is serial and in index order: that is what keeps runs bit-identical at any
+// thread count.
+#include "engine/world.h"
+
+#include <fmt/format.h>
+#include <algorithm>
+#include <cmath>
+
+#include "engine/timestep.h"
+
+namespace gf {
+
+namespace {
+
+constexpr double kEndpointTolerance = 1e-9;  // m: end points closer than this are shared
+
+void resize_walls(Walls& w, std::size_t n) {
+  for (auto* v :
+       {&w.x0, &w.y0, &w.x1, &w.y1, &w.vx, &w.vy, &w.omega, &w.pivot_x, &w.pivot_y, &w.force_x,
+        &w.force_y, &w.moment, &w.x0_at_build, &w.y0_at_build, &w.x1_at_build, &w.y1_at_build})
+    v->assign(n, 0.0);
+  w.material.assign(n, 0);
+  w.motion.assign(n, 0);
+  w.active.assign(n, 1);
+  w.cap_start.assign(n, 1);
+  w.cap_end.assign(n, 1);
+  w.name.assign(n, {});
+  w.group.assign(n, {});
+}
+
+// Applies a gather (new[k] = old[source[k]]) to one column, through a scratch copy.
+template <class T>
+void gather(std::vector<T>& column, std::span<const std::uint32_t> source) {
+  std::vector<T> old = std::move(column);
+  column.resize(source.size());
+  for (std::size_t k = 0; k < source.size(); ++k)
+    column[k] = old[source[k]];
+}
+
+template <class T, class... Rest>
+void gather_all(std::span<const std::uint32_t> source, std::vector<T>& first, Rest&... rest) {
+  gather(first, source);
+  if constexpr (sizeof...(rest) > 0) gather_all(source, rest...);
+}
+
+// Carries the contact history over a change of pebble and body indices: old_to_new maps old
+// dense pebble indices to new ones (UINT32_MAX for removed pebbles). Only touching contacts
+// (non-zero shear) carry history; the list is left for the next rebuild to read.
+void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_new) {
+  PairList& pl = world.pairs;
+  constexpr std::uint32_t kGone = UINT32_MAX;
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < pl.pair_count(); ++k) {
+    if (pl.shear[k] == 0.0) continue;
+    const std::uint32_t a = pebble_old_to_new[pl.pebble_a[k]];
+    const std::uint32_t b = pebble_old_to_new[pl.pebble_b[k]];
+    if (a == kGone || b == kGone) continue;
+    // Pairs are stored as (lower, higher) pebble index. Swapping the two flips both n and
+    // t = rot90(n) and the side the force acts on, so the scalar shear is unchanged.
+    pl.pebble_a[kept] = std::min(a, b);
+    pl.pebble_b[kept] = std::max(a, b);
+    pl.shear[kept] = pl.shear[k];
+    ++kept;
+  }
+  pl.pebble_a.resize(kept);
+  pl.pebble_b.resize(kept);
+  pl.shear.resize(kept);
+  std::size_t kept_wall = 0;
+  for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
+    if (pl.wall_shear[k] == 0.0) continue;
+    const std::uint32_t p = pebble_old_to_new[pl.wall_pebble[k]];
+    if (p == kGone) continue;
+    pl.wall_pebble[kept_wall] = p;
+    pl.wall_index[kept_wall] = pl.wall_index[k];
+    pl.wall_shear[kept_wall] = pl.wall_shear[k];
+    ++kept_wall;
+  }
+  pl.wall_pebble.resize(kept_wall);
+  pl.wall_index.resize(kept_wall);
+  pl.wall_shear.resize(kept_wall);
+  // Everything else in the list is stale until the rebuild.
+  pl.body_a.clear();
+  pl.body_b.clear();
+  pl.params.clear();
+  pl.normal_force.clear();
+  pl.sliding.clear();
+  pl.wall_body.clear();
+  pl.wall_params.clear();
+  pl.wall_normal_force.clear();
+  pl.wall_sliding.clear();
+  pl.pair_color_begin.clear();
+  pl.wall_color_begin.clear();
+  pl.color_count = 0;
+  world.rebuild_needed = true;
+}
+
+}  // namespace
+
+int find_template(const World& world, const std::string& name) {
+  for (std::size_t t = 0; t < world.templates.size(); ++t)
+    if (world.templates[t].name == name) return static_cast<int>(t);
+  return -1;
+}
+
+World build_world(const WorldDef& def, std::span<const double> template_min_scale) {
+  World world;
+  world.materials = build_material_table(def);
+  const auto material_index = [&](const std::string& name, const std::string& path) {
+    const int m = world.materials.find(name);
+    if (m < 0) throw DefinitionError(path, fmt::format("unknown material \"{}\"", name));
+    return static_cast<std::uint16_t>(m);
+  };
+
+  for (std::size_t t = 0; t < def.templates.size(); ++t) {
+    const TemplateDef& td = def.templates[t];
+    const std::string path = "templates." + td.name;
+    const std::uint16_t m = material_index(td.material, path + ".material");
+    const double density = world.materials.materials[m].density;
+    if (!(density > 0.0))
+      throw DefinitionError("materials." + td.material + ".density",
+                            "must be positive for a particle material");
+    for (std::size_t k = 0; k < t; ++k)
+      if (def.templates[k].name == td.name) throw DefinitionError(path, "defined twice");
+    try {
+      world.templates.push_back(make_template(td, m, density));
+    } catch (const DefinitionError&) {
+      throw;
+    } catch (const std::invalid_argument& e) {
+      throw DefinitionError(path, e.what());
+    }
+  }
+  if (world.templates.empty()) throw DefinitionError("templates", "at least one is needed");
+
+  Walls& walls = world.walls;
+  resize_walls(walls, def.walls.size());
+  std::vector<std::uint16_t> wall_materials;
+  for (std::size_t w = 0; w < def.walls.size(); ++w) {
+    const WallDef& wd = def.walls[w];
+    const std::string path = fmt::format("walls[{}]", w);
+    walls.material[w] = material_index(wd.material, path + ".material");
+    if (std::find(wall_materials.begin(), wall_materials.end(), walls.material[w]) ==
+        wall_materials.end())
+      wall_materials.push_back(walls.material[w]);
+    walls.x0[w] = wd.start[0];
+    walls.y0[w] = wd.start[1];
+    walls.x1[w] = wd.end[0];
+    walls.y1[w] = wd.end[1];
+    if (std::hypot(wd.end[0] - wd.start[0], wd.end[1] - wd.start[1]) < kEndpointTolerance)
+      throw DefinitionError(path, "has zero length");
+    walls.motion[w] = static_cast<std::uint8_t>(wd.motion);
+    if (wd.motion != WallMotion::fixed) {
+      walls.vx[w] = wd.velocity[0];
+      walls.vy[w] = wd.velocity[1];
+    }
+    if (wd.motion == WallMotion::rotate) walls.omega[w] = wd.angular_velocity;
+    walls.pivot_x[w] = wd.pivot[0];
+    walls.pivot_y[w] = wd.pivot[1];
+    walls.name[w] = wd.name;
+    walls.group[w] = wd.group;
+  }
+  update_wall_caps(walls);
+
+  // Under contact-level stiffness, every pair that can meet needs its values.
+  const std::size_t material_count = world.materials.count();
+  auto require_pair = [&](const PairParams& p, std::size_t a, std::size_t b) {
+    if (p.normal_stiffness < 0.0 || p.shear_stiffness < 0.0)
+      throw DefinitionError(
+          "contact.pairs",
+          fmt::format("stiffness_combination is \"contact\" but the pair {} / {} has no kn and ks",
+                      world.materials.materials[a].name, world.materials.materials[b].name));
+  };
+  for (const Template& ta : world.templates) {
+    for (const Template& tb : world.templates)
+      require_pair(world.materials.pairs[ta.material * material_count + tb.material], ta.material,
+                   tb.material);
+    for (std::uint16_t wm : wall_materials)
+      require_pair(world.materials.wall_pairs[ta.material * material_count + wm], ta.material, wm);
+  }
+
+  WorldSettings& s = world.settings;
+  s.gravity = {def.gravity[0], def.gravity[1]};
+  s.damping_mode = def.damping_mode;
+  s.damp_gravity = def.damp_gravity;
+  s.viscous =
+      def.viscous.enabled && (def.viscous.normal_ratio > 0.0 || def.viscous.shear_ratio > 0.0);
+  s.domain_min = {def.domain_min[0], def.domain_min[1]};
+  s.domain_max = {def.domain_max[0], def.domain_max[1]};
+  if (!(s.domain_max.x() > s.domain_min.x() && s.domain_max.y() > s.domain_min.y()))
+    throw DefinitionError("domain", "max must exceed min in x and y");
+  s.sort_interval = def.sort_interval;
+
+  world.max_pebble_radius = 0.0;
+  world.min_pebble_radius = std::numeric_limits<double>::infinity();
+  for (std::size_t t = 0; t < world.templates.size(); ++t) {
+    const double lo = t < template_min_scale.size() ? template_min_scale[t] : 1.0;
+    world.min_pebble_radius = std::min(world.min_pebble_radius, world.templates[t].min_radius * lo);
+    world.max_pebble_radius = std::max(world.max_pebble_radius, world.templates[t].max_radius);
+  }
+  s.skin = def.skin > 0.0 ? def.skin : 0.2 * world.max_pebble_radius;
+
+  const TimeStepEstimate estimate = estimate_critical_time_step(world.materials, world.templates,
+                                                                wall_materials, template_min_scale);
+  if (def.time_step) {
+    if (!(*def.time_step > 0.0)) throw DefinitionError("integration.time_step", "must be positive");
+    if (*def.time_step > estimate.critical)
+      throw DefinitionError(
+          "integration.time_step",
+          fmt::format("{:.4g} s is above the stable limit {:.4g} s (set by the {}); use at most "
+                      "{:.4g} s or omit it to get {} x the limit",
+                      *def.time_step, estimate.critical, estimate.limiting, estimate.critical,
+                      def.safety_factor));
+    s.dt = *def.time_step;
+  } else {
+    if (!(def.safety_factor > 0.0 && def.safety_factor <= 1.0))
+      throw DefinitionError("integration.safety_factor", "must be in (0, 1]");
+    s.dt = def.safety_factor * estimate.critical;
+  }
+  world.critical_dt = estimate.critical;
+  world.critical_dt_limit = estimate.limiting;
+  return world;
+}
+
+std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double y, double angle,
+                       double vx, double vy, double omega, double scale) {
+  const Template& t = world.templates.at(template_id);
+  Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  const auto index = static_cast<std::uint32_t>(b.size());
+  const double mass = t.mass * scale * scale;
+  const double inertia = t.inertia * scale * scale * scale * scale;
+  b.x.push_back(x);
+  b.y.push_back(y);
+  b.angle.push_back(angle);
+  b.cos_angle.push_back(std::cos(angle));
+  b.sin_angle.push_back(std::sin(angle));
+  b.vx.push_back(vx);
+  b.vy.push_back(vy);
+  b.omega.push_back(omega);
+  b.fx.push_back(0.0);
+  b.fy.push_back(0.0);
+  b.torque.push_back(0.0);
+  b.mass.push_back(mass);
+  b.inertia.push_back(inertia);
+  b.inv_mass.push_back(1.0 / mass);
+  b.inv_inertia.push_back(1.0 / inertia);
+  b.local_damping.push_back(world.materials.materials[t.material].local_damping);
+  b.first_pebble.push_back(static_cast<std::uint32_t>(p.size()));
+  b.pebble_count.push_back(static_cast<std::uint16_t>(t.pebble_count()));
+  b.template_id.push_back(template_id);
+  b.scale.push_back(static_cast<float>(scale));
+  b.id.push_back(world.next_body_id++);
+
+  const double c = b.cos_angle.back(), s = b.sin_angle.back();
+  if (t.pebble_count() > 1) world.has_clumps = true;
+  for (std::size_t k = 0; k < t.pebble_count(); ++k) {
+    const double ox = t.offset_x[k] * scale, oy = t.offset_y[k] * scale;
+    p.offset_x.push_back(ox);
+    p.offset_y.push_back(oy);
+    p.radius.push_back(t.radius[k] * scale);
+    p.x.push_back(x + c * ox - s * oy);
+    p.y.push_back(y + s * ox + c * oy);
+    p.body.push_back(index);
+    p.material.push_back(t.material);
+    p.slot.push_back(static_cast<std::uint8_t>(k));
+    p.x_at_build.push_back(p.x.back());
+    p.y_at_build.push_back(p.y.back());
+    world.max_pebble_radius = std::max(world.max_pebble_radius, t.radius[k] * scale);
+  }
+  world.rebuild_needed = true;
+  return index;
+}
+
+void update_pebble_positions(World& world) {
+  const Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  for (std::size_t k = 0; k < p.size(); ++k) {
+    const std::uint32_t owner = p.body[k];
+    const double c = b.cos_angle[owner], s = b.sin_angle[owner];
+    p.x[k] = b.x[owner] + c * p.offset_x[k] - s * p.offset_y[k];
+    p.y[k] = b.y[owner] + s * p.offset_x[k] + c * p.offset_y[k];
+  }
+}
+
+void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
+  Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  const std::size_t body_count = new_order.size();
+  // Pebble gather list in the new body order, and the old -> new pebble map for the history.
+  std::vector<std::uint32_t> pebble_source;
+  pebble_source.reserve(p.size());
+  std::vector<std::uint32_t> pebble_old_to_new(p.size(), UINT32_MAX);
+  std::vector<std::uint32_t> new_first(body_count);
+  for (std::size_t k = 0; k < body_count; ++k) {
+    const std::uint32_t old = new_order[k];
+    new_first[k] = static_cast<std::uint32_t>(pebble_source.size());
+    for (std::uint32_t q = 0; q < b.pebble_count[old]; ++q) {
+      pebble_old_to_new[b.first_pebble[old] + q] = static_cast<std::uint32_t>(pebble_source.size());
+      pebble_source.push_back(b.first_pebble[old] + q);
+    }
+  }
+  gather_all(new_order, b.x, b.y, b.angle, b.cos_angle, b.sin_angle, b.vx, b.vy, b.omega, b.fx,
+             b.fy, b.torque, b.inv_mass, b.inv_inertia, b.local_damping, b.mass, b.inertia);
+  gather_all(new_order, b.pebble_count, b.template_id, b.scale, b.id);
+  b.first_pebble = std::move(new_first);
+  gather_all(std::span<const std::uint32_t>(pebble_source), p.x, p.y, p.radius, p.offset_x,
+             p.offset_y, p.x_at_build, p.y_at_build);
+  gather_all(std::span<const std::uint32_t>(pebble_source), p.material, p.slot);
+  p.body.resize(pebble_source.size());
+  for (std::size_t k = 0; k < body_count; ++k)
+    for (std::uint32_t q = 0; q < b.pebble_count[k]; ++q)
+      p.body[b.first_pebble[k] + q] = static_cast<std::uint32_t>(k);
+  remap_history(world, pebble_old_to_new);
+}
+
+void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag) {
+  std::vector<std::uint32_t> kept;
+  kept.reserve(world.bodies.size());
+  for (std::uint32_t k = 0; k < world.bodies.size(); ++k)
+    if (!remove_flag[k]) kept.push_back(k);
+  if (kept.size() == world.bodies.size()) return;
+  reorder_bodies(world, kept);
+}
+
+void sort_bodies_spatially(World& world) {
+  const Bodies& b = world.bodies;
+  const std::size_t n = b.size();
+  if (n == 0) return;
+  // Cells of the pair-list size, row-major; a stable counting sort keeps ties in index order.
+  const double h = std::max(world.grid.cell_size, 2.0 * world.max_pebble_radius);
+  const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
+  const int nx = std::max(1, static_cast<int>(std::ceil((hi.x() - lo.x()) / h)));
+  const int ny = std::max(1, static_cast<int>(std::ceil((hi.y() - lo.y()) / h)));
+  std::vector<std::uint32_t> key(n);
+  std::vector<std::uint32_t> count(static_cast<std::size_t>(nx) * ny + 1, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const int ix = std::clamp(static_cast<int>(std::floor((b.x[k] - lo.x()) / h)), 0, nx - 1);
+    const int iy = std::clamp(static_cast<int>(std::floor((b.y[k] - lo.y()) / h)), 0, ny - 1);
+    key[k] = static_cast<std::uint32_t>(iy * nx + ix);
+    ++count[key[k] + 1];
+  }
+  for (std::size_t c = 1; c < count.size(); ++c)
+    count[c] += count[c - 1];
+  std::vector<std::uint32_t> order(n);
+  for (std::uint32_t k = 0; k < n; ++k)
+    order[count[key[k]]++] = k;
+  reorder_bodies(world, order);
+}
+
+void update_wall_caps(Walls& walls) {
+  const std::size_t n = walls.size();
+  auto end_point = [&](std::size_t w, int end) {
+    return end == 0 ? Vec2{walls.x0[w], walls.y0[w]} : Vec2{walls.x1[w], walls.y1[w]};
+  };
+  for (std::size_t w = 0; w < n; ++w) {
+    for (int end = 0; end < 2; ++end) {
+      // A free end point is a corner a pebble can touch. Where walls meet, the corner belongs
+      // to one of them only (the lower index), and to none if they are collinear, so that a
+      // pebble at a joint never feels the corner twice.
+      bool cap = true;
+      const Vec2 point = end_point(w, end);
+      const Vec2 dir_w = (end_point(w, 1) - end_point(w, 0)).normalized();
+      for (std::size_t other = 0; other < n && cap; ++other) {
+        if (other == w || !walls.active[other]) continue;
+        for (int other_end = 0; other_end < 2; ++other_end) {
+          if ((end_point(other, other_end) - point).norm() > kEndpointTolerance) continue;
+          const Vec2 dir_o = (end_point(other, 1) - end_point(other, 0)).normalized();
+          const bool collinear = std::abs(dir_w.x() * dir_o.y() - dir_w.y() * dir_o.x()) < 1e-9;
+          if (collinear || other < w) cap = false;
+        }
+      }
+      (end == 0 ? walls.cap_start : walls.cap_end)[w] = cap ? 1 : 0;
+    }
+  }
+}
+
+void deactivate_wall(World& world, std::size_t wall) {
+  world.walls.active.at(wall) = 0;
+  world.walls.force_x[wall] = world.walls.force_y[wall] = world.walls.moment[wall] = 0.0;
+  update_wall_caps(world.walls);
+  world.grid.walls_valid = false;
+  world.rebuild_needed = true;
+}
+
+void set_particle_friction(World& world, double friction) {
+  for (PairParams& p : world.materials.pairs)
+    p.friction = friction;
+}
+
+void restore_friction(World& world) {
+  for (PairParams& p : world.materials.pairs)
+    p.friction = p.case_friction;
+}
+
+}  // namespace gf

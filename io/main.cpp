@@ -1,0 +1,106 @@
+// grainflow: the command line.
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "bench/bench.h"
+#include "io/run.h"
+
+namespace {
+
+constexpr const char* kUsage =
+    R"(grainflow: 2D DEM of granular flow in silos (PFC2D-style linear contacts)
+
+usage:
+  grainflow run CASE.json [options]     run a case: fill, settle, discharge (or a plain run)
+  grainflow check CASE.json             validate a case and print what it derives
+  grainflow plot OUTDIR                 redraw the plots of a finished run
+  grainflow bench [NAME|CASE.json ...] [options]   benchmarks (see grainflow bench --help)
+  grainflow --help | run --help
+
+Errors in a case name the key, e.g. "materials.ball.kn: must be positive".
+Exit codes: 0 ok, 1 the run failed, 2 bad input.
+)";
+
+constexpr const char* kRunUsage = R"(usage: grainflow run CASE.json [options]
+
+options:
+  --out DIR        output folder (default: runs/<case name>)
+  --threads N      OpenMP threads (default: all cores; results are identical at any count)
+  --quiet          no progress on stderr
+  --no-pictures    skip the cairo pictures and the matplotlib plots
+  --no-plots       skip only the matplotlib plots (io/plot.py)
+  -h, --help       this text
+
+The output folder holds summary.json, pressure.csv, discharge.csv, vtk/series.pvd (open it in
+ParaView) and pictures/.
+)";
+
+int fail(const char* message) {
+  std::fprintf(stderr, "grainflow: %s\n(see grainflow --help)\n", message);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty() || args[0] == "-h" || args[0] == "--help" || args[0] == "help") {
+    std::fputs(kUsage, stdout);
+    return args.empty() ? 2 : 0;
+  }
+  const std::string command = args[0];
+  if (command == "run") {
+    gf::RunOptions options;
+    for (std::size_t i = 1; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      if (a == "-h" || a == "--help") {
+        std::fputs(kRunUsage, stdout);
+        return 0;
+      } else if (a == "--out" && i + 1 < args.size()) {
+        options.out_dir = args[++i];
+      } else if (a == "--threads" && i + 1 < args.size()) {
+        try {
+          options.threads = std::stoi(args[++i]);
+        } catch (...) {
+          return fail("--threads needs a whole number");
+        }
+        if (options.threads < 1) return fail("--threads must be at least 1");
+      } else if (a == "--quiet") {
+        options.quiet = true;
+      } else if (a == "--no-pictures") {
+        options.pictures = false;
+      } else if (a == "--no-plots") {
+        options.plots = false;
+      } else if (!a.empty() && a[0] == '-') {
+        return fail(("unknown option " + a).c_str());
+      } else if (options.case_path.empty()) {
+        options.case_path = a;
+      } else {
+        return fail("run takes one case file");
+      }
+    }
+    if (options.case_path.empty()) return fail("run needs a case file");
+    return gf::run_case(options);
+  }
+  if (command == "check") {
+    if (args.size() == 2 && (args[1] == "-h" || args[1] == "--help")) {
+      std::puts(
+          "usage: grainflow check CASE.json\n\nValidates the case and prints, per template, "
+          "the body and pebble counts, area, mass and moment of inertia, the contact "
+          "parameters per pair, and the critical and chosen time steps.");
+      return 0;
+    }
+    if (args.size() != 2) return fail("check takes one case file");
+    return gf::check_case(args[1]);
+  }
+  if (command == "plot") {
+    if (args.size() != 2) return fail("plot takes one output folder");
+    return gf::plot_run(args[1]);
+  }
+  if (command == "bench") {
+    return gf::bench_main(std::vector<std::string>(args.begin() + 1, args.end()));
+  }
+  return fail(("unknown command " + command).c_str());
+}

@@ -1,0 +1,615 @@
+#include "io/run.h"
+
+#include <omp.h>
+
+#include <fmt/format.h>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+
+#include "engine/scenario.h"
+#include "engine/timestep.h"
+#include "io/case.h"
+#include "io/pictures.h"
+#include "io/progress.h"
+#include "io/vtk.h"
+
+#ifndef GRAINFLOW_SOURCE_DIR
+#define GRAINFLOW_SOURCE_DIR "."
+#endif
+
+namespace gf {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+void write_text_atomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) throw std::runtime_error("cannot write " + tmp.string());
+    out << text;
+    if (!out) throw std::runtime_error("error writing " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+std::string pressure_csv(const SiloResults& r) {
+  std::string s = "time";
+  const std::size_t n = r.pressure.empty() ? 0 : r.pressure.front().left.size();
+  for (std::size_t k = 1; k <= n; ++k)
+    s += fmt::format(",left_{}", k);
+  for (std::size_t k = 1; k <= n; ++k)
+    s += fmt::format(",right_{}", k);
+  s += '\n';
+  for (const PressureRow& row : r.pressure) {
+    s += fmt::format("{:.6f}", row.time);
+    for (double p : row.left)
+      s += fmt::format(",{:.6g}", p);
+    for (double p : row.right)
+      s += fmt::format(",{:.6g}", p);
+    s += '\n';
+  }
+  return s;
+}
+
+std::string discharge_csv(const SiloResults& r) {
+  std::string s = "time,bodies_in_silo,mass_in_silo,discharged_mass,mass_flow_rate\n";
+  for (const DischargeRow& row : r.discharge)
+    s += fmt::format("{:.6f},{},{:.6g},{:.6g},{:.6g}\n", row.time, row.bodies_in_silo,
+                     row.mass_in_silo, row.discharged_mass, row.mass_flow_rate);
+  return s;
+}
+
+// Monitor point k = section k, the mean of the left and right walls.
+double monitor(const std::vector<double>& left, const std::vector<double>& right, int k) {
+  return 0.5 * (left[static_cast<std::size_t>(k - 1)] + right[static_cast<std::size_t>(k - 1)]);
+}
+
+json comparison(double ours, std::optional<double> paper) {
+  json j = {{"ours", ours}};
+  if (paper) {
+    j["paper"] = *paper;
+    j["deviation"] = *paper != 0.0 ? (ours - *paper) / *paper : 0.0;
+  }
+  return j;
+}
+
+double wall_friction_of(const World& world, const CaseDef& def) {
+  if (!def.silo || def.generation.empty()) return 0.0;
+  const int t = find_template(world, def.generation.front().template_name);
+  const int wm = world.materials.find(def.silo->wall_material);
+  if (t < 0 || wm < 0) return 0.0;
+  return world.materials
+      .wall_pairs[world.materials.index(world.templates[static_cast<std::size_t>(t)].material,
+                                        static_cast<std::size_t>(wm))]
+      .case_friction;
+}
+
+json make_summary(const CaseDef& def, const World& world, const SiloScenario& scenario,
+                  double wall_seconds, int threads, const StepProfile& profile) {
+  const SiloResults& r = scenario.results();
+  const SiloLayout& layout = scenario.layout();
+  const StaticState& st = r.static_state;
+  json j;
+  j["case"] = def.name;
+  j["threads"] = threads;
+  j["time_step"] = world.settings.dt;
+  j["critical_time_step"] = world.critical_dt;
+  j["critical_time_step_limited_by"] = world.critical_dt_limit;
+  j["steps"] = world.step_count;
+  j["simulated_time"] = world.time;
+  j["wall_clock_seconds"] = wall_seconds;
+  j["steps_per_second"] =
+      wall_seconds > 0 ? static_cast<double>(world.step_count) / wall_seconds : 0.0;
+  j["pair_list_rebuilds"] = profile.rebuilds;
+  json stages;
+  for (int s = 0; s < static_cast<int>(Stage::count); ++s)
+    stages[stage_name(static_cast<Stage>(s))] = profile.seconds[static_cast<std::size_t>(s)];
+  j["stage_seconds"] = stages;
+  j["outlet_width"] = def.silo->outlet_width;
+  j["outlet_y"] = layout.outlet_y;
+
+  json counts = json::object();
+  std::uint64_t filled_total = 0;
+  double filled_mass = 0.0;
+  for (std::size_t t = 0; t < r.template_names.size(); ++t) {
+    counts[r.template_names[t]] = {{"count", r.filled_count[t]},
+                                   {"mass", r.filled_mass[t]},
+                                   {"label", world.templates[t].label}};
+    filled_total += r.filled_count[t];
+    filled_mass += r.filled_mass[t];
+  }
+  j["filled"] = {{"per_template", counts}, {"count", filled_total}, {"mass", filled_mass}};
+  j["fill_end_time"] = r.fill_end_time;
+  j["settle_end_time"] = r.settle_end_time;
+  j["settle_converged"] = r.settle_converged;
+
+  json circles = json::array();
+  for (const CircleMeasurement& c : st.circles)
+    circles.push_back(
+        {{"centre", {c.centre_x, c.centre_y}},
+         {"radius", c.radius},
+         {"bodies", c.bodies},
+         {"porosity_2d", c.porosity_2d},
+         {"porosity_3d", porosity_3d_from_2d(c.porosity_2d, def.output.relative_compaction)},
+         {"coordination", c.coordination},
+         {"coordination_without_rattlers", c.coordination_without_rattlers},
+         {"rattlers", c.rattlers}});
+  json static_state = {{"time", st.time},
+                       {"storage_height", st.storage_height},
+                       {"bodies_total", st.bodies_total},
+                       {"bodies_in_silo", st.bodies_in_silo},
+                       {"circles", circles},
+                       {"porosity_2d", st.mean_porosity_2d},
+                       {"porosity_3d", st.mean_porosity_3d},
+                       {"relative_compaction", def.output.relative_compaction},
+                       {"coordination", st.mean_coordination},
+                       {"coordination_without_rattlers", st.mean_coordination_without_rattlers},
+                       {"coordination_global", st.global_coordination},
+                       {"contacts",
+                        {{"total", st.contacts.total()},
+                         {"particle_particle", st.contacts.particle_particle},
+                         {"particle_wall", st.contacts.particle_wall},
+                         {"body_pairs", st.contacts.body_pairs}}},
+                       {"bulk_density", st.bulk_density}};
+  j["static"] = static_state;
+
+  // Static profile and Janssen's curve for a slot with the measured bulk density and a fitted K.
+  const int sections = static_cast<int>(layout.left_sections.size());
+  std::vector<double> heights, depths, pressures;
+  for (int k = 1; k <= sections; ++k) {
+    const double h = layout.section_centre(k);
+    if (st.pressure_left.empty() || h > st.storage_height) continue;
+    heights.push_back(h);
+    depths.push_back(st.storage_height - h);
+    pressures.push_back(monitor(st.pressure_left, st.pressure_right, k));
+  }
+  const double mu_w = wall_friction_of(world, def);
+  const double gamma = st.bulk_density * std::abs(world.settings.gravity.y());
+  json janssen;
+  if (!depths.empty() && mu_w > 0.0) {
+    const double k_fit = fit_janssen_ratio(depths, pressures, gamma, layout.half_width, mu_w);
+    std::vector<double> curve_h, curve_p;
+    for (int i = 0; i <= 50; ++i) {
+      const double h = st.storage_height * i / 50.0;
+      curve_h.push_back(h);
+      curve_p.push_back(
+          janssen_pressure(st.storage_height - h, gamma, layout.half_width, mu_w, k_fit));
+    }
+    janssen = {{"K", k_fit},
+               {"unit_weight", gamma},
+               {"wall_friction", mu_w},
+               {"half_width", layout.half_width},
+               {"p_infinity", gamma * layout.half_width / mu_w},
+               {"height", curve_h},
+               {"pressure", curve_p}};
+  }
+  j["static_pressure"] = {
+      {"section_centre_height", heights}, {"pressure", pressures}, {"janssen", janssen}};
+
+  // Discharge.
+  const double open = r.discharge_start_time;
+  const double discharge_time = r.last_exit_time > open ? r.last_exit_time - open : 0.0;
+  const double initial = r.discharged_mass + r.residual_mass;
+  j["discharge_start_time"] = open;
+  j["discharge"] = {
+      {"discharge_time", discharge_time},
+      {"end_reason", r.discharge_end_reason},
+      {"time_to_95_percent", r.time_to_95_percent},
+      {"discharged_count", r.discharged_count},
+      {"discharged_mass", r.discharged_mass},
+      {"residual_count", r.residual_count},
+      {"residual_mass", r.residual_mass},
+      {"residual_mass_fraction", initial > 0 ? r.residual_mass / initial : 0.0},
+      {"lost_count", r.lost_count},
+      {"mean_flow_rate", discharge_time > 0 ? r.discharged_mass / discharge_time : 0.0}};
+
+  // Monitor points: static pressure and the peak during discharge.
+  json points = json::object();
+  std::vector<double> peak(static_cast<std::size_t>(sections), 0.0);
+  for (const PressureRow& row : r.pressure)
+    if (row.time > open)
+      for (int k = 1; k <= sections; ++k)
+        peak[static_cast<std::size_t>(k - 1)] =
+            std::max(peak[static_cast<std::size_t>(k - 1)], monitor(row.left, row.right, k));
+  for (int k = 1; k <= sections; ++k)
+    points[std::to_string(k)] = {
+        {"height", layout.section_centre(k)},
+        {"static",
+         st.pressure_left.empty() ? 0.0 : monitor(st.pressure_left, st.pressure_right, k)},
+        {"peak_discharge", peak[static_cast<std::size_t>(k - 1)]}};
+  j["monitor_points"] = points;
+  j["force_chain"] = {{"time_after_opening", def.output.force_chain_time},
+                      {"recorded", r.force_chain_recorded},
+                      {"contacts", r.contacts_at_force_chain_time.total()},
+                      {"particle_particle", r.contacts_at_force_chain_time.particle_particle},
+                      {"particle_wall", r.contacts_at_force_chain_time.particle_wall},
+                      {"bodies", r.bodies_at_force_chain_time}};
+  j["checks"] = {{"kinematic_warnings", r.kinematic_warnings},
+                 {"max_speed", r.max_speed_seen},
+                 {"lost_bodies", r.lost_count},
+                 {"overflow_contacts", world.conditions.overflow_contacts}};
+
+  // The paper's values beside ours.
+  const PaperValues& pv = def.paper;
+  json paper;
+  paper["storage_height"] = comparison(st.storage_height, pv.storage_height);
+  paper["discharge_time"] = comparison(discharge_time, pv.discharge_time);
+  paper["porosity_3d"] = comparison(st.mean_porosity_3d, pv.porosity_3d);
+  paper["coordination_number"] = comparison(st.mean_coordination, pv.coordination_number);
+  paper["contacts_at_force_chain_time"] = comparison(
+      static_cast<double>(r.contacts_at_force_chain_time.total()), pv.contacts_at_force_chain_time);
+  json peaks = json::object();
+  double eq34_test = 0.0, eq34_sim = 0.0;
+  int n_test = 0, n_sim = 0;
+  for (const auto& [k, value] : pv.peak_pressure_test) {
+    if (k < 1 || k > sections) continue;
+    const double ours = peak[static_cast<std::size_t>(k - 1)];
+    peaks[std::to_string(k)]["ours"] = ours;
+    peaks[std::to_string(k)]["test"] = value;
+    peaks[std::to_string(k)]["deviation_from_test"] = (ours - value) / value;
+    eq34_test += std::abs(ours - value) / value;
+    ++n_test;
+  }
+  for (const auto& [k, value] : pv.peak_pressure) {
+    if (k < 1 || k > sections) continue;
+    const double ours = peak[static_cast<std::size_t>(k - 1)];
+    peaks[std::to_string(k)]["ours"] = ours;
+    peaks[std::to_string(k)]["paper_simulation"] = value;
+    peaks[std::to_string(k)]["deviation_from_paper_simulation"] = (ours - value) / value;
+    eq34_sim += std::abs(ours - value) / value;
+    ++n_sim;
+  }
+  paper["peak_pressure"] = peaks;
+  paper["peak_pressure_points_note"] =
+      "Table 3's monitor points 1, 3, 5, 7 are taken as sections 1, 3, 5, 7 (0.1 m each, "
+      "numbered from the hopper transition up); each is the mean of the left and right walls.";
+  if (n_test) paper["eq34_error_vs_test"] = eq34_test / n_test;
+  if (n_sim) paper["eq34_error_vs_paper_simulation"] = eq34_sim / n_sim;
+  json raw;
+  for (const auto& [k, v] : pv.peak_pressure)
+    raw["peak_pressure"][std::to_string(k)] = v;
+  for (const auto& [k, v] : pv.peak_pressure_test)
+    raw["peak_pressure_test"][std::to_string(k)] = v;
+  paper["values"] = raw;
+  j["paper"] = paper;
+  return j;
+}
+
+std::string find_plot_script() {
+  for (const fs::path& p :
+       {fs::path(GRAINFLOW_SOURCE_DIR) / "io" / "plot.py", fs::path("io/plot.py")})
+    if (fs::exists(p)) return p.string();
+  return {};
+}
+
+// Snapshots for ParaView and pictures, written as the run passes their times.
+class Outputs {
+ public:
+  Outputs(const RunOptions& options, const CaseDef& def, fs::path out)
+      : options_(options),
+        def_(def),
+        out_(std::move(out)),
+        pvd_((out_ / "vtk" / "series.pvd").string()) {
+    fs::create_directories(out_ / "vtk");
+    if (options_.pictures) fs::create_directories(out_ / "pictures");
+  }
+
+  void snapshot(const World& world) {
+    const std::string stem = fmt::format("{:05}", index_++);
+    const bool binary = def_.output.vtk_binary;
+    write_particles_vtp(world, (out_ / "vtk" / ("particles_" + stem + ".vtp")).string(), binary);
+    write_contacts_vtp(world, (out_ / "vtk" / ("contacts_" + stem + ".vtp")).string(), binary);
+    std::vector<double> pressure(world.walls.size(), 0.0);
+    for (std::size_t w = 0; w < world.walls.size(); ++w)
+      if (world.walls.active[w]) pressure[w] = wall_normal_pressure(world, w);
+    write_walls_vtp(world, (out_ / "vtk" / ("walls_" + stem + ".vtp")).string(), binary, pressure);
+    pvd_.add(world.time, "particles_" + stem + ".vtp", 0);
+    pvd_.add(world.time, "contacts_" + stem + ".vtp", 1);
+    pvd_.add(world.time, "walls_" + stem + ".vtp", 2);
+    pvd_.write();
+  }
+
+  void picture(const World& world, const std::string& name, const std::string& title, ColorBy by,
+               bool force_chains = false) {
+    if (!options_.pictures) return;
+    PictureOptions po;
+    po.title = title;
+    po.width_px = 900;
+    const std::string path = (out_ / "pictures" / (name + ".png")).string();
+    if (force_chains)
+      draw_force_chains(world, path, po);
+    else
+      draw_pack(world, path, po, by);
+  }
+
+ private:
+  const RunOptions& options_;
+  const CaseDef& def_;
+  fs::path out_;
+  PvdCollection pvd_;
+  int index_ = 0;
+};
+
+int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLayout layout,
+             const fs::path& out) {
+  Progress progress(options.quiet);
+  const int threads = omp_get_max_threads();
+  progress.message(fmt::format(
+      "grainflow: case {} | {} threads | dt = {:.3g} s (critical {:.3g} s, set by the {}) | "
+      "outlet {:.4g} m | output {}",
+      def.name, threads, world.settings.dt, world.critical_dt, world.critical_dt_limit,
+      def.silo->outlet_width, out.string()));
+  SiloScenario scenario(world, def, layout);
+  Outputs outputs(options, def, out);
+  StepProfile profile;
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  double next_snapshot = def.output.snapshot_interval > 0 ? 0.0 : INFINITY;
+  // Discharge pictures coloured by speed at these times after the opening (s).
+  std::vector<double> speed_pictures = {1.0, 5.0, 10.0, 20.0};
+  std::size_t next_speed_picture = 0;
+  std::uint64_t last_steps = 0;
+  double last_wall = 0.0, rate = 0.0;
+  constexpr std::uint64_t kChunk = 200;
+
+  while (true) {
+    const Event event = scenario.advance(kChunk, &profile);
+    const double now = elapsed();
+    if (now - last_wall > 0.5) {
+      rate = static_cast<double>(world.step_count - last_steps) / (now - last_wall);
+      last_steps = world.step_count;
+      last_wall = now;
+    }
+    ProgressState ps;
+    ps.stage = phase_name(scenario.phase());
+    ps.time = world.time;
+    ps.stage_target = scenario.phase_target_time();
+    ps.bodies = world.bodies.size();
+    ps.steps_per_second = rate;
+    if (rate > 0) ps.eta_seconds = (ps.stage_target - world.time) / world.settings.dt / rate;
+    if (scenario.phase() == Phase::fill)
+      ps.detail = fmt::format("{}/{} in", scenario.bodies_inserted(), scenario.bodies_to_fill());
+    progress.update(ps);
+
+    if (world.time >= next_snapshot) {
+      outputs.snapshot(world);
+      next_snapshot += def.output.snapshot_interval;
+    }
+    const SiloResults& r = scenario.results();
+    if (scenario.phase() == Phase::discharge && next_speed_picture < speed_pictures.size() &&
+        world.time - r.discharge_start_time >= speed_pictures[next_speed_picture]) {
+      outputs.picture(world, fmt::format("discharge_{:02.0f}s", speed_pictures[next_speed_picture]),
+                      fmt::format("{}: t = {:.1f} s after opening, coloured by speed", def.name,
+                                  speed_pictures[next_speed_picture]),
+                      ColorBy::speed);
+      ++next_speed_picture;
+    }
+    if (event == Event::phase_changed) {
+      progress.message(fmt::format("  {} began at t = {:.3f} s ({} bodies, {:.0f} s wall-clock)",
+                                   phase_name(scenario.phase()), world.time, world.bodies.size(),
+                                   now));
+      if (scenario.phase() == Phase::discharge) {
+        const StaticState& st = r.static_state;
+        progress.message(fmt::format(
+            "  settled{}: storage height {:.4f} m, porosity 2D {:.4f} / 3D {:.4f}, coordination "
+            "{:.3f}, contacts {}",
+            r.settle_converged ? "" : " (settle.max_time reached before the rest criteria)",
+            st.storage_height, st.mean_porosity_2d, st.mean_porosity_3d, st.mean_coordination,
+            st.contacts.total()));
+        // The static state, as the paper's Fig. 9 (the outlet plate was just removed: the
+        // picture shows the pack as it stood on it).
+        outputs.picture(world, "static_pack", def.name + ": static pack after settling",
+                        ColorBy::kind);
+        outputs.snapshot(world);
+      }
+    } else if (event == Event::force_chain_time) {
+      outputs.picture(world, "force_chains",
+                      fmt::format("{}: force chains {:.1f} s after opening", def.name,
+                                  def.output.force_chain_time),
+                      ColorBy::kind, true);
+      outputs.snapshot(world);
+    } else if (event == Event::finished) {
+      break;
+    }
+  }
+  progress.finish();
+  const double wall_seconds = elapsed();
+  outputs.snapshot(world);
+  const SiloResults& r = scenario.results();
+  write_text_atomically(out / "pressure.csv", pressure_csv(r));
+  write_text_atomically(out / "discharge.csv", discharge_csv(r));
+  const json summary = make_summary(def, world, scenario, wall_seconds, threads, profile);
+  write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
+  progress.message(
+      fmt::format("  done: discharge time {:.2f} s ({}), residual {} bodies, {} steps in {:.1f} s "
+                  "({:.0f} steps/s)",
+                  summary["discharge"]["discharge_time"].get<double>(), r.discharge_end_reason,
+                  r.residual_count, world.step_count, wall_seconds,
+                  static_cast<double>(world.step_count) / wall_seconds));
+  if (options.plots && options.pictures) plot_run(out.string());
+  return 0;
+}
+
+int run_plain(const RunOptions& options, const CaseDef& def, World& world, const fs::path& out) {
+  Progress progress(options.quiet);
+  Outputs outputs(options, def, out);
+  StepProfile profile;
+  const auto steps =
+      static_cast<std::uint64_t>(std::ceil(def.plain_run->duration / world.settings.dt));
+  const auto start = std::chrono::steady_clock::now();
+  double next_snapshot = 0.0;
+  for (std::uint64_t done = 0; done < steps;) {
+    const std::uint64_t chunk = std::min<std::uint64_t>(200, steps - done);
+    advance(world, chunk, &profile);
+    done += chunk;
+    if (def.output.snapshot_interval > 0 && world.time >= next_snapshot) {
+      outputs.snapshot(world);
+      next_snapshot += def.output.snapshot_interval;
+    }
+    ProgressState ps;
+    ps.stage = "run";
+    ps.time = world.time;
+    ps.stage_target = def.plain_run->duration;
+    ps.bodies = world.bodies.size();
+    progress.update(ps);
+  }
+  progress.finish();
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  outputs.snapshot(world);
+  outputs.picture(world, "final", def.name, ColorBy::speed);
+  const Energies e = kinetic_energy(world);
+  json j = {{"case", def.name},
+            {"time_step", world.settings.dt},
+            {"critical_time_step", world.critical_dt},
+            {"steps", world.step_count},
+            {"simulated_time", world.time},
+            {"wall_clock_seconds", wall},
+            {"bodies", world.bodies.size()},
+            {"kinetic_energy", e.total()},
+            {"contacts", count_contacts(world).total()}};
+  write_text_atomically(out / "summary.json", j.dump(2) + "\n");
+  return 0;
+}
+
+}  // namespace
+
+int plot_run(const std::string& out_dir) {
+  const std::string script = find_plot_script();
+  if (script.empty()) {
+    std::fprintf(stderr, "grainflow: io/plot.py not found; plots skipped\n");
+    return 1;
+  }
+  const std::string command = fmt::format("/usr/bin/python3 '{}' '{}'", script, out_dir);
+  const int status = std::system(command.c_str());
+  if (status != 0) {
+    std::fprintf(stderr,
+                 "grainflow: plotting failed (%s); install python3-matplotlib and rerun "
+                 "`grainflow plot %s`\n",
+                 command.c_str(), out_dir.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+int run_case(const RunOptions& options) {
+  CaseDef def;
+  try {
+    def = load_case(options.case_path);
+  } catch (const DefinitionError& e) {
+    std::fprintf(stderr, "%s: %s\n", options.case_path.c_str(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grainflow: %s\n", e.what());
+    return 2;
+  }
+  if (options.threads > 0) omp_set_num_threads(options.threads);
+  SiloLayout layout;
+  World world;
+  try {
+    world = build_case_world(def, &layout);
+  } catch (const DefinitionError& e) {
+    std::fprintf(stderr, "%s: %s\n", options.case_path.c_str(), e.what());
+    return 2;
+  }
+  const fs::path out =
+      options.out_dir.empty() ? fs::path("runs") / def.name : fs::path(options.out_dir);
+  try {
+    fs::create_directories(out);
+    if (def.silo) return run_silo(options, def, world, layout, out);
+    return run_plain(options, def, world, out);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "\ngrainflow: run failed: %s\n", e.what());
+    return 1;
+  }
+}
+
+int check_case(const std::string& case_path) {
+  CaseDef def;
+  SiloLayout layout;
+  World world;
+  try {
+    def = load_case(case_path);
+    world = build_case_world(def, &layout);
+  } catch (const DefinitionError& e) {
+    std::fprintf(stderr, "%s: %s\n", case_path.c_str(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grainflow: %s\n", e.what());
+    return 2;
+  }
+  std::printf("case %s: valid\n", def.name.c_str());
+  std::printf("templates:\n");
+  for (std::size_t t = 0; t < world.templates.size(); ++t) {
+    const Template& tp = world.templates[t];
+    std::uint64_t count = 0;
+    for (const GenerationDef& g : def.generation)
+      if (g.template_name == tp.name) count += static_cast<std::uint64_t>(g.count);
+    for (const BodyDef& b : def.bodies)
+      if (b.template_name == tp.name) ++count;
+    std::printf(
+        "  %-10s %-6s material %-8s bodies %7llu  pebbles/body %zu (total %llu)\n"
+        "             area %.6g m^2 (%.4g mm^2)  mass %.6g kg/m  inertia %.6g kg m^2/m  "
+        "bounding radius %.4g mm\n",
+        tp.name.c_str(), tp.label.c_str(), world.materials.materials[tp.material].name.c_str(),
+        static_cast<unsigned long long>(count), tp.pebble_count(),
+        static_cast<unsigned long long>(count * tp.pebble_count()), tp.area, tp.area * 1e6, tp.mass,
+        tp.inertia, tp.bounding_radius * 1e3);
+  }
+  std::printf("contacts (kn, ks in N/m, friction):\n");
+  const std::size_t m = world.materials.count();
+  for (std::size_t a = 0; a < world.templates.size(); ++a)
+    for (std::size_t b = a; b < world.templates.size(); ++b) {
+      const PairParams& p = world.materials.pairs[world.materials.index(
+          world.templates[a].material, world.templates[b].material)];
+      std::printf("  %s - %s: kn %.4g  ks %.4g  friction %.3g\n", world.templates[a].name.c_str(),
+                  world.templates[b].name.c_str(), p.normal_stiffness, p.shear_stiffness,
+                  p.case_friction);
+    }
+  std::vector<bool> seen(m, false);
+  for (std::size_t w = 0; w < world.walls.size(); ++w) {
+    const std::uint16_t wm = world.walls.material[w];
+    if (seen[wm]) continue;
+    seen[wm] = true;
+    for (const Template& tp : world.templates) {
+      const PairParams& p = world.materials.wall_pairs[world.materials.index(tp.material, wm)];
+      std::printf("  %s - wall (%s): kn %.4g  ks %.4g  friction %.3g\n", tp.name.c_str(),
+                  world.materials.materials[wm].name.c_str(), p.normal_stiffness, p.shear_stiffness,
+                  p.case_friction);
+    }
+  }
+  // The stable step of each kind of contact, so a user sees which one sets the global step.
+  std::printf("time step:\n");
+  for (std::size_t a = 0; a < world.templates.size(); ++a) {
+    std::vector<Template> one = {world.templates[a]};
+    std::vector<std::uint16_t> wall_materials;
+    for (std::size_t w = 0; w < world.walls.size(); ++w)
+      wall_materials.push_back(world.walls.material[w]);
+    const TimeStepEstimate e = estimate_critical_time_step(world.materials, one, wall_materials);
+    std::printf("  stable limit for %-10s alone: %.4g s (%s)\n", world.templates[a].name.c_str(),
+                e.critical, e.limiting.c_str());
+  }
+  std::printf("  critical %.4g s (set by the %s), chosen %.4g s (%.3g x critical)\n",
+              world.critical_dt, world.critical_dt_limit.c_str(), world.settings.dt,
+              world.settings.dt / world.critical_dt);
+  std::printf("  skin %.4g mm, walls %zu\n", world.settings.skin * 1e3, world.walls.size());
+  if (def.silo)
+    std::printf(
+        "silo: half-width %.4g m, cylinder %.4g m, outlet %.4g m at y = %.4g m, %zu "
+        "sections a side of %.4g m\n",
+        layout.half_width, layout.cylinder_height, def.silo->outlet_width, layout.outlet_y,
+        layout.left_sections.size(), layout.section_length);
+  return 0;
+}
+
+}  // namespace gf
