@@ -9,10 +9,14 @@
 //     (Eq. 5-6, 9, 12, 17), so dv_n = dv_c . n > 0 when the two approach;
 //   - in 2D omega x r = omega (-r_y, r_x).
 // The paper writes the same quantity with ellipse angles alpha, beta (Eq. 7-8, 10-11, 18-19); the
-// projection of omega x r on n and t is the general form of those terms. Two printed forms are
-// not general: Eq. 19 drops the wall's rotation term omega_b x r_w, and Eq. 33 writes the
-// translational velocity v where the angular velocity omega belongs (theta += omega dt). grainflow
-// uses the physically correct forms; tests/test_kinematics.cpp checks both against hand values.
+// projection of omega x r on n and t is the general form of those terms, with alpha the signed
+// angle measured counter-clockwise from r to n: (omega x r) . n = omega |r| sin(alpha). Several
+// printed forms are not general: Eq. 12/14 use one lever r for both disks (right only for equal
+// radii); Eq. 18 flips the signs of both rotation terms relative to Eq. 17 and Eq. 20 that of the
+// wall term; Eq. 19 and 21 drop the wall's rotation term omega_b x r_w; Eq. 33 writes the
+// translational velocity v where the angular velocity omega belongs (theta += omega dt).
+// grainflow uses the general form throughout; tests/test_kinematics.cpp checks it against hand
+// values and shows where the printed forms differ. n must be a unit vector.
 #pragma once
 
 #include <Eigen/Core>
