@@ -47,6 +47,7 @@ struct BroadphaseScratch {
   std::vector<double> canonical_shear, canonical_wall_shear;
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
   std::vector<std::uint16_t> canonical_wall;
+  std::vector<double> thread_forces;  // per_thread force strategy
 };
 
 }  // namespace gf

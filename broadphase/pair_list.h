@@ -41,6 +41,14 @@ struct PairList {
   // the parallel loop in a fixed order.
   std::vector<double> wall_force_x, wall_force_y, wall_point_x, wall_point_y;
 
+  // Per-contact results for the gather strategy: the force on side a (N/m) and the torque on
+  // each side's body (N m/m); a wall contact's force on its pebble is -wall_force.
+  std::vector<double> contact_force_x, contact_force_y, contact_torque_a, contact_torque_b;
+  std::vector<double> wall_contact_torque;
+  // Per body, its contacts for the gather: entry 2k (side a of pair k), 2k+1 (side b), or
+  // 2P + j (wall pair j), in increasing order; body b's run is [body_start[b], body_start[b+1]).
+  std::vector<std::uint32_t> body_start, body_entries;
+
   // Colour ranges, color_count + 1 entries each; the last colour is the serial overflow.
   std::vector<std::uint32_t> pair_color_begin, wall_color_begin;
   int color_count = 0;  // including the overflow colour

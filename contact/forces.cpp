@@ -1,5 +1,8 @@
 #include "contact/forces.h"
 
+#include <omp.h>
+
+#include <algorithm>
 #include <cmath>
 
 #include "contact/kinematics.h"
@@ -37,9 +40,15 @@ ForceView make_view(World& w) {
           w.settings.dt};
 }
 
-// One pebble-pebble candidate k of the pair list.
+// The force of one contact, on side a (N/m), and the torques on both bodies (N m/m).
+struct ContactForce {
+  double fx = 0.0, fy = 0.0, torque_a = 0.0, torque_b = 0.0;
+  bool touching = false;
+};
+
+// One pebble-pebble candidate k: geometry, kinematics, the linear law; updates its history.
 template <bool Viscous>
-inline void pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
+inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
   const std::uint32_t a = pl.pebble_a[k], b = pl.pebble_b[k];
   const double dx = v.px[b] - v.px[a], dy = v.py[b] - v.py[a];
   const double radius_sum = v.radius[a] + v.radius[b];
@@ -48,7 +57,7 @@ inline void pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
     pl.shear[k] = 0.0;
     pl.normal_force[k] = 0.0;
     pl.sliding[k] = 0;
-    return;
+    return {};
   }
   const std::uint32_t body_a = pl.body_a[k], body_b = pl.body_b[k];
   const double distance = std::sqrt(distance2);
@@ -61,32 +70,32 @@ inline void pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
   const double cx = v.px[a] + nx * to_contact, cy = v.py[a] + ny * to_contact;
   const contact::Vec2 lever_a{cx - v.bx[body_a], cy - v.by[body_a]};
   const contact::Vec2 lever_b{cx - v.bx[body_b], cy - v.by[body_b]};
-  const contact::Vec2 normal{nx, ny};
-  const contact::RelativeVelocity rv =
-      contact::relative_velocity({v.bvx[body_a], v.bvy[body_a]}, v.bomega[body_a], lever_a,
-                                 {v.bvx[body_b], v.bvy[body_b]}, v.bomega[body_b], lever_b, normal);
+  const contact::RelativeVelocity rv = contact::relative_velocity(
+      {v.bvx[body_a], v.bvy[body_a]}, v.bomega[body_a], lever_a, {v.bvx[body_b], v.bvy[body_b]},
+      v.bomega[body_b], lever_b, {nx, ny});
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (v.inv_mass[body_a] + v.inv_mass[body_b]);
-  const contact::LinearContactForce f =
-      contact::linear_contact<Viscous>(v.pair_params[pl.params[k]], overlap, rv.normal,
-                                       rv.tangential, pl.shear[k], v.dt, effective_mass);
+  const contact::LinearContactForce f = contact::linear_contact<Viscous>(
+      v.pair_params[pl.params[k]], overlap, rv.normal, rv.tangential, pl.shear[k], v.dt,
+      effective_mass);
   pl.shear[k] = f.shear_spring;
   pl.normal_force[k] = f.normal;
   pl.sliding[k] = f.sliding;
-  // Force on a: pushed back along -n, shear along t = (-ny, nx).
-  const double force_x = -f.normal * nx - f.shear * ny;
-  const double force_y = -f.normal * ny + f.shear * nx;
-  v.fx[body_a] += force_x;
-  v.fy[body_a] += force_y;
-  v.torque[body_a] += lever_a.x() * force_y - lever_a.y() * force_x;
-  v.fx[body_b] -= force_x;
-  v.fy[body_b] -= force_y;
-  v.torque[body_b] -= lever_b.x() * force_y - lever_b.y() * force_x;
+  // Force on a: pushed back along -n, shear along t = (-ny, nx); b gets the opposite.
+  ContactForce out;
+  out.fx = -f.normal * nx - f.shear * ny;
+  out.fy = -f.normal * ny + f.shear * nx;
+  out.torque_a = lever_a.x() * out.fy - lever_a.y() * out.fx;
+  out.torque_b = -(lever_b.x() * out.fy - lever_b.y() * out.fx);
+  out.touching = true;
+  return out;
 }
 
 // One pebble-wall candidate k. The wall is side b; its point velocity is v_w + omega_w x r_w.
+// Stores the force the wall receives and the contact point for the per-wall sums.
 template <bool Viscous>
-inline void wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl, std::size_t k) {
+inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl,
+                                    std::size_t k) {
   const std::uint32_t a = pl.wall_pebble[k];
   const std::uint16_t wall = pl.wall_index[k];
   const double ex = walls.x1[wall] - walls.x0[wall], ey = walls.y1[wall] - walls.y0[wall];
@@ -105,7 +114,7 @@ inline void wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl
     pl.wall_sliding[k] = 0;
     pl.wall_force_x[k] = 0.0;
     pl.wall_force_y[k] = 0.0;
-    return;
+    return {};
   }
   const std::uint32_t body = pl.wall_body[k];
   const double distance = std::sqrt(distance2);
@@ -128,23 +137,45 @@ inline void wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl
       walls.omega[wall], lever_wall, {nx, ny});
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / v.inv_mass[body];
-  const contact::LinearContactForce f =
-      contact::linear_contact<Viscous>(v.wall_params[pl.wall_params[k]], overlap, rv.normal,
-                                       rv.tangential, pl.wall_shear[k], v.dt, effective_mass);
+  const contact::LinearContactForce f = contact::linear_contact<Viscous>(
+      v.wall_params[pl.wall_params[k]], overlap, rv.normal, rv.tangential, pl.wall_shear[k], v.dt,
+      effective_mass);
   pl.wall_shear[k] = f.shear_spring;
   pl.wall_normal_force[k] = f.normal;
   pl.wall_sliding[k] = f.sliding;
-  const double force_x = -f.normal * nx - f.shear * ny;
-  const double force_y = -f.normal * ny + f.shear * nx;
-  v.fx[body] += force_x;
-  v.fy[body] += force_y;
-  v.torque[body] += lever_a.x() * force_y - lever_a.y() * force_x;
-  pl.wall_force_x[k] = -force_x;
-  pl.wall_force_y[k] = -force_y;
+  ContactForce out;
+  out.fx = -f.normal * nx - f.shear * ny;
+  out.fy = -f.normal * ny + f.shear * nx;
+  out.torque_a = lever_a.x() * out.fy - lever_a.y() * out.fx;
+  out.touching = true;
+  pl.wall_force_x[k] = -out.fx;
+  pl.wall_force_y[k] = -out.fy;
   pl.wall_point_x[k] = cx;
   pl.wall_point_y[k] = cy;
+  return out;
 }
 
+inline void add_pair(const ForceView& v, const PairList& pl, std::size_t k, const ContactForce& f) {
+  if (!f.touching) return;
+  const std::uint32_t a = pl.body_a[k], b = pl.body_b[k];
+  v.fx[a] += f.fx;
+  v.fy[a] += f.fy;
+  v.torque[a] += f.torque_a;
+  v.fx[b] -= f.fx;
+  v.fy[b] -= f.fy;
+  v.torque[b] += f.torque_b;
+}
+
+inline void add_wall(const ForceView& v, const PairList& pl, std::size_t k, const ContactForce& f) {
+  if (!f.touching) return;
+  const std::uint32_t a = pl.wall_body[k];
+  v.fx[a] += f.fx;
+  v.fy[a] += f.fy;
+  v.torque[a] += f.torque_a;
+}
+
+// Colour by colour; within a colour no body appears twice, so the adds need no atomics. The
+// order of the adds into one body is fixed by the colours: bitwise the same at any thread count.
 template <bool Viscous>
 void colored_forces(World& world) {
   const ForceView view = make_view(world);
@@ -161,33 +192,223 @@ void colored_forces(World& world) {
       // Pebble and wall contacts of one colour share the body marks, so both loops may run
       // at once; the barrier after the second ends the colour.
 #pragma omp for schedule(static) nowait
-      for (std::ptrdiff_t k = pair_begin; k < pair_end; ++k)
-        pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
+      for (std::ptrdiff_t k = pair_begin; k < pair_end; ++k) {
+        const auto kk = static_cast<std::size_t>(k);
+        add_pair(view, pl, kk, pebble_pair_force<Viscous>(view, pl, kk));
+      }
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t k = wall_begin; k < wall_end; ++k)
-        wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k));
+      for (std::ptrdiff_t k = wall_begin; k < wall_end; ++k) {
+        const auto kk = static_cast<std::size_t>(k);
+        add_wall(view, pl, kk, wall_pair_force<Viscous>(view, walls, pl, kk));
+      }
     }
 #pragma omp single
     {
       const int overflow = pl.color_count - 1;
       for (std::size_t k = pl.pair_color_begin[overflow]; k < pl.pair_color_begin[overflow + 1];
            ++k)
-        pebble_pair_force<Viscous>(view, pl, k);
+        add_pair(view, pl, k, pebble_pair_force<Viscous>(view, pl, k));
       for (std::size_t k = pl.wall_color_begin[overflow]; k < pl.wall_color_begin[overflow + 1];
            ++k)
-        wall_pair_force<Viscous>(view, walls, pl, k);
+        add_wall(view, pl, k, wall_pair_force<Viscous>(view, walls, pl, k));
+    }
+  }
+}
+
+// Each contact stores its result; each body then sums its own contacts in the order of its list.
+// Two parallel loops and no colours: the summation order per body is fixed, so the bits are
+// the same at any thread count.
+template <bool Viscous>
+void gathered_forces(World& world) {
+  const ForceView view = make_view(world);
+  PairList& pl = world.pairs;
+  const Walls& walls = world.walls;
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
+  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+  double* cfx = pl.contact_force_x.data();
+  double* cfy = pl.contact_force_y.data();
+  double* cta = pl.contact_torque_a.data();
+  double* ctb = pl.contact_torque_b.data();
+  double* wt = pl.wall_contact_torque.data();
+  const std::uint32_t* start = pl.body_start.data();
+  const std::uint32_t* entries = pl.body_entries.data();
+  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+#pragma omp parallel
+  {
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
+      const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
+      cfx[k] = f.fx;
+      cfy[k] = f.fy;
+      cta[k] = f.torque_a;
+      ctb[k] = f.torque_b;
+    }
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k)
+      wt[k] = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k)).torque_a;
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t b = 0; b < bodies; ++b) {
+      double fx = 0.0, fy = 0.0, torque = 0.0;
+      for (std::uint32_t e = start[b]; e < start[b + 1]; ++e) {
+        const std::uint32_t entry = entries[e];
+        if (entry >= wall_base) {
+          const std::uint32_t j = entry - wall_base;
+          fx -= pl.wall_force_x[j];
+          fy -= pl.wall_force_y[j];
+          torque += wt[j];
+        } else {
+          const std::uint32_t k = entry >> 1;
+          if (entry & 1u) {
+            fx -= cfx[k];
+            fy -= cfy[k];
+            torque += ctb[k];
+          } else {
+            fx += cfx[k];
+            fy += cfy[k];
+            torque += cta[k];
+          }
+        }
+      }
+      view.fx[b] += fx;
+      view.fy[b] += fy;
+      view.torque[b] += torque;
+    }
+  }
+}
+
+// For comparison only: atomic adds (the order of adds into a body varies from run to run).
+template <bool Viscous>
+void atomic_forces(World& world) {
+  const ForceView view = make_view(world);
+  PairList& pl = world.pairs;
+  const Walls& walls = world.walls;
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
+  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
+#pragma omp parallel
+  {
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
+      const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
+      if (!f.touching) continue;
+      const std::uint32_t a = pl.body_a[k], b = pl.body_b[k];
+#pragma omp atomic
+      view.fx[a] += f.fx;
+#pragma omp atomic
+      view.fy[a] += f.fy;
+#pragma omp atomic
+      view.torque[a] += f.torque_a;
+#pragma omp atomic
+      view.fx[b] -= f.fx;
+#pragma omp atomic
+      view.fy[b] -= f.fy;
+#pragma omp atomic
+      view.torque[b] += f.torque_b;
+    }
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k) {
+      const ContactForce f =
+          wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k));
+      if (!f.touching) continue;
+      const std::uint32_t a = pl.wall_body[k];
+#pragma omp atomic
+      view.fx[a] += f.fx;
+#pragma omp atomic
+      view.fy[a] += f.fy;
+#pragma omp atomic
+      view.torque[a] += f.torque_a;
+    }
+  }
+}
+
+// For comparison only: each thread adds into its own copy of the force arrays, then the copies
+// are summed in thread order (deterministic for a given thread count, not across counts).
+template <bool Viscous>
+void per_thread_forces(World& world) {
+  const ForceView view = make_view(world);
+  PairList& pl = world.pairs;
+  const Walls& walls = world.walls;
+  const std::size_t bodies = world.bodies.size();
+  const int threads = omp_get_max_threads();
+  std::vector<double>& buffer = world.scratch.thread_forces;
+  buffer.assign(static_cast<std::size_t>(threads) * bodies * 3, 0.0);
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
+  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
+#pragma omp parallel num_threads(threads)
+  {
+    double* mine = buffer.data() + static_cast<std::size_t>(omp_get_thread_num()) * bodies * 3;
+    ForceView local = view;
+    local.fx = mine;
+    local.fy = mine + bodies;
+    local.torque = mine + 2 * bodies;
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      add_pair(local, pl, kk, pebble_pair_force<Viscous>(view, pl, kk));
+    }
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      add_wall(local, pl, kk, wall_pair_force<Viscous>(view, walls, pl, kk));
+    }
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t b = 0; b < static_cast<std::ptrdiff_t>(bodies); ++b) {
+      for (int t = 0; t < threads; ++t) {
+        const double* theirs = buffer.data() + static_cast<std::size_t>(t) * bodies * 3;
+        view.fx[b] += theirs[b];
+        view.fy[b] += theirs[bodies + static_cast<std::size_t>(b)];
+        view.torque[b] += theirs[2 * bodies + static_cast<std::size_t>(b)];
+      }
     }
   }
 }
 
 }  // namespace
 
+void prepare_force_accumulation(World& world) {
+  PairList& pl = world.pairs;
+  if (world.settings.force_strategy != ForceStrategy::gather) return;
+  const std::size_t pairs = pl.pair_count(), wall_pairs = pl.wall_pair_count();
+  pl.contact_force_x.assign(pairs, 0.0);
+  pl.contact_force_y.assign(pairs, 0.0);
+  pl.contact_torque_a.assign(pairs, 0.0);
+  pl.contact_torque_b.assign(pairs, 0.0);
+  pl.wall_contact_torque.assign(wall_pairs, 0.0);
+  // Counting sort of the contact sides by body; entries come out in increasing order per body.
+  const std::size_t bodies = world.bodies.size();
+  pl.body_start.assign(bodies + 1, 0);
+  for (std::size_t k = 0; k < pairs; ++k) {
+    ++pl.body_start[pl.body_a[k] + 1];
+    ++pl.body_start[pl.body_b[k] + 1];
+  }
+  for (std::size_t k = 0; k < wall_pairs; ++k) ++pl.body_start[pl.wall_body[k] + 1];
+  for (std::size_t b = 1; b <= bodies; ++b) pl.body_start[b] += pl.body_start[b - 1];
+  pl.body_entries.resize(pl.body_start[bodies]);
+  std::vector<std::uint32_t>& cursor = world.scratch.color_fill;
+  cursor.assign(pl.body_start.begin(), pl.body_start.end() - 1);
+  for (std::size_t k = 0; k < pairs; ++k) {
+    pl.body_entries[cursor[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
+    pl.body_entries[cursor[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
+  }
+  for (std::size_t k = 0; k < wall_pairs; ++k)
+    pl.body_entries[cursor[pl.wall_body[k]]++] = static_cast<std::uint32_t>(2 * pairs + k);
+}
+
 void compute_contact_forces(World& world) {
-  if (world.pairs.color_count > 0) {
-    if (world.settings.viscous)
-      colored_forces<true>(world);
-    else
-      colored_forces<false>(world);
+  const bool viscous = world.settings.viscous;
+  switch (world.settings.force_strategy) {
+    case ForceStrategy::colored:
+      if (world.pairs.color_count > 0) viscous ? colored_forces<true>(world) : colored_forces<false>(world);
+      break;
+    case ForceStrategy::gather:
+      viscous ? gathered_forces<true>(world) : gathered_forces<false>(world);
+      break;
+    case ForceStrategy::atomic:
+      viscous ? atomic_forces<true>(world) : atomic_forces<false>(world);
+      break;
+    case ForceStrategy::per_thread:
+      viscous ? per_thread_forces<true>(world) : per_thread_forces<false>(world);
+      break;
   }
   // Per-wall sums in the fixed order of the list (deterministic, and cheap: few wall contacts).
   Walls& walls = world.walls;

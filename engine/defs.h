@@ -87,6 +87,15 @@ enum class DampingMode : std::uint8_t {
   vector,         // F <- F (1 - alpha sign(F . v)) on the force vector
 };
 
+// How contact forces reach the bodies (contact/forces.cpp). All but atomic and per_thread give
+// the same bits at any thread count.
+enum class ForceStrategy : std::uint8_t {
+  colored,     // colour by colour, each contact adds to both bodies (no body twice in a colour)
+  gather,      // each contact stores its force; each body sums its own contacts in a fixed order
+  atomic,      // each contact adds to both bodies with atomic adds (order varies: not bitwise)
+  per_thread,  // per-thread force buffers summed at the end (grouping depends on thread count)
+};
+
 // Everything the engine needs to build a world; particles are added by the scenario.
 struct WorldDef {
   std::vector<MaterialDef> materials;
@@ -108,6 +117,7 @@ struct WorldDef {
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;
+  ForceStrategy force_strategy = ForceStrategy::gather;
 };
 
 // ----- Scenario (silo pipeline)

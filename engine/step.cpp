@@ -37,6 +37,7 @@ StepReport step(World& world, StepProfile* profile) {
           world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
         sort_bodies_spatially(world);  // keeps memory traffic local; history follows
       rebuild_pair_list(world);
+      prepare_force_accumulation(world);
       report.rebuilt = true;
       if (profile) ++profile->rebuilds;
     }

@@ -189,6 +189,7 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   if (!(s.domain_max.x() > s.domain_min.x() && s.domain_max.y() > s.domain_min.y()))
     throw DefinitionError("domain", "max must exceed min in x and y");
   s.sort_interval = def.sort_interval;
+  s.force_strategy = def.force_strategy;
 
   world.max_pebble_radius = 0.0;
   world.min_pebble_radius = std::numeric_limits<double>::infinity();

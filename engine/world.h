@@ -87,6 +87,7 @@ struct WorldSettings {
   double skin = 0.0;     // m
   Vec2 domain_min{-1, -1}, domain_max{1, 1};
   int sort_interval = 50;
+  ForceStrategy force_strategy = ForceStrategy::gather;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.

@@ -52,7 +52,13 @@ std::string join_index(const std::string& path, std::size_t i) {
 }
 
 std::string in_quotes(std::string_view s) {
-  return "\"" + std::string(s) + "\"";
+  // Built by appending: g++ 12 warns falsely (-Wrestrict) on "\"" + std::string(s).
+  std::string out;
+  out.reserve(s.size() + 2);
+  out += '"';
+  out += s;
+  out += '"';
+  return out;
 }
 
 template <class Range>
@@ -1008,7 +1014,7 @@ class CaseParser {
   void integration(const json& v) {
     const Obj in(v, "integration",
                  {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
-                  "sort_interval"});
+                  "sort_interval", "force_strategy"});
     WorldDef& w = c_.world;
     w.gravity = in.opt_vec("gravity", Dim::acceleration).value_or(w.gravity);
     w.damping_mode =
@@ -1025,6 +1031,12 @@ class CaseParser {
     w.skin = in.get("skin", Dim::length, w.skin, Check::non_negative);
     w.sort_interval = static_cast<int>(std::min<std::int64_t>(
         in.opt_int("sort_interval", 0).value_or(w.sort_interval), 1000000000));
+    w.force_strategy = in.choice("force_strategy",
+                                 {{"colored", ForceStrategy::colored},
+                                  {"gather", ForceStrategy::gather},
+                                  {"atomic", ForceStrategy::atomic},
+                                  {"per_thread", ForceStrategy::per_thread}},
+                                 w.force_strategy);
   }
 
   void domain(const Obj& root) {
