@@ -159,14 +159,22 @@ void SiloScenario::remove_escaped() {
 void SiloScenario::fill_step_hook() {
   const Pebbles& p = world_.pebbles;
   const Bodies& b = world_.bodies;
-  // The surface of the slow part of the pack; the inlet band sits a drop height above it.
+  // The surface of the pack: the highest pebble top among bodies that touch something and move
+  // slowly (a fresh batch touches nothing yet). The inlet band sits a drop height above it.
+  std::vector<std::uint8_t>& touching = remove_flag_;
+  touching.assign(b.size(), 0);
+  const PairList& pl = world_.pairs;
+  for (std::size_t k = 0; k < pl.pair_count(); ++k)
+    if (pl.normal_force[k] > 0.0) touching[pl.body_a[k]] = touching[pl.body_b[k]] = 1;
+  for (std::size_t k = 0; k < pl.wall_pair_count(); ++k)
+    if (pl.wall_normal_force[k] > 0.0) touching[pl.wall_body[k]] = 1;
   double slow_top = layout_.outlet_y, highest = -std::numeric_limits<double>::infinity();
   for (std::size_t k = 0; k < p.size(); ++k) {
     const double top = p.y[k] + p.radius[k];
     highest = std::max(highest, top);
     const std::uint32_t owner = p.body[k];
     const double speed2 = b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner];
-    if (speed2 < 0.25 * 0.25) slow_top = std::max(slow_top, top);
+    if (touching[owner] && speed2 < 0.25 * 0.25) slow_top = std::max(slow_top, top);
   }
   const bool all_in = inserted_ == total_to_fill_;
   if (all_in) {

@@ -44,15 +44,16 @@ void gather_all(std::span<const std::uint32_t> source, std::vector<T>& first, Re
   if constexpr (sizeof...(rest) > 0) gather_all(source, rest...);
 }
 
-// Carries the contact history over a change of pebble and body indices: old_to_new maps old
-// dense pebble indices to new ones (UINT32_MAX for removed pebbles). Only touching contacts
-// (non-zero shear) carry history; the list is left for the next rebuild to read.
+// Carries the pair list over a change of pebble and body indices: old_to_new maps old dense
+// pebble indices to new ones (UINT32_MAX for removed pebbles). Entries whose pebbles survive are
+// kept with their history and last forces, so the list still describes the contacts (for
+// measurements and output) until the next rebuild; the colours are stale until then.
 void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_new) {
   PairList& pl = world.pairs;
+  const Pebbles& p = world.pebbles;
   constexpr std::uint32_t kGone = UINT32_MAX;
   std::size_t kept = 0;
   for (std::size_t k = 0; k < pl.pair_count(); ++k) {
-    if (pl.shear[k] == 0.0) continue;
     const std::uint32_t a = pebble_old_to_new[pl.pebble_a[k]];
     const std::uint32_t b = pebble_old_to_new[pl.pebble_b[k]];
     if (a == kGone || b == kGone) continue;
@@ -60,38 +61,46 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
     // t = rot90(n) and the side the force acts on, so the scalar shear is unchanged.
     pl.pebble_a[kept] = std::min(a, b);
     pl.pebble_b[kept] = std::max(a, b);
+    pl.body_a[kept] = p.body[pl.pebble_a[kept]];
+    pl.body_b[kept] = p.body[pl.pebble_b[kept]];
+    pl.params[kept] = pl.params[k];
     pl.shear[kept] = pl.shear[k];
+    pl.normal_force[kept] = pl.normal_force[k];
+    pl.sliding[kept] = pl.sliding[k];
     ++kept;
   }
-  pl.pebble_a.resize(kept);
-  pl.pebble_b.resize(kept);
+  for (auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params}) v->resize(kept);
   pl.shear.resize(kept);
+  pl.normal_force.resize(kept);
+  pl.sliding.resize(kept);
   std::size_t kept_wall = 0;
   for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
-    if (pl.wall_shear[k] == 0.0) continue;
-    const std::uint32_t p = pebble_old_to_new[pl.wall_pebble[k]];
-    if (p == kGone) continue;
-    pl.wall_pebble[kept_wall] = p;
+    const std::uint32_t a = pebble_old_to_new[pl.wall_pebble[k]];
+    if (a == kGone) continue;
+    pl.wall_pebble[kept_wall] = a;
+    pl.wall_body[kept_wall] = p.body[a];
     pl.wall_index[kept_wall] = pl.wall_index[k];
+    pl.wall_params[kept_wall] = pl.wall_params[k];
     pl.wall_shear[kept_wall] = pl.wall_shear[k];
+    pl.wall_normal_force[kept_wall] = pl.wall_normal_force[k];
+    pl.wall_sliding[kept_wall] = pl.wall_sliding[k];
+    pl.wall_force_x[kept_wall] = pl.wall_force_x[k];
+    pl.wall_force_y[kept_wall] = pl.wall_force_y[k];
+    pl.wall_point_x[kept_wall] = pl.wall_point_x[k];
+    pl.wall_point_y[kept_wall] = pl.wall_point_y[k];
     ++kept_wall;
   }
-  pl.wall_pebble.resize(kept_wall);
+  for (auto* v : {&pl.wall_pebble, &pl.wall_body, &pl.wall_params}) v->resize(kept_wall);
   pl.wall_index.resize(kept_wall);
-  pl.wall_shear.resize(kept_wall);
-  // Everything else in the list is stale until the rebuild.
-  pl.body_a.clear();
-  pl.body_b.clear();
-  pl.params.clear();
-  pl.normal_force.clear();
-  pl.sliding.clear();
-  pl.wall_body.clear();
-  pl.wall_params.clear();
-  pl.wall_normal_force.clear();
-  pl.wall_sliding.clear();
+  for (auto* v : {&pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x, &pl.wall_force_y,
+                  &pl.wall_point_x, &pl.wall_point_y})
+    v->resize(kept_wall);
+  pl.wall_sliding.resize(kept_wall);
   pl.pair_color_begin.clear();
   pl.wall_color_begin.clear();
   pl.color_count = 0;
+  pl.body_start.clear();
+  pl.body_entries.clear();
   world.rebuild_needed = true;
 }
 
