@@ -155,15 +155,17 @@ struct FillDef {
   double inlet_velocity = 0.0;  // m/s downward initial speed
   double friction = 0.0;        // inter-particle friction during the fill (paper: 0)
   double max_time = 60.0;       // s, the fill fails if not done by then
-  double settle_speed = 0.05;   // m/s: the fill ends when all are in and max speed is below it
+  // m/s: the fill ends when all are in and the mass-weighted rms speed, sqrt(2 KE / M), is below
+  // it (a mass-weighted measure, so that a few rattling dust disks do not hold the fill up).
+  double settle_speed = 0.05;
   std::uint64_t seed = 1;
 };
 
 struct SettleDef {
   // The pack is at rest when the kinetic energy per body is below this (J per body; per unit
-  // thickness) or the max speed below max_speed.
+  // thickness) and the mass-weighted rms speed sqrt(2 KE / M) below rms_speed.
   double kinetic_energy_per_body = 1e-7;  // J
-  double max_speed = 0.01;                // m/s
+  double rms_speed = 0.01;                // m/s
   double min_time = 0.2;                  // s
   double max_time = 20.0;                 // s
 };

@@ -73,6 +73,13 @@ double SiloScenario::next_uniform() {
   return static_cast<double>(splitmix64(rng_state_) >> 11) * 0x1.0p-53;
 }
 
+double SiloScenario::rms_speed() const {
+  const Energies e = kinetic_energy(world_);
+  double mass = 0.0;
+  for (double m : world_.bodies.mass) mass += m;
+  return mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0;
+}
+
 double SiloScenario::phase_target_time() const {
   switch (phase_) {
     case Phase::fill:
@@ -178,7 +185,7 @@ void SiloScenario::fill_step_hook() {
   }
   const bool all_in = inserted_ == total_to_fill_;
   if (all_in) {
-    if (last_max_speed_ < def_.fill.settle_speed) {
+    if (rms_speed() < def_.fill.settle_speed) {
       results_.fill_end_time = world_.time;
       restore_friction(world_);
       begin_phase(Phase::settle);

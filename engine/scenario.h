@@ -109,6 +109,7 @@ class SiloScenario {
   void remove_escaped();
   std::uint64_t bodies_in_silo(double* mass) const;
   double next_uniform();
+  double rms_speed() const;  // mass-weighted, sqrt(2 KE_translational / M), m/s
 
   World& world_;
   const CaseDef& def_;

@@ -276,6 +276,7 @@ std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double
     p.x_at_build.push_back(p.x.back());
     p.y_at_build.push_back(p.y.back());
     world.max_pebble_radius = std::max(world.max_pebble_radius, t.radius[k] * scale);
+    world.min_pebble_radius = std::min(world.min_pebble_radius, t.radius[k] * scale);
   }
   world.rebuild_needed = true;
   return index;

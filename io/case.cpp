@@ -991,11 +991,11 @@ class CaseParser {
 
   void settle(const json& v) {
     const Obj s(v, "stages.settle",
-                {"kinetic_energy_per_body", "max_speed", "min_time", "max_time"});
+                {"kinetic_energy_per_body", "rms_speed", "min_time", "max_time"});
     SettleDef& d = c_.settle;
     d.kinetic_energy_per_body =
         s.get("kinetic_energy_per_body", Dim::energy, d.kinetic_energy_per_body, Check::positive);
-    d.max_speed = s.get("max_speed", Dim::velocity, d.max_speed, Check::positive);
+    d.rms_speed = s.get("rms_speed", Dim::velocity, d.rms_speed, Check::positive);
     d.min_time = s.get("min_time", Dim::time, d.min_time, Check::non_negative);
     d.max_time = s.get("max_time", Dim::time, d.max_time, Check::positive);
     if (d.min_time > d.max_time) {
@@ -1060,7 +1060,8 @@ class CaseParser {
     const double hopper_depth =
         (s.half_width - 0.5 * s.outlet_width) * std::cos(angle) / std::sin(angle);
     w.domain_min = {-s.half_width - 0.05, -hopper_depth - s.delete_below - 0.05};
-    w.domain_max = {s.half_width + 0.05, s.cylinder_height + s.extra_wall_height + 0.3};
+    // Room above the walls for bodies thrown up during the fill (dust can be, at a few m/s).
+    w.domain_max = {s.half_width + 0.05, s.cylinder_height + s.extra_wall_height + 1.0};
   }
 
   void output(const json& v) {
