@@ -244,7 +244,7 @@ void SiloScenario::settle_check() {
   const Energies e = kinetic_energy(world_);
   const double per_body = world_.bodies.size() ? e.total() / world_.bodies.size() : 0.0;
   const bool at_rest =
-      per_body < def_.settle.kinetic_energy_per_body && last_max_speed_ < def_.settle.max_speed;
+      per_body < def_.settle.kinetic_energy_per_body && rms_speed() < def_.settle.rms_speed;
   if (elapsed < def_.settle.min_time) return;
   if (!at_rest && elapsed < def_.settle.max_time) return;
   results_.settle_converged = at_rest;
