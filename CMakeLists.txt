@@ -59,6 +59,9 @@ if(BUILD_TESTING)
   target_compile_definitions(grainflow_tests PRIVATE
     GRAINFLOW_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
     GRAINFLOW_BINARY="$<TARGET_FILE:grainflow>")
+  add_dependencies(grainflow_tests grainflow)  # the end-to-end tests run the binary
+  # Passive waiting: ctest runs tests side by side, and spinning OpenMP threads that outnumber
+  # the cores slow each other down by orders of magnitude.
   catch_discover_tests(grainflow_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
-    PROPERTIES TIMEOUT 600)
+    PROPERTIES TIMEOUT 900 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
 endif()

@@ -1,12 +1,473 @@
+// grainflow bench: steps per second on stored, deterministic start states.
+//
+// Each benchmark builds its start state from a case and a seed (the same bits every time), then
+// times `steps` steps from a copy of it for every (thread count, force strategy) pair, `repeat`
+// times, and reports the median with the spread. The states:
+//   ball      the paper's 23000 disks filled and settled in the silo (cases/paper_ball.json),
+//             outlet closed
+//   clump     24676 clumps + 2382 dust settled in the silo (cases/paper_clump.json)
+//   flow      the ball silo 2 s after the outlet opened (a moving pack whose contacts change)
+//   small     the README's default case, settled (cases/small_ball.json), quick
+//   scaleN    a pack of N disks (N = 4k, 16k, 64k, 256k, 1M) on a jittered triangular lattice in
+//             a flat box at the silo pack's density, under gravity
+//   CASE.json any silo case, settled
+// Silo states take a fill and a settle to make; they are cached in bench/packs/ (binary world
+// states, checked against the case file) so later runs start at once.
 #include "bench/bench.h"
 
+#include <omp.h>
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fmt/format.h>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <numeric>
+
+#include "engine/measure.h"
+#include "engine/scenario.h"
+#include "io/case.h"
+
+#ifndef GRAINFLOW_SOURCE_DIR
+#define GRAINFLOW_SOURCE_DIR "."
+#endif
 
 namespace gf {
 
-int bench_main(const std::vector<std::string>&) {
-  std::fprintf(stderr, "grainflow bench: not built yet\n");
-  return 1;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* kBenchUsage = R"(usage: grainflow bench [NAME|CASE.json ...] [options]
+
+benchmarks (default: ball flow clump):
+  ball      paper's 23000 disks settled in the silo (outlet closed)
+  clump     24676 clumps + 2382 dust settled in the silo
+  flow      the ball silo 2 s after the outlet opened
+  small     the README's default case, settled (quick)
+  scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
+  CASE.json a silo case of your own, settled
+
+options:
+  --steps N          steps timed per run (default 2000; scaling: 2e7 / bodies, at least 50)
+  --threads LIST     thread counts, e.g. 1,2 (default 1,2)
+  --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored)
+  --repeat K         runs per configuration; the median is reported (default 5)
+  --json FILE        also write the results as JSON
+  --packs DIR        where settled start states are cached (default bench/packs)
+)";
+
+const char* strategy_name(ForceStrategy s) {
+  switch (s) {
+    case ForceStrategy::colored: return "colored";
+    case ForceStrategy::gather: return "gather";
+    case ForceStrategy::atomic: return "atomic";
+    case ForceStrategy::per_thread: return "per_thread";
+  }
+  return "?";
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Bytes held by the world's arrays (capacity), an estimate of its memory.
+std::size_t world_bytes(const World& w) {
+  std::size_t total = 0;
+  auto add = [&](const auto& v) { total += v.capacity() * sizeof(v[0]); };
+  const Bodies& b = w.bodies;
+  for (const auto* v : {&b.x, &b.y, &b.angle, &b.cos_angle, &b.sin_angle, &b.vx, &b.vy, &b.omega,
+                        &b.fx, &b.fy, &b.torque, &b.inv_mass, &b.inv_inertia, &b.local_damping,
+                        &b.mass, &b.inertia})
+    add(*v);
+  add(b.first_pebble);
+  add(b.pebble_count);
+  add(b.template_id);
+  add(b.scale);
+  add(b.id);
+  const Pebbles& p = w.pebbles;
+  for (const auto* v : {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build,
+                        &p.y_at_build})
+    add(*v);
+  add(p.body);
+  add(p.material);
+  add(p.slot);
+  const PairList& pl = w.pairs;
+  for (const auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params,
+                        &pl.wall_pebble, &pl.wall_body, &pl.wall_params, &pl.body_start,
+                        &pl.body_entries})
+    add(*v);
+  for (const auto* v : {&pl.shear, &pl.normal_force, &pl.wall_shear, &pl.wall_normal_force,
+                        &pl.wall_force_x, &pl.wall_force_y, &pl.wall_point_x, &pl.wall_point_y,
+                        &pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a,
+                        &pl.contact_torque_b, &pl.wall_contact_torque})
+    add(*v);
+  add(w.grid.cell_start);
+  add(w.grid.cell_pebbles);
+  add(w.grid.pebble_cell);
+  add(w.grid.wall_start);
+  add(w.grid.cell_walls);
+  return total;
+}
+
+long peak_rss_kib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss;
+}
+
+// TODO(checkpoint): world-state files arrive with io/checkpoint; until then nothing is cached.
+World load_cached_state(const std::string& path, const std::string&) {
+  throw std::runtime_error("state caching not available yet: " + path);
+}
+void save_cached_state(const std::string&, const World&, const std::string&) {}
+
+// A silo case filled and settled (the scenario run until the outlet opens), outlet closed again;
+// with flow_seconds > 0, the discharge then runs that long.
+World settled_silo(const std::string& case_path, double flow_seconds, const fs::path& packs,
+                   const std::string& label) {
+  const std::string cache =
+      (packs / fmt::format("{}{}.state", label, flow_seconds > 0 ? "_flow" : "")).string();
+  if (fs::exists(cache)) {
+    try {
+      World w = load_cached_state(cache, case_path);
+      std::fprintf(stderr, "bench: %s: start state from %s\n", label.c_str(), cache.c_str());
+      return w;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "bench: %s: cached state refused (%s); making it again\n",
+                   label.c_str(), e.what());
+    }
+  }
+  const CaseDef def = load_case(case_path);
+  SiloLayout layout;
+  World world = build_case_world(def, &layout);
+  SiloScenario scenario(world, def, layout);
+  std::fprintf(stderr, "bench: %s: filling and settling %s (once; cached in %s)\n", label.c_str(),
+               case_path.c_str(), cache.c_str());
+  const auto start = std::chrono::steady_clock::now();
+  while (scenario.phase() == Phase::fill || scenario.phase() == Phase::settle)
+    scenario.advance(1000);
+  if (flow_seconds > 0) {
+    const double stop = world.time + flow_seconds;
+    while (world.time < stop && scenario.phase() == Phase::discharge) scenario.advance(100);
+  } else {
+    // Close the outlet again: the benchmark times a pack at rest.
+    world.walls.active[layout.outlet_plate] = 1;
+    update_wall_caps(world.walls);
+    world.grid.walls_valid = false;
+    world.rebuild_needed = true;
+  }
+  std::fprintf(stderr, "bench: %s: ready after %.0f s (t = %.2f s simulated, %zu bodies)\n",
+               label.c_str(),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+               world.time, world.bodies.size());
+  fs::create_directories(packs);
+  save_cached_state(cache, world, case_path);
+  return world;
+}
+
+// N disks of the paper's ball (r = 2.5 mm, Table 1/2) on a jittered triangular lattice, at the
+// density of the settled silo pack, in a flat box twice as wide as the pack is tall.
+World lattice_pack(std::size_t count) {
+  WorldDef def;
+  def.materials = {{"ball", 1000.0, 3.2e5, 1.6e5, 0.43, 0.05}, {"wall", 0.0, 3.2e6, 1.6e6, 0.62, 0.0}};
+  def.pairs = {{"ball", "wall", std::nullopt, std::nullopt, 0.62}};
+  def.templates = {{"ball", "ball", {{0.0, 0.0, 0.0025}}, "disk"}};
+  const double radius = 0.0025;
+  const double spacing = 2.0 * radius * 1.002;  // nearly touching: a pack, not a gas
+  const double row_height = spacing * std::sqrt(3.0) / 2.0;
+  const auto columns = static_cast<std::size_t>(std::ceil(std::sqrt(2.0 * count * row_height / spacing)));
+  const std::size_t rows = (count + columns - 1) / columns;
+  const double width = (columns + 1) * spacing, height = (rows + 1) * row_height;
+  auto wall = [](std::string name, std::array<double, 2> a, std::array<double, 2> b) {
+    WallDef w;
+    w.name = std::move(name);
+    w.start = a;
+    w.end = b;
+    w.material = "wall";
+    return w;
+  };
+  def.walls = {wall("floor", {0.0, 0.0}, {width, 0.0}), wall("left", {0.0, 0.0}, {0.0, height + 0.1}),
+               wall("right", {width, 0.0}, {width, height + 0.1})};
+  def.domain_min = {-0.05, -0.05};
+  def.domain_max = {width + 0.05, height + 0.2};
+  World world = build_world(def);
+  std::uint64_t state = 12345;
+  auto uniform = [&] {
+    std::uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return static_cast<double>((z ^ (z >> 31)) >> 11) * 0x1.0p-53;
+  };
+  std::size_t placed = 0;
+  for (std::size_t r = 0; r < rows && placed < count; ++r)
+    for (std::size_t c = 0; c < columns && placed < count; ++c, ++placed) {
+      const double x = spacing * (c + (r % 2 ? 1.0 : 0.5)) + 1e-4 * (uniform() - 0.5);
+      const double y = radius * 1.001 + r * row_height;
+      add_body(world, 0, x, y, 0.0);
+    }
+  // Let gravity load the contacts so the pack carries its weight like the silo's.
+  advance(world, 500);
+  return world;
+}
+
+struct Config {
+  int threads;
+  ForceStrategy strategy;
+};
+
+struct Result {
+  std::string bench;
+  int threads;
+  std::string strategy;
+  std::size_t bodies, pebbles;
+  std::uint64_t steps;
+  double steps_per_second, spread_low, spread_high;  // median and the min-max of the repeats
+  double ns_per_pebble_step;
+  std::array<double, 3> stage_fraction;  // broadphase, forces, integrate (of the timed total)
+  double other_fraction;
+  double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
+  double bytes_per_body;
+  long peak_rss_kib;
+};
+
+Result time_config(const std::string& name, const World& start, const Config& config,
+                   std::uint64_t steps, int repeat) {
+  omp_set_num_threads(config.threads);
+  std::vector<double> rates;
+  StepProfile total_profile;
+  double total_seconds = 0.0;
+  double contacts = 0.0, pairs = 0.0;
+  std::uint64_t rebuilds = 0;
+  std::size_t bytes = 0;
+  for (int r = 0; r < repeat; ++r) {
+    World world = start;  // the same start bits every time
+    world.settings.force_strategy = config.strategy;
+    world.rebuild_needed = true;
+    step(world);  // the first rebuild with this strategy, not timed
+    StepProfile profile;
+    const auto t0 = std::chrono::steady_clock::now();
+    advance(world, steps, &profile);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rates.push_back(static_cast<double>(steps) / seconds);
+    for (int s = 0; s < 3; ++s) total_profile.seconds[static_cast<std::size_t>(s)] += profile.seconds[static_cast<std::size_t>(s)];
+    total_seconds += seconds;
+    rebuilds += profile.rebuilds;
+    const ContactCounts cc = count_contacts(world);
+    contacts = static_cast<double>(cc.total()) / static_cast<double>(world.pebbles.size());
+    pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
+            static_cast<double>(world.pebbles.size());
+    bytes = world_bytes(world);
+  }
+  Result res;
+  res.bench = name;
+  res.threads = config.threads;
+  res.strategy = strategy_name(config.strategy);
+  res.bodies = start.bodies.size();
+  res.pebbles = start.pebbles.size();
+  res.steps = steps;
+  res.steps_per_second = median(rates);
+  res.spread_low = *std::min_element(rates.begin(), rates.end());
+  res.spread_high = *std::max_element(rates.begin(), rates.end());
+  res.ns_per_pebble_step = 1e9 / (res.steps_per_second * static_cast<double>(res.pebbles));
+  double staged = 0.0;
+  for (int s = 0; s < 3; ++s) {
+    res.stage_fraction[static_cast<std::size_t>(s)] = total_profile.seconds[static_cast<std::size_t>(s)] / total_seconds;
+    staged += res.stage_fraction[static_cast<std::size_t>(s)];
+  }
+  res.other_fraction = std::max(0.0, 1.0 - staged);
+  res.contacts_per_pebble = contacts;
+  res.pairs_per_pebble = pairs;
+  res.steps_per_rebuild = rebuilds ? static_cast<double>(steps) * repeat / static_cast<double>(rebuilds) : INFINITY;
+  res.bytes_per_body = static_cast<double>(bytes) / static_cast<double>(res.bodies);
+  res.peak_rss_kib = peak_rss_kib();
+  return res;
+}
+
+std::vector<int> parse_int_list(const std::string& s) {
+  std::vector<int> out;
+  std::size_t pos = 0;
+  while (pos <= s.size()) {
+    const std::size_t comma = s.find(',', pos);
+    out.push_back(std::stoi(s.substr(pos, comma - pos)));
+    if (comma == std::string::npos) break;
+    pos = comma + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+int bench_main(const std::vector<std::string>& args) {
+  std::vector<std::string> names;
+  std::uint64_t steps = 0;
+  std::vector<int> threads = {1, 2};
+  std::vector<ForceStrategy> strategies = {ForceStrategy::gather, ForceStrategy::colored};
+  int repeat = 5;
+  std::string json_path;
+  fs::path packs = fs::path(GRAINFLOW_SOURCE_DIR) / "bench" / "packs";
+  try {
+    for (std::size_t i = 0; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      auto value = [&]() -> const std::string& {
+        if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
+        return args[++i];
+      };
+      if (a == "-h" || a == "--help") {
+        std::fputs(kBenchUsage, stdout);
+        return 0;
+      } else if (a == "--steps") {
+        steps = std::stoull(value());
+      } else if (a == "--threads") {
+        threads = parse_int_list(value());
+      } else if (a == "--repeat") {
+        repeat = std::stoi(value());
+      } else if (a == "--json") {
+        json_path = value();
+      } else if (a == "--packs") {
+        packs = value();
+      } else if (a == "--strategy") {
+        strategies.clear();
+        std::string list = value();
+        std::size_t pos = 0;
+        while (pos <= list.size()) {
+          const std::size_t comma = list.find(',', pos);
+          const std::string n = list.substr(pos, comma - pos);
+          if (n == "gather") strategies.push_back(ForceStrategy::gather);
+          else if (n == "colored") strategies.push_back(ForceStrategy::colored);
+          else if (n == "atomic") strategies.push_back(ForceStrategy::atomic);
+          else if (n == "per_thread") strategies.push_back(ForceStrategy::per_thread);
+          else throw std::invalid_argument("unknown strategy " + n);
+          if (comma == std::string::npos) break;
+          pos = comma + 1;
+        }
+      } else if (!a.empty() && a[0] == '-') {
+        throw std::invalid_argument("unknown option " + a);
+      } else if (a == "scaling") {
+        for (const char* n : {"scale4k", "scale16k", "scale64k", "scale256k", "scale1m"})
+          names.push_back(n);
+      } else {
+        names.push_back(a);
+      }
+    }
+    if (repeat < 1) throw std::invalid_argument("--repeat must be at least 1");
+    for (int t : threads)
+      if (t < 1) throw std::invalid_argument("--threads takes counts of at least 1");
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grainflow bench: %s\n", e.what());
+    return 2;
+  }
+  if (names.empty()) names = {"ball", "flow", "clump"};
+  const fs::path cases = fs::path(GRAINFLOW_SOURCE_DIR) / "cases";
+  const std::map<std::string, std::size_t> scale_counts = {{"scale4k", 4000},
+                                                           {"scale16k", 16000},
+                                                           {"scale64k", 64000},
+                                                           {"scale256k", 256000},
+                                                           {"scale1m", 1000000}};
+  std::vector<Result> results;
+  char cpu[256] = "unknown";
+  if (std::FILE* f = std::fopen("/proc/cpuinfo", "r")) {
+    char line[512];
+    while (std::fgets(line, sizeof line, f))
+      if (std::sscanf(line, "model name : %255[^\n]", cpu) == 1) break;
+    std::fclose(f);
+  }
+  std::printf("grainflow bench | %s | %d cores | median of %d runs\n", cpu, omp_get_num_procs(),
+              repeat);
+  std::printf("%-10s %7s %8s %3s %-10s %10s %17s %9s %24s %6s %6s %7s %8s\n", "bench", "bodies",
+              "pebbles", "thr", "strategy", "steps/s", "(min-max)", "ns/peb-st",
+              "broad/force/integ/other %", "ctc/p", "pair/p", "st/rebd", "B/body");
+  try {
+    for (const std::string& name : names) {
+      World start;
+      if (name == "ball") {
+        start = settled_silo((cases / "paper_ball.json").string(), 0.0, packs, "ball");
+      } else if (name == "flow") {
+        start = settled_silo((cases / "paper_ball.json").string(), 2.0, packs, "ball");
+      } else if (name == "clump") {
+        start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
+      } else if (name == "small") {
+        start = settled_silo((cases / "small_ball.json").string(), 0.0, packs, "small");
+      } else if (scale_counts.count(name)) {
+        start = lattice_pack(scale_counts.at(name));
+      } else if (name.size() > 5 && name.ends_with(".json")) {
+        start = settled_silo(name, 0.0, packs, fs::path(name).stem().string());
+      } else {
+        std::fprintf(stderr, "grainflow bench: unknown benchmark %s\n", name.c_str());
+        return 2;
+      }
+      const std::uint64_t n_steps =
+          steps ? steps
+                : (scale_counts.count(name)
+                       ? std::max<std::uint64_t>(50, 20000000 / start.bodies.size())
+                       : 2000);
+      std::vector<Result> mine;
+      for (ForceStrategy s : strategies)
+        for (int t : threads) {
+          const Result r = time_config(name, start, {t, s}, n_steps, repeat);
+          std::printf("%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f %6.2f %7.1f %8.0f\n",
+                      r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(),
+                      r.steps_per_second, r.spread_low, r.spread_high, r.ns_per_pebble_step,
+                      100 * r.stage_fraction[0], 100 * r.stage_fraction[1],
+                      100 * r.stage_fraction[2], 100 * r.other_fraction, r.contacts_per_pebble,
+                      r.pairs_per_pebble, r.steps_per_rebuild, r.bytes_per_body);
+          std::fflush(stdout);
+          mine.push_back(r);
+        }
+      // Ratios measured in the same run: thread speed-up per strategy, strategy against gather.
+      for (const Result& r : mine) {
+        for (const Result& base : mine) {
+          if (base.strategy == r.strategy && base.threads == 1 && r.threads > 1)
+            std::printf("  %s %s: %d-thread speed-up %.2f\n", name.c_str(), r.strategy.c_str(),
+                        r.threads, r.steps_per_second / base.steps_per_second);
+          if (base.threads == r.threads && base.strategy == "gather" && r.strategy != "gather")
+            std::printf("  %s %d thr: %s / gather = %.2f\n", name.c_str(), r.threads,
+                        r.strategy.c_str(), r.steps_per_second / base.steps_per_second);
+        }
+      }
+      results.insert(results.end(), mine.begin(), mine.end());
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grainflow bench: %s\n", e.what());
+    return 1;
+  }
+  std::printf("peak memory %.1f MiB\n", peak_rss_kib() / 1024.0);
+  if (!json_path.empty()) {
+    json j = json::array();
+    for (const Result& r : results)
+      j.push_back({{"bench", r.bench},
+                   {"threads", r.threads},
+                   {"strategy", r.strategy},
+                   {"bodies", r.bodies},
+                   {"pebbles", r.pebbles},
+                   {"steps", r.steps},
+                   {"repeat", repeat},
+                   {"steps_per_second_median", r.steps_per_second},
+                   {"steps_per_second_min", r.spread_low},
+                   {"steps_per_second_max", r.spread_high},
+                   {"ns_per_pebble_step", r.ns_per_pebble_step},
+                   {"stage_fraction",
+                    {{"broadphase", r.stage_fraction[0]},
+                     {"forces", r.stage_fraction[1]},
+                     {"integrate", r.stage_fraction[2]},
+                     {"other", r.other_fraction}}},
+                   {"contacts_per_pebble", r.contacts_per_pebble},
+                   {"pairs_per_pebble", r.pairs_per_pebble},
+                   {"steps_per_rebuild", r.steps_per_rebuild},
+                   {"bytes_per_body", r.bytes_per_body},
+                   {"peak_rss_kib", r.peak_rss_kib},
+                   {"cpu", cpu}});
+    std::ofstream(json_path) << j.dump(2) << "\n";
+  }
+  return 0;
 }
 
 }  // namespace gf

@@ -122,6 +122,9 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   const Pebbles& p = world.pebbles;
   const Walls& w = world.walls;
   const double skin = world.settings.skin;
+  // The box the grid's cells cover (pebbles beyond it are clamped into the border cells).
+  const double lo_x = g.origin_x, lo_y = g.origin_y;
+  const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
   // Half stencil: the cell itself (pairs after i), then E, NW, N, NE.
   constexpr int kOffsets[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
   out_pairs.clear();
@@ -151,8 +154,7 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2)
           test(g.cell_pebbles[s2]);
       }
-      for (std::uint32_t s2 = g.wall_start[cell]; s2 < g.wall_start[cell + 1]; ++s2) {
-        const std::uint16_t wall = g.cell_walls[s2];
+      auto test_wall = [&](std::uint16_t wall) {
         double t;
         const double d2 =
             distance_squared_to_segment(ax, ay, w.x0[wall], w.y0[wall], w.x1[wall], w.y1[wall], t);
@@ -160,6 +162,16 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
           out_walls.push_back(a);
           out_walls.push_back(wall);
         }
+      };
+      // A pebble outside the box sits in a border cell whose wall list was made for the cell,
+      // not for where the pebble is: such (rare) pebbles test every active wall.
+      const bool outside = ax < lo_x || ax > hi_x || ay < lo_y || ay > hi_y;
+      if (outside) {
+        for (std::size_t wall = 0; wall < w.size(); ++wall)
+          if (w.active[wall]) test_wall(static_cast<std::uint16_t>(wall));
+      } else {
+        for (std::uint32_t s2 = g.wall_start[cell]; s2 < g.wall_start[cell + 1]; ++s2)
+          test_wall(g.cell_walls[s2]);
       }
     }
   }

@@ -396,6 +396,13 @@ void prepare_force_accumulation(World& world) {
 
 void compute_contact_forces(World& world) {
   const bool viscous = world.settings.viscous;
+  // A pair list rebuilt outside step() (tests, tools) has no per-body lists yet.
+  const PairList& pl = world.pairs;
+  if (world.settings.force_strategy == ForceStrategy::gather &&
+      (pl.body_start.size() != world.bodies.size() + 1 ||
+       pl.contact_force_x.size() != pl.pair_count() ||
+       pl.wall_contact_torque.size() != pl.wall_pair_count()))
+    prepare_force_accumulation(world);
   switch (world.settings.force_strategy) {
     case ForceStrategy::colored:
       if (world.pairs.color_count > 0) viscous ? colored_forces<true>(world) : colored_forces<false>(world);
@@ -415,7 +422,6 @@ void compute_contact_forces(World& world) {
   std::fill(walls.force_x.begin(), walls.force_x.end(), 0.0);
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
-  const PairList& pl = world.pairs;
   for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
     if (pl.wall_normal_force[k] == 0.0 && pl.wall_force_x[k] == 0.0 && pl.wall_force_y[k] == 0.0)
       continue;

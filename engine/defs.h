@@ -113,7 +113,7 @@ struct WorldDef {
   // safety_factor * critical.
   std::optional<double> time_step;  // s
   double safety_factor = 0.25;
-  // Verlet skin (m) added to the interaction range; 0 means "choose": 0.4 x smallest pebble radius.
+  // Verlet skin (m) added to the interaction range; 0 means "choose": 0.2 x largest pebble radius.
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;
@@ -133,6 +133,9 @@ struct SiloDef {
   int sections_per_side = 10;         // pressure sections on each cylinder wall
   std::string wall_material;
   double delete_below = 0.1;  // m below the outlet where discharged bodies are removed
+  // A lid on top of the extension walls: it keeps in the bodies (dust above all) that impacts
+  // throw up during the fill. It is far above the fill surface and touches nothing otherwise.
+  bool lid = true;
 };
 
 // A body population the fill stage creates.

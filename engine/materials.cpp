@@ -12,11 +12,27 @@ int MaterialTable::find(const std::string& name) const {
   return -1;
 }
 
+double restitution_from_damping_ratio(double zeta) {
+  if (!(zeta >= 0.0 && zeta < 1.0))
+    throw std::invalid_argument(fmt::format("damping ratio must be in [0, 1), got {}", zeta));
+  const double s = std::sqrt(1.0 - zeta * zeta);
+  return std::exp(-zeta / s *
+                  (std::numbers::pi - std::atan2(2.0 * zeta * s, 1.0 - 2.0 * zeta * zeta)));
+}
+
 double damping_ratio_from_restitution(double restitution) {
-  if (!(restitution > 0.0 && restitution <= 1.0))
-    throw std::invalid_argument(fmt::format("restitution must be in (0, 1], got {}", restitution));
-  const double log_e = std::log(restitution);
-  return -log_e / std::sqrt(std::numbers::pi * std::numbers::pi + log_e * log_e);
+  if (!(restitution >= kMinimumRestitution && restitution <= 1.0))
+    throw std::invalid_argument(fmt::format("restitution must be in [{}, 1], got {}",
+                                            kMinimumRestitution, restitution));
+  if (restitution == 1.0) return 0.0;
+  // e(zeta) falls monotonically on [0, 1); e(0.999) = 0.1355 < kMinimumRestitution, so the root
+  // lies in the bracket.
+  double lo = 0.0, hi = 0.999;
+  for (int it = 0; it < 200 && hi - lo > 1e-16; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (restitution_from_damping_ratio(mid) > restitution ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
 }
 
 namespace {

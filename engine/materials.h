@@ -37,8 +37,18 @@ struct MaterialTable {
 // or on a mixed pair without explicit values under StiffnessCombination::contact.
 MaterialTable build_material_table(const WorldDef& def);
 
-// Damping ratio from a coefficient of restitution for a linear spring-dashpot contact:
-// zeta = -ln(e) / sqrt(pi^2 + ln(e)^2).
+// Restitution of the engine's normal law, the linear spring-dashpot with no tension
+// (F_n = max(0, kn d + c d'), c = 2 zeta sqrt(m* kn)), for zeta in [0, 1). The clamp makes the
+// contact end when the total force reaches zero, before the overlap does, at
+// wd t* = pi - atan2(2 zeta s, 1 - 2 zeta^2), s = sqrt(1 - zeta^2), where |d'| = v0 exp(-zeta w t*):
+//   e = exp(-zeta / s * (pi - atan2(2 zeta s, 1 - 2 zeta^2)))
+// (Schwager & Poeschel 2007). It is 0.5 %, 2 % and 9 % above the textbook
+// exp(-pi zeta / s) at zeta = 0.05, 0.1, 0.2, and falls to exp(-2) = 0.135 as zeta -> 1.
+double restitution_from_damping_ratio(double zeta);
+
+// The damping ratio that gives restitution e under that law (bisection to rounding). e must be
+// in [kMinimumRestitution, 1]; throws std::invalid_argument otherwise.
+inline constexpr double kMinimumRestitution = 0.14;
 double damping_ratio_from_restitution(double restitution);
 
 }  // namespace gf

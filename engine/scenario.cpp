@@ -193,8 +193,11 @@ void SiloScenario::fill_step_hook() {
     return;
   }
   const double band_height = def_.fill.inlet_height;
-  const double cap = std::min(layout_.top_y + 0.5 * band_height,
-                              world_.settings.domain_max.y() - band_height - max_bounding_radius_);
+  // The band stays inside the walls (under the lid, if any) and inside the domain.
+  const double cap =
+      std::min(def_.silo->lid ? layout_.top_y - band_height - 3.0 * max_bounding_radius_
+                              : layout_.top_y + 0.5 * band_height,
+               world_.settings.domain_max.y() - band_height - max_bounding_radius_);
   const double band_bottom = std::min(cap, slow_top + def_.fill.drop_height);
   if (highest >= band_bottom) return;  // the band is not clear yet
 

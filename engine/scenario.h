@@ -98,7 +98,27 @@ class SiloScenario {
   std::uint64_t bodies_to_fill() const { return total_to_fill_; }
   std::uint64_t bodies_inserted() const { return inserted_; }
 
+  // Checkpoints (io/checkpoint.cpp): calls f(member, ...) once with every member that changes as
+  // the run goes on, so that a scenario restored into a freshly built one (same case, same world)
+  // continues exactly as the original. The rest is derived from the case by the constructor.
+  template <class F>
+  void visit_state(F&& f) {
+    visit_state_of(*this, f);
+  }
+  template <class F>
+  void visit_state(F&& f) const {
+    visit_state_of(*this, f);
+  }
+
  private:
+  template <class Self, class F>
+  static void visit_state_of(Self& s, F& f) {
+    f(s.phase_, s.phase_start_, s.results_, s.remaining_, s.total_to_fill_, s.inserted_,
+      s.rng_state_, s.last_max_speed_, s.pressure_sum_left_, s.pressure_sum_right_,
+      s.pressure_samples_, s.pressure_window_end_, s.next_discharge_sample_,
+      s.last_discharge_sample_time_, s.last_discharge_sample_mass_, s.initial_mass_,
+      s.steps_in_phase_);
+  }
   void fill_step_hook();
   void settle_check();
   void discharge_step_hook();

@@ -64,6 +64,7 @@ SiloLayout make_silo(const SiloDef& silo, std::vector<WallDef>& walls) {
     add({-hw, silo.cylinder_height}, {-hw, layout.top_y}, "left_extension", "extension");
     add({hw, silo.cylinder_height}, {hw, layout.top_y}, "right_extension", "extension");
   }
+  if (silo.lid) add({-hw, layout.top_y}, {hw, layout.top_y}, "lid", "lid");
   layout.left_hopper =
       add({-hw, 0.0}, {-layout.outlet_half_width, layout.outlet_y}, "left_hopper", "hopper");
   layout.right_hopper =

@@ -2,7 +2,8 @@
 // hopper with a centred outlet, closed by an outlet plate until the discharge starts.
 //
 //        x = -half_width          x = +half_width
-//   top  |  extension walls  |    y = cylinder_height + extra_wall_height
+//        _____________________    lid (optional), y = cylinder_height + extra_wall_height
+//   top  |  extension walls  |
 //        |-------------------|    y = cylinder_height
 //        | section 10        |
 //        |   ...   (0.1 m)   |    pressure sections, numbered 1 (lowest) to 10 (top)

@@ -6,6 +6,8 @@
 // the key path in the case's vocabulary: "materials.ball.kn", "walls[3].material".
 #include "io/case.h"
 
+#include "engine/materials.h"
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -732,8 +734,12 @@ class CaseParser {
       if (!(e > 0.0 && e <= 1.0)) {
         fail(vo.at(key), "must be in (0, 1] (got " + shown(*vo.find(key)) + ")");
       }
-      const double l = std::log(e);
-      return -l / std::sqrt(kPi * kPi + l * l);
+      if (e < kMinimumRestitution) {
+        fail(vo.at(key), "must be at least " + number_text(kMinimumRestitution) +
+                             ": a lower restitution needs an overdamped dashpot (give the ratio "
+                             "instead, e.g. normal_ratio)");
+      }
+      return damping_ratio_from_restitution(e);
     };
     if (vo.has("normal_ratio") && vo.has("restitution")) {
       fail(vo.at("restitution"), "give either normal_ratio or restitution, not both");
@@ -864,7 +870,7 @@ class CaseParser {
   void silo(const json& v) {
     const Obj s(v, "silo",
                 {"half_width", "cylinder_height", "extra_wall_height", "hopper_half_angle_deg",
-                 "outlet_width", "sections_per_side", "wall_material", "delete_below"});
+                 "outlet_width", "sections_per_side", "wall_material", "delete_below", "lid"});
     SiloDef d;
     d.half_width = s.get("half_width", Dim::length, d.half_width, Check::positive);
     d.cylinder_height = s.get("cylinder_height", Dim::length, d.cylinder_height, Check::positive);
@@ -887,6 +893,7 @@ class CaseParser {
     d.wall_material = s.req_string("wall_material");
     check_material(d.wall_material, s.at("wall_material"));
     d.delete_below = s.get("delete_below", Dim::length, d.delete_below, Check::positive);
+    d.lid = s.opt_bool("lid").value_or(d.lid);
     c_.silo = d;
   }
 
@@ -1060,8 +1067,10 @@ class CaseParser {
     const double hopper_depth =
         (s.half_width - 0.5 * s.outlet_width) * std::cos(angle) / std::sin(angle);
     w.domain_min = {-s.half_width - 0.05, -hopper_depth - s.delete_below - 0.05};
-    // Room above the walls for bodies thrown up during the fill (dust can be, at a few m/s).
-    w.domain_max = {s.half_width + 0.05, s.cylinder_height + s.extra_wall_height + 1.0};
+    // With a lid the silo is closed; without one, room above the walls for bodies thrown up
+    // during the fill (dust can be, at a few m/s).
+    w.domain_max = {s.half_width + 0.05,
+                    s.cylinder_height + s.extra_wall_height + (s.lid ? 0.05 : 1.0)};
   }
 
   void output(const json& v) {

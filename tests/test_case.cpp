@@ -162,7 +162,7 @@ TEST_CASE("paper_ball.json follows Tables 1 and 2", "[case]") {
   CHECK(c.world.domain_min[0] == Approx(-0.30));
   CHECK(c.world.domain_max[0] == Approx(0.30));
   CHECK(c.world.domain_min[1] == Approx(-depth - 0.1 - 0.05));
-  CHECK(c.world.domain_max[1] == Approx(1.0 + 0.5 + 0.3));
+  CHECK(c.world.domain_max[1] == Approx(1.0 + 0.5 + 0.05));  // closed by the lid
 }
 
 TEST_CASE("paper_clump.json follows Tables 1 and 2", "[case]") {
@@ -849,10 +849,9 @@ TEST_CASE("viscous damping from ratios or restitution", "[case]") {
   json j = plain_case();
   j["contact"] = {{"viscous", {{"restitution", 0.5}}}};
   gf::CaseDef c = gf::parse_case(j, "x.json");
-  const double l = std::log(0.5);
   CHECK(c.world.viscous.enabled);
-  CHECK(c.world.viscous.normal_ratio ==
-        Approx(-l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l)));
+  // The ratio that gives e = 0.5 under the engine's no-tension dashpot (test_contact_law.cpp).
+  CHECK(c.world.viscous.normal_ratio == Approx(0.2552756376486518));
   CHECK(c.world.viscous.shear_ratio == 0.0);
 
   j["contact"]["viscous"]["shear_ratio"] = 0.1;
@@ -862,7 +861,7 @@ TEST_CASE("viscous damping from ratios or restitution", "[case]") {
   j["contact"]["viscous"] = {{"restitution", 1}, {"shear_restitution", 0.5}};
   c = gf::parse_case(j, "x.json");
   CHECK(c.world.viscous.normal_ratio == 0.0);
-  CHECK(c.world.viscous.shear_ratio == Approx(0.2154537));
+  CHECK(c.world.viscous.shear_ratio == Approx(0.2552756376486518));
 
   j["contact"]["viscous"] = {{"restitution", 0}};
   CHECK(failure_of(j).path == "contact.viscous.restitution");

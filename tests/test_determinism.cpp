@@ -1,0 +1,178 @@
+// Bitwise reproducibility across thread counts: the same 500-body settling pack (clumps, disks,
+// dust, walls) run with 1 and with 2 OpenMP threads from the same start must give identical
+// bits, for the deterministic force strategies (gather, the default, and colored).
+//
+// Tolerance: none, exact. What is compared: a hash of the bit patterns of every body's
+// position, angle, (cos, sin), velocity and spin, and the ids; and, element by element, the
+// pair list (pebble pairs, wall pairs, shear history, normal forces), its colour ranges and the
+// wall forces. Body re-sorting (every 10 rebuilds here) and many pair-list rebuilds happen
+// during the run, so the structural changes are covered as well.
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "broadphase/broadphase.h"
+#include "engine/step.h"
+#include "engine/world.h"
+#include "scene_helpers.h"
+
+namespace {
+
+using namespace gf;
+
+World settling_pack(ForceStrategy strategy) {
+  const double box_w = 0.12, box_h = 0.2;
+  WorldDef def;
+  def.materials = {test::material("grain", 2500, 1e5, 5e4, 0.4, 0.1),
+                   test::material("dust", 2500, 5e5, 2.5e5, 0.4, 0.1),
+                   test::material("steel", 7800, 1e6, 5e5, 0.3)};
+  def.templates = {test::three_pebble_clump("grain", "grain", 0.002, 0.001),
+                   test::disk_template("disk", "grain", 0.002),
+                   test::disk_template("dust", "dust", 0.0005, "dust")};
+  test::add_box(def, "steel", 0.0, 0.0, box_w, box_h);
+  // A ramp across the lower left corner and a shelf on the right.
+  def.walls.push_back(test::wall("ramp", "steel", 0.0, 0.03, 0.03, 0.0));
+  def.walls.push_back(test::wall("shelf", "steel", 0.09, 0.1, 0.12, 0.08));
+  def.domain_min = {-0.01, -0.01};
+  def.domain_max = {box_w + 0.01, box_h + 0.01};
+  def.sort_interval = 10;
+  def.force_strategy = strategy;
+  const double min_scale[] = {1.0, 0.8, 1.0};
+  World w = build_world(def, min_scale);
+  // A dense start: one body per cell of a 6.2 mm grid (bounding circles 3 mm at most, so
+  // neighbours start >= 0.2 mm apart), skipping cells that touch a wall, in a shuffled order of
+  // 150 clumps, 200 disks (scale 0.8-1.2) and 150 dust; random angles, velocities and spins.
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<std::uint16_t> kinds;
+  kinds.insert(kinds.end(), 150, 0);
+  kinds.insert(kinds.end(), 200, 1);
+  kinds.insert(kinds.end(), 150, 2);
+  std::shuffle(kinds.begin(), kinds.end(), rng);
+  const double cell = 0.0062;
+  std::size_t next = 0;
+  for (int j = 0; next < kinds.size(); ++j) {
+    for (int i = 0; (i + 1) * cell <= box_w && next < kinds.size(); ++i) {
+      const double x = (i + 0.5) * cell, y = (j + 0.5) * cell;
+      bool clear = true;
+      for (std::size_t k = 4; k < w.walls.size(); ++k) {
+        double t_param;
+        if (distance_squared_to_segment(x, y, w.walls.x0[k], w.walls.y0[k], w.walls.x1[k],
+                                        w.walls.y1[k], t_param) < 0.25 * cell * cell)
+          clear = false;
+      }
+      if (!clear) continue;
+      const std::uint16_t t = kinds[next++];
+      const double scale = t == 1 ? 0.8 + 0.4 * unit(rng) : 1.0;
+      add_body(w, t, x, y, 2.0 * test::pi * unit(rng), 0.2 * (unit(rng) - 0.5),
+               0.2 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5), scale);
+    }
+  }
+  return w;
+}
+
+std::uint64_t body_hash(const World& w) {
+  test::BitHash h;
+  const Bodies& b = w.bodies;
+  h.add_all(b.x);
+  h.add_all(b.y);
+  h.add_all(b.angle);
+  h.add_all(b.cos_angle);
+  h.add_all(b.sin_angle);
+  h.add_all(b.vx);
+  h.add_all(b.vy);
+  h.add_all(b.omega);
+  h.add_all(b.id);
+  return h.value();
+}
+
+// The common start: the grid start let fall for 0.25 s (on one thread), so that the runs begin
+// from a pack that is still settling, with many contacts loaded in shear. Built once.
+const World& settled_start() {
+  static const World start = [] {
+    test::ScopedThreads scoped(1);
+    World w = settling_pack(ForceStrategy::gather);
+    while (w.time < 0.25)
+      step(w);
+    return w;
+  }();
+  return start;
+}
+
+World run(ForceStrategy strategy, int threads, int steps) {
+  test::ScopedThreads scoped(threads);
+  World w = settled_start();  // a copy: same bits for every run
+  w.settings.force_strategy = strategy;
+  w.rebuild_needed = true;  // rebuild (and prepare the strategy) before the first step
+  advance(w, static_cast<std::uint64_t>(steps));
+  return w;
+}
+
+template <class T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  if (a.size() != b.size()) return false;
+  test::BitHash ha, hb;
+  ha.add_all(a);
+  hb.add_all(b);
+  return ha.value() == hb.value() && a == b;  // doubles: == also requires equal values
+}
+
+void compare(const World& a, const World& b) {
+  CHECK(a.step_count == b.step_count);
+  CHECK(a.rebuild_count == b.rebuild_count);
+  CHECK(body_hash(a) == body_hash(b));
+  const PairList &pa = a.pairs, &pb = b.pairs;
+  CHECK(same_bits(pa.pebble_a, pb.pebble_a));
+  CHECK(same_bits(pa.pebble_b, pb.pebble_b));
+  CHECK(same_bits(pa.body_a, pb.body_a));
+  CHECK(same_bits(pa.body_b, pb.body_b));
+  CHECK(same_bits(pa.shear, pb.shear));
+  CHECK(same_bits(pa.normal_force, pb.normal_force));
+  CHECK(same_bits(pa.wall_pebble, pb.wall_pebble));
+  CHECK(same_bits(pa.wall_index, pb.wall_index));
+  CHECK(same_bits(pa.wall_shear, pb.wall_shear));
+  CHECK(same_bits(pa.wall_normal_force, pb.wall_normal_force));
+  CHECK(pa.color_count == pb.color_count);
+  CHECK(same_bits(pa.pair_color_begin, pb.pair_color_begin));
+  CHECK(same_bits(pa.wall_color_begin, pb.wall_color_begin));
+  CHECK(same_bits(a.walls.force_x, b.walls.force_x));
+  CHECK(same_bits(a.walls.force_y, b.walls.force_y));
+}
+
+}  // namespace
+
+TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, default)",
+          "[determinism]") {
+  // 500 bodies, 2000 steps (the dense start collapses under gravity: many contacts, rebuilds
+  // and re-sorts).
+  const World one = run(ForceStrategy::gather, 1, 2000);
+  const World two = run(ForceStrategy::gather, 2, 2000);
+  REQUIRE(one.bodies.size() == 500);
+  std::size_t touching = 0;
+  for (double f : one.pairs.normal_force)
+    touching += f > 0.0;
+  INFO("rebuilds " << one.rebuild_count << ", pairs " << one.pairs.pair_count() << ", wall pairs "
+                   << one.pairs.wall_pair_count());
+  // The run is not trivial: contacts exist and the list was rebuilt and re-sorted many times.
+  CHECK(one.rebuild_count - settled_start().rebuild_count > 20);
+  CHECK(touching > 500);
+  compare(one, two);
+}
+
+TEST_CASE("determinism: 1 and 2 threads give identical bits (colored strategy)", "[determinism]") {
+  const World one = run(ForceStrategy::colored, 1, 1000);
+  const World two = run(ForceStrategy::colored, 2, 1000);
+  compare(one, two);
+}
+
+TEST_CASE("determinism: the same run twice gives identical bits", "[determinism]") {
+  // Also on 2 threads: nothing depends on scheduling.
+  const World a = run(ForceStrategy::gather, 2, 500);
+  const World b = run(ForceStrategy::gather, 2, 500);
+  compare(a, b);
+}

@@ -1,0 +1,198 @@
+// End to end: the grainflow binary runs the small silo cases (fill, settle, discharge) and the
+// results obey the balances a silo must obey. The ball case runs as shipped (it is the README's
+// default); the clump case runs with a third of its bodies, because its dust sets a time step 20x
+// smaller than the grains' and the full small case takes minutes. Under the sanitizers
+// (GRAINFLOW_SANITIZED set) both run with fewer bodies.
+#include <sys/wait.h>
+#include <algorithm>
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#ifndef GRAINFLOW_SOURCE_DIR
+#define GRAINFLOW_SOURCE_DIR "."
+#endif
+#ifndef GRAINFLOW_BINARY
+#define GRAINFLOW_BINARY "grainflow"
+#endif
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+bool sanitized() {
+  return std::getenv("GRAINFLOW_SANITIZED") != nullptr;
+}
+
+json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  REQUIRE(in.good());
+  return json::parse(in);
+}
+
+std::vector<std::vector<double>> read_csv(const fs::path& p, std::vector<std::string>& header) {
+  std::ifstream in(p);
+  REQUIRE(in.good());
+  std::string line;
+  std::getline(in, line);
+  header.clear();
+  std::stringstream hs(line);
+  for (std::string cell; std::getline(hs, cell, ',');)
+    header.push_back(cell);
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    std::vector<double> row;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');)
+      row.push_back(std::stod(cell));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// Writes a copy of a shipped case with every generation count scaled, and runs it.
+fs::path run_scaled_case(const std::string& case_name, double count_scale, int threads) {
+  json c = read_json(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / (case_name + ".json"));
+  for (json& g : c["generation"])
+    g["count"] = std::max<std::int64_t>(10, std::llround(g["count"].get<double>() * count_scale));
+  const fs::path dir = fs::temp_directory_path() / ("grainflow_e2e_" + case_name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path case_path = dir / (case_name + ".json");
+  std::ofstream(case_path) << c.dump(2);
+  const fs::path out = dir / "out";
+  const std::string command = std::string(GRAINFLOW_BINARY) + " run '" + case_path.string() +
+                              "' --out '" + out.string() + "' --quiet --no-plots --threads " +
+                              std::to_string(threads);
+  INFO(command);
+  REQUIRE(std::system(command.c_str()) == 0);
+  return out;
+}
+
+void check_silo_results(const fs::path& out) {
+  const json s = read_json(out / "summary.json");
+  // Every key the issue lists.
+  for (const char* key :
+       {"filled", "time_step", "steps", "wall_clock_seconds", "threads", "static", "discharge",
+        "monitor_points", "force_chain", "paper", "static_pressure", "checks"})
+    CHECK(s.contains(key));
+  for (const char* key : {"storage_height", "circles", "porosity_2d", "porosity_3d", "coordination",
+                          "coordination_without_rattlers", "contacts"})
+    CHECK(s["static"].contains(key));
+  for (const char* key : {"discharge_time", "time_to_95_percent", "residual_mass_fraction",
+                          "mean_flow_rate", "discharged_count", "residual_count"})
+    CHECK(s["discharge"].contains(key));
+  CHECK(s["static"]["circles"].size() == 9);
+  CHECK(s["force_chain"]["recorded"].get<bool>());
+
+  const auto filled = s["filled"]["count"].get<std::uint64_t>();
+  const double filled_mass = s["filled"]["mass"].get<double>();
+  // Everything that was filled is in the silo before the discharge, and nothing was lost.
+  CHECK(s["static"]["bodies_in_silo"].get<std::uint64_t>() == filled);
+  CHECK(s["checks"]["lost_bodies"].get<std::uint64_t>() == 0);
+  // Every body leaves or stays as residual, by count and by mass. The mass is summed in two
+  // orders (per body at the fill, per body at deletion): rounding only, 1e-9 relative.
+  const auto discharged = s["discharge"]["discharged_count"].get<std::uint64_t>();
+  const auto residual = s["discharge"]["residual_count"].get<std::uint64_t>();
+  CHECK(discharged + residual == filled);
+  const double mass_out = s["discharge"]["discharged_mass"].get<double>() +
+                          s["discharge"]["residual_mass"].get<double>();
+  CHECK(mass_out == Approx(filled_mass).epsilon(1e-9));
+  CHECK(s["discharge"]["discharge_time"].get<double>() > 0.0);
+
+  // Static pressures: positive on every section under the fill, and falling upward. Single
+  // sections fluctuate with the local packing, so the trend is checked on every other section
+  // from the bottom and by a least-squares slope over all covered sections.
+  const double surface = s["static"]["storage_height"].get<double>();
+  std::vector<double> heights, pressures;
+  for (auto& [k, point] : s["monitor_points"].items()) {
+    const double h = point["height"].get<double>();
+    if (h > surface - 0.02) continue;  // sections the pack covers
+    heights.push_back(h);
+    pressures.push_back(point["static"].get<double>());
+  }
+  REQUIRE(heights.size() >= 3);
+  for (double p : pressures)
+    CHECK(p > 0.0);
+  std::vector<std::pair<double, double>> hp;
+  for (std::size_t i = 0; i < heights.size(); ++i)
+    hp.emplace_back(heights[i], pressures[i]);
+  std::sort(hp.begin(), hp.end());
+  CHECK(hp.front().second > hp[hp.size() / 2].second);
+  CHECK(hp[hp.size() / 2].second > hp.back().second);
+  double mh = 0, mp = 0;
+  for (auto& [h, p] : hp) {
+    mh += h / hp.size();
+    mp += p / hp.size();
+  }
+  double cov = 0;
+  for (auto& [h, p] : hp)
+    cov += (h - mh) * (p - mp);
+  CHECK(cov < 0.0);
+
+  // The time series files.
+  std::vector<std::string> header;
+  const auto pressure = read_csv(out / "pressure.csv", header);
+  CHECK(header.size() == 21);
+  CHECK(header[1] == "left_1");
+  CHECK(header[20] == "right_10");
+  CHECK(pressure.size() > 10);
+  const auto discharge = read_csv(out / "discharge.csv", header);
+  REQUIRE(discharge.size() > 2);
+  for (std::size_t r = 1; r < discharge.size(); ++r)
+    CHECK(discharge[r][3] >= discharge[r - 1][3]);
+  CHECK(fs::exists(out / "vtk" / "series.pvd"));
+  CHECK(fs::exists(out / "pictures" / "force_chains.png"));
+  CHECK(fs::exists(out / "pictures" / "static_pack.png"));
+}
+
+}  // namespace
+
+TEST_CASE("e2e: the small ball silo fills, settles and discharges consistently", "[e2e]") {
+  const fs::path out = run_scaled_case("small_ball", sanitized() ? 0.3 : 1.0, 2);
+  check_silo_results(out);
+}
+
+TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges consistently",
+          "[e2e]") {
+  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.1 : 0.34, 2);
+  check_silo_results(out);
+  const json s = read_json(out / "summary.json");
+  CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
+}
+
+TEST_CASE("e2e: check prints the derived quantities and bad input exits with 2", "[e2e]") {
+  const fs::path dir = fs::temp_directory_path() / "grainflow_e2e_check";
+  fs::create_directories(dir);
+  const std::string ok_cmd =
+      std::string(GRAINFLOW_BINARY) + " check '" +
+      (fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "paper_clump.json").string() + "' > '" +
+      (dir / "check.txt").string() + "'";
+  REQUIRE(std::system(ok_cmd.c_str()) == 0);
+  std::ifstream in(dir / "check.txt");
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  CHECK(text.find("critical") != std::string::npos);
+  CHECK(text.find("dust - dust contact") != std::string::npos);
+  CHECK(text.find("inertia") != std::string::npos);
+
+  json c = read_json(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "small_ball.json");
+  c["integration"]["time_step"] = "1 ms";  // above the 0.286 ms stable limit
+  std::ofstream(dir / "fast.json") << c.dump();
+  const std::string bad_cmd = std::string(GRAINFLOW_BINARY) + " check '" +
+                              (dir / "fast.json").string() + "' 2> '" + (dir / "err.txt").string() +
+                              "'";
+  const int status = std::system(bad_cmd.c_str());
+  CHECK(WEXITSTATUS(status) == 2);
+  std::ifstream err(dir / "err.txt");
+  const std::string message((std::istreambuf_iterator<char>(err)), {});
+  CHECK(message.find("integration.time_step") != std::string::npos);
+  CHECK(message.find("stable limit") != std::string::npos);
+}
