@@ -234,7 +234,14 @@ void color_and_store(World& world) {
   int highest = -1;
   std::uint64_t overflow = 0;
   constexpr std::uint64_t kRegular = (std::uint64_t{1} << kMaxColors) - 1;
-  for (std::size_t k = 0; k < pair_count; ++k) {
+  // Only the colored strategy needs colours; the others keep one colour in canonical order.
+  const bool colored = world.settings.force_strategy == ForceStrategy::colored;
+  if (!colored) {
+    std::fill(s.pair_color.begin(), s.pair_color.end(), 0);
+    std::fill(s.wall_color.begin(), s.wall_color.end(), 0);
+    highest = 0;
+  }
+  for (std::size_t k = 0; k < (colored ? pair_count : 0); ++k) {
     const std::uint32_t ba = p.body[s.canonical_a[k]], bb = p.body[s.canonical_b[k]];
     const std::uint64_t free = ~(s.body_colors[ba] | s.body_colors[bb]) & kRegular;
     if (free == 0) {
@@ -248,7 +255,7 @@ void color_and_store(World& world) {
     s.body_colors[bb] |= std::uint64_t{1} << c;
     highest = std::max(highest, c);
   }
-  for (std::size_t k = 0; k < wall_count; ++k) {
+  for (std::size_t k = 0; k < (colored ? wall_count : 0); ++k) {
     const std::uint32_t ba = p.body[s.canonical_wall_pebble[k]];
     const std::uint64_t free = ~s.body_colors[ba] & kRegular;
     if (free == 0) {
@@ -332,6 +339,21 @@ double distance_squared_to_segment(double px, double py, double ax, double ay, d
   return dx * dx + dy * dy;
 }
 
+void refresh_pair_list(World& world) {
+  // The current list, in its order, becomes the canonical one and is coloured again; the
+  // positions at the last build stay, so the skin criterion goes on as before.
+  BroadphaseScratch& s = world.scratch;
+  const PairList& pl = world.pairs;
+  s.canonical_a = pl.pebble_a;
+  s.canonical_b = pl.pebble_b;
+  s.canonical_shear = pl.shear;
+  s.canonical_wall_pebble = pl.wall_pebble;
+  s.canonical_wall = pl.wall_index;
+  s.canonical_wall_shear = pl.wall_shear;
+  color_and_store(world);
+  world.pairs_refresh_needed = false;
+}
+
 bool pair_list_stale(const World& world) {
   const double skin = world.settings.skin;
   return world.rebuild_needed || 2.0 * world.max_pebble_displacement > skin ||
@@ -370,26 +392,34 @@ void rebuild_pair_list(World& world) {
                  s.thread_wall_pairs[c]);
 
   collect_history(world);
-  s.canonical_a.clear();
-  s.canonical_b.clear();
-  s.canonical_shear.clear();
-  s.canonical_wall_pebble.clear();
-  s.canonical_wall.clear();
-  s.canonical_wall_shear.clear();
+  // Concatenate the chunks in chunk order, each with the history looked up, in parallel: every
+  // chunk writes its own slice.
+  std::array<std::size_t, kSearchChunks + 1> pair_offset{}, wall_offset{};
+  for (int c = 0; c < kSearchChunks; ++c) {
+    pair_offset[c + 1] = pair_offset[c] + s.thread_pairs[c].size() / 2;
+    wall_offset[c + 1] = wall_offset[c] + s.thread_wall_pairs[c].size() / 2;
+  }
+  s.canonical_a.resize(pair_offset[kSearchChunks]);
+  s.canonical_b.resize(pair_offset[kSearchChunks]);
+  s.canonical_shear.resize(pair_offset[kSearchChunks]);
+  s.canonical_wall_pebble.resize(wall_offset[kSearchChunks]);
+  s.canonical_wall.resize(wall_offset[kSearchChunks]);
+  s.canonical_wall_shear.resize(wall_offset[kSearchChunks]);
+#pragma omp parallel for schedule(dynamic, 1)
   for (int c = 0; c < kSearchChunks; ++c) {
     const auto& pairs = s.thread_pairs[c];
-    for (std::size_t k = 0; k < pairs.size(); k += 2) {
-      s.canonical_a.push_back(pairs[k]);
-      s.canonical_b.push_back(pairs[k + 1]);
-      s.canonical_shear.push_back(find_history(s.history_start, s.history_partner, s.history_shear,
-                                               pairs[k], pairs[k + 1]));
+    for (std::size_t k = 0, out = pair_offset[c]; k < pairs.size(); k += 2, ++out) {
+      s.canonical_a[out] = pairs[k];
+      s.canonical_b[out] = pairs[k + 1];
+      s.canonical_shear[out] =
+          find_history(s.history_start, s.history_partner, s.history_shear, pairs[k], pairs[k + 1]);
     }
     const auto& walls = s.thread_wall_pairs[c];
-    for (std::size_t k = 0; k < walls.size(); k += 2) {
-      s.canonical_wall_pebble.push_back(walls[k]);
-      s.canonical_wall.push_back(static_cast<std::uint16_t>(walls[k + 1]));
-      s.canonical_wall_shear.push_back(find_history(s.wall_history_start, s.wall_history_partner,
-                                                    s.wall_history_shear, walls[k], walls[k + 1]));
+    for (std::size_t k = 0, out = wall_offset[c]; k < walls.size(); k += 2, ++out) {
+      s.canonical_wall_pebble[out] = walls[k];
+      s.canonical_wall[out] = static_cast<std::uint16_t>(walls[k + 1]);
+      s.canonical_wall_shear[out] = find_history(s.wall_history_start, s.wall_history_partner,
+                                                 s.wall_history_shear, walls[k], walls[k + 1]);
     }
   }
   color_and_store(world);
@@ -405,6 +435,7 @@ void rebuild_pair_list(World& world) {
   world.max_pebble_displacement = 0.0;
   world.max_wall_displacement = 0.0;
   world.rebuild_needed = false;
+  world.pairs_refresh_needed = false;
   ++world.rebuild_count;
 }
 

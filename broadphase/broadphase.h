@@ -14,6 +14,10 @@ bool pair_list_stale(const World& world);
 // over from the previous list, and colours the contacts by owner body.
 void rebuild_pair_list(World& world);
 
+// After bodies were removed or reordered (world.pairs_refresh_needed): the list still holds
+// every pair that can touch, under the new indices; this rebuilds only its colours.
+void refresh_pair_list(World& world);
+
 // O(N^2) reference search (tests): every pebble pair of different bodies, and every pebble-wall
 // pair, closer than the given reach (m) beyond the sum of radii. Pairs are (lower, higher).
 void brute_force_pairs(const World& world, double reach,

@@ -32,6 +32,10 @@ StepReport step(World& world, StepProfile* profile) {
   StepReport report;
   {
     StageTimer timer(profile, Stage::broadphase);
+    if (!pair_list_stale(world) && world.pairs_refresh_needed) {
+      refresh_pair_list(world);
+      prepare_force_accumulation(world);
+    }
     if (pair_list_stale(world)) {
       if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
           world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)

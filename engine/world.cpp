@@ -101,7 +101,9 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
   pl.color_count = 0;
   pl.body_start.clear();
   pl.body_entries.clear();
-  world.rebuild_needed = true;
+  // Removing or reordering bodies moves no pebble: every pair that can touch before the skin
+  // runs out is still in the list, so only the colours need redoing, not the search.
+  world.pairs_refresh_needed = true;
 }
 
 }  // namespace

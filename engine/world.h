@@ -112,6 +112,9 @@ struct World {
   std::uint64_t step_count = 0;
   std::uint32_t next_body_id = 0;
   bool rebuild_needed = true;  // the pair list must be rebuilt before the next force evaluation
+  // Bodies were removed or reordered: the pair list is still complete, only its colours and
+  // per-body lists must be redone.
+  bool pairs_refresh_needed = false;
   double max_pebble_displacement = 0.0;  // m, since the last build (set by integration)
   double max_wall_displacement = 0.0;    // m, since the last build
   std::uint64_t rebuild_count = 0;
