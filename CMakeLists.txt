@@ -51,7 +51,6 @@ target_compile_definitions(grainflow_io PRIVATE GRAINFLOW_SOURCE_DIR="${CMAKE_CU
 include(CTest)
 if(BUILD_TESTING)
   find_package(Catch2 2 REQUIRED)
-  include(Catch)
   file(GLOB GRAINFLOW_TEST_SOURCES CONFIGURE_DEPENDS tests/test_*.cpp)
   add_executable(grainflow_tests ${GRAINFLOW_TEST_SOURCES})
   target_link_libraries(grainflow_tests PRIVATE grainflow_io Catch2::Catch2WithMain
@@ -60,8 +59,17 @@ if(BUILD_TESTING)
     GRAINFLOW_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
     GRAINFLOW_BINARY="$<TARGET_FILE:grainflow>")
   add_dependencies(grainflow_tests grainflow)  # the end-to-end tests run the binary
-  # Passive waiting: ctest runs tests side by side, and spinning OpenMP threads that outnumber
-  # the cores slow each other down by orders of magnitude.
-  catch_discover_tests(grainflow_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
-    PROPERTIES TIMEOUT 900 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  # One CTest test per tag (a group of Catch2 test cases): Catch2 v2's test-name discovery breaks
+  # on names with brackets and commas, and groups keep ctest's output readable. Passive waiting:
+  # ctest runs groups side by side, and spinning OpenMP threads that outnumber the cores slow
+  # each other down by orders of magnitude.
+  foreach(tag broadphase case checkpoint contact_law determinism e2e kinematics pictures
+              stability templates verification vtk)
+    add_test(NAME ${tag} COMMAND grainflow_tests "[${tag}]" --durations yes
+      WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(${tag} PROPERTIES TIMEOUT 900 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  endforeach()
+  # Every test case must carry one of the tags above, or it would run nowhere.
+  add_test(NAME untagged COMMAND grainflow_tests
+    "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
 endif()

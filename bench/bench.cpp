@@ -32,6 +32,7 @@
 #include "engine/measure.h"
 #include "engine/scenario.h"
 #include "io/case.h"
+#include "io/checkpoint.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
@@ -124,12 +125,6 @@ long peak_rss_kib() {
   return usage.ru_maxrss;
 }
 
-// TODO(checkpoint): world-state files arrive with io/checkpoint; until then nothing is cached.
-World load_cached_state(const std::string& path, const std::string&) {
-  throw std::runtime_error("state caching not available yet: " + path);
-}
-void save_cached_state(const std::string&, const World&, const std::string&) {}
-
 // A silo case filled and settled (the scenario run until the outlet opens), outlet closed again;
 // with flow_seconds > 0, the discharge then runs that long.
 World settled_silo(const std::string& case_path, double flow_seconds, const fs::path& packs,
@@ -138,7 +133,7 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
       (packs / fmt::format("{}{}.state", label, flow_seconds > 0 ? "_flow" : "")).string();
   if (fs::exists(cache)) {
     try {
-      World w = load_cached_state(cache, case_path);
+      World w = load_world_state(cache, case_path);
       std::fprintf(stderr, "bench: %s: start state from %s\n", label.c_str(), cache.c_str());
       return w;
     } catch (const std::exception& e) {
@@ -170,7 +165,7 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                world.time, world.bodies.size());
   fs::create_directories(packs);
-  save_cached_state(cache, world, case_path);
+  save_world_state(cache, world, case_path);
   return world;
 }
 

@@ -1,6 +1,7 @@
 // grainflow: the command line.
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -14,16 +15,19 @@ constexpr const char* kUsage =
 
 usage:
   grainflow run CASE.json [options]     run a case: fill, settle, discharge (or a plain run)
+  grainflow run --resume OUTDIR [opts]  continue an interrupted run from its checkpoint
   grainflow check CASE.json             validate a case and print what it derives
   grainflow plot OUTDIR                 redraw the plots of a finished run
   grainflow bench [NAME|CASE.json ...] [options]   benchmarks (see grainflow bench --help)
   grainflow --help | run --help
 
 Errors in a case name the key, e.g. "materials.ball.kn: must be positive".
-Exit codes: 0 ok, 1 the run failed, 2 bad input.
+Exit codes: 0 ok, 1 the run failed, 2 bad input (or a refused checkpoint),
+130/143 interrupted by SIGINT/SIGTERM (a checkpoint was written).
 )";
 
 constexpr const char* kRunUsage = R"(usage: grainflow run CASE.json [options]
+       grainflow run --resume OUTDIR [options]
 
 options:
   --out DIR        output folder (default: runs/<case name>)
@@ -31,10 +35,22 @@ options:
   --quiet          no progress on stderr
   --no-pictures    skip the cairo pictures and the matplotlib plots
   --no-plots       skip only the matplotlib plots (io/plot.py)
+  --resume OUTDIR  continue the interrupted run whose output folder is OUTDIR, from
+                   OUTDIR/checkpoint.bin (the case file is the one the run used; it must not
+                   have changed); the results equal those of an uninterrupted run bit for bit
+  --checkpoint-every SECONDS
+                   write OUTDIR/checkpoint.bin every SECONDS of wall-clock (default: the case's
+                   output.checkpoint_interval; 0: only on a signal)
   -h, --help       this text
 
 The output folder holds summary.json, pressure.csv, discharge.csv, vtk/series.pvd (open it in
 ParaView) and pictures/.
+
+Checkpoints (silo runs): on Ctrl-C (SIGINT) or SIGTERM the run finishes its current few hundred
+steps, writes OUTDIR/checkpoint.bin and exits with 130 or 143; a second Ctrl-C quits at once
+(the last checkpoint stays good: it is written to a temporary file and renamed). A completed run
+removes its checkpoint; a new run in a folder that holds one moves it to checkpoint.bin.earlier.
+A corrupt, truncated or foreign checkpoint, or one whose case file changed, is refused (exit 2).
 )";
 
 int fail(const char* message) {
@@ -73,6 +89,26 @@ int main(int argc, char** argv) {
         options.pictures = false;
       } else if (a == "--no-plots") {
         options.plots = false;
+      } else if (a == "--resume" && i + 1 < args.size()) {
+        options.resume_dir = args[++i];
+      } else if (a == "--checkpoint-every" && i + 1 < args.size()) {
+        try {
+          std::size_t used = 0;
+          options.checkpoint_every = std::stod(args[++i], &used);
+          if (used != args[i].size()) throw std::invalid_argument("trailing characters");
+        } catch (...) {
+          return fail("--checkpoint-every needs a number of seconds");
+        }
+        if (!(options.checkpoint_every >= 0)) return fail("--checkpoint-every must be >= 0");
+      } else if (a == "--stop-after-steps" && i + 1 < args.size()) {
+        // Testing aid (not in --help): checkpoint and stop, exit 3, once this many steps are done.
+        try {
+          std::size_t used = 0;
+          options.stop_after_steps = std::stoull(args[++i], &used);
+          if (used != args[i].size() || args[i][0] == '-') throw std::invalid_argument("bad");
+        } catch (...) {
+          return fail("--stop-after-steps needs a whole number");
+        }
       } else if (!a.empty() && a[0] == '-') {
         return fail(("unknown option " + a).c_str());
       } else if (options.case_path.empty()) {
@@ -80,6 +116,12 @@ int main(int argc, char** argv) {
       } else {
         return fail("run takes one case file");
       }
+    }
+    if (!options.resume_dir.empty()) {
+      if (!options.case_path.empty())
+        return fail("--resume takes the case from the checkpoint: give no case file");
+      if (!options.out_dir.empty()) return fail("--resume writes into its own folder: no --out");
+      return gf::run_case(options);
     }
     if (options.case_path.empty()) return fail("run needs a case file");
     return gf::run_case(options);

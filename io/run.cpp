@@ -5,15 +5,18 @@
 #include <fmt/format.h>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <optional>
 
 #include "engine/scenario.h"
 #include "engine/timestep.h"
 #include "io/case.h"
+#include "io/checkpoint.h"
 #include "io/pictures.h"
 #include "io/progress.h"
 #include "io/vtk.h"
@@ -28,6 +31,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+constexpr int kExitStopped = 3;  // --stop-after-steps: stopped with a checkpoint
 
 void write_text_atomically(const fs::path& path, const std::string& text) {
   const fs::path tmp = path.string() + ".tmp";
@@ -315,6 +320,20 @@ class Outputs {
     pvd_.add(world.time, "contacts_" + stem + ".vtp", 1);
     pvd_.add(world.time, "walls_" + stem + ".vtp", 2);
     pvd_.write();
+    snapshot_times_.push_back(world.time);
+  }
+
+  // Checkpoints: the snapshots written so far, and taking them up again on a resume.
+  const std::vector<double>& snapshot_times() const { return snapshot_times_; }
+  void resume(const std::vector<double>& times) {
+    for (const double time : times) {
+      const std::string stem = fmt::format("{:05}", index_++);
+      pvd_.add(time, "particles_" + stem + ".vtp", 0);
+      pvd_.add(time, "contacts_" + stem + ".vtp", 1);
+      pvd_.add(time, "walls_" + stem + ".vtp", 2);
+    }
+    snapshot_times_ = times;
+    if (!times.empty()) pvd_.write();
   }
 
   void picture(const World& world, const std::string& name, const std::string& title, ColorBy by,
@@ -336,10 +355,11 @@ class Outputs {
   fs::path out_;
   PvdCollection pvd_;
   int index_ = 0;
+  std::vector<double> snapshot_times_;
 };
 
-int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLayout layout,
-             const fs::path& out) {
+int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& case_id,
+             World& world, SiloLayout layout, const fs::path& out, const Checkpoint* resume) {
   Progress progress(options.quiet);
   const int threads = omp_get_max_threads();
   progress.message(fmt::format(
@@ -351,8 +371,10 @@ int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLa
   Outputs outputs(options, def, out);
   StepProfile profile;
   const auto start = std::chrono::steady_clock::now();
+  double wall_before = 0.0;  // wall-clock of the sessions before a resume
   auto elapsed = [&] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return wall_before +
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
   double next_snapshot = def.output.snapshot_interval > 0 ? 0.0 : INFINITY;
   // Discharge pictures coloured by speed at these times after the opening (s).
@@ -361,6 +383,44 @@ int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLa
   std::uint64_t last_steps = 0;
   double last_wall = 0.0, rate = 0.0;
   constexpr std::uint64_t kChunk = 200;
+
+  // Checkpoints (io/checkpoint.h): between chunks, on SIGINT/SIGTERM, every checkpoint_interval
+  // s of wall-clock and at --stop-after-steps.
+  const std::string checkpoint_path = (out / "checkpoint.bin").string();
+  if (resume) {
+    RunDriverState driver;
+    restore_run_checkpoint(*resume, world, scenario, driver);
+    next_snapshot = driver.next_snapshot;
+    next_speed_picture = static_cast<std::size_t>(driver.next_speed_picture);
+    profile = driver.profile;
+    wall_before = driver.wall_seconds;
+    outputs.resume(driver.snapshot_times);
+    last_steps = world.step_count;
+    last_wall = elapsed();
+    progress.message(fmt::format("  resumed from {} at t = {:.4f} s, step {} ({})", checkpoint_path,
+                                 world.time, world.step_count, phase_name(scenario.phase())));
+  } else if (fs::exists(checkpoint_path)) {
+    // An earlier run's, never resumed: kept aside rather than overwritten by this run's.
+    fs::rename(checkpoint_path, checkpoint_path + ".earlier");
+    std::fprintf(stderr,
+                 "grainflow: note: %s of an earlier run was moved to %s.earlier (to continue that "
+                 "run instead, stop this one, move it back and use --resume)\n",
+                 checkpoint_path.c_str(), checkpoint_path.c_str());
+  }
+  const double checkpoint_interval =
+      options.checkpoint_every >= 0 ? options.checkpoint_every : def.output.checkpoint_interval;
+  double last_checkpoint = elapsed();
+  auto save_checkpoint = [&] {
+    RunDriverState driver;
+    driver.next_snapshot = next_snapshot;
+    driver.next_speed_picture = next_speed_picture;
+    driver.snapshot_times = outputs.snapshot_times();
+    driver.profile = profile;
+    driver.wall_seconds = elapsed();
+    write_run_checkpoint(checkpoint_path, case_id, world, scenario, driver);
+    last_checkpoint = elapsed();
+  };
+  std::optional<SignalCatcher> signals(std::in_place);
 
   while (true) {
     const Event event = scenario.advance(kChunk, &profile);
@@ -421,7 +481,37 @@ int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLa
     } else if (event == Event::finished) {
       break;
     }
+
+    const int signal = SignalCatcher::pending();
+    const bool stop = options.stop_after_steps > 0 && world.step_count >= options.stop_after_steps;
+    if (signal != 0 || stop) {
+      progress.finish();
+      try {
+        save_checkpoint();
+      } catch (const CheckpointError& e) {
+        std::fprintf(stderr, "grainflow: %s\n", e.what());
+        return 1;
+      }
+      std::fprintf(stderr,
+                   "grainflow: %s at t = %.4f s, step %llu (%s); checkpoint %s\n"
+                   "  continue with: grainflow run --resume '%s'\n",
+                   signal == SIGINT    ? "interrupted (SIGINT)"
+                   : signal == SIGTERM ? "terminated (SIGTERM)"
+                                       : "stopped (--stop-after-steps)",
+                   world.time, static_cast<unsigned long long>(world.step_count),
+                   phase_name(scenario.phase()), checkpoint_path.c_str(), out.string().c_str());
+      return signal != 0 ? 128 + signal : kExitStopped;
+    }
+    if (checkpoint_interval > 0 && elapsed() - last_checkpoint >= checkpoint_interval) {
+      try {
+        save_checkpoint();
+      } catch (const CheckpointError& e) {  // the run goes on; the last good one is kept
+        progress.message(fmt::format("grainflow: warning: {}", e.what()));
+        last_checkpoint = elapsed();
+      }
+    }
   }
+  signals.reset();
   progress.finish();
   const double wall_seconds = elapsed();
   outputs.snapshot(world);
@@ -430,6 +520,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, World& world, SiloLa
   write_text_atomically(out / "discharge.csv", discharge_csv(r));
   const json summary = make_summary(def, world, scenario, wall_seconds, threads, profile);
   write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
+  fs::remove(checkpoint_path);  // the run is complete: nothing to resume
   progress.message(
       fmt::format("  done: discharge time {:.2f} s ({}), residual {} bodies, {} steps in {:.1f} s "
                   "({:.0f} steps/s)",
@@ -503,11 +594,38 @@ int plot_run(const std::string& out_dir) {
 }
 
 int run_case(const RunOptions& options) {
+  // A resume takes the case from the checkpoint and refuses it if the file changed since.
+  std::optional<Checkpoint> resume;
+  CaseIdentity case_id{options.case_path, 0};
+  if (!options.resume_dir.empty()) {
+    try {
+      const fs::path file = fs::path(options.resume_dir) / "checkpoint.bin";
+      if (!fs::exists(file))
+        throw CheckpointError(fmt::format(
+            "no checkpoint in {} (a run writes {} when interrupted or at its checkpoint "
+            "interval, and removes it when it completes)",
+            options.resume_dir, file.string()));
+      resume = read_checkpoint(file.string());
+      if (resume->info.kind != "run")
+        throw CheckpointError(
+            fmt::format("{} holds a {} state, not a run", file.string(), resume->info.kind));
+    } catch (const CheckpointError& e) {
+      std::fprintf(stderr, "grainflow: cannot resume: %s\n", e.what());
+      return 2;
+    }
+    case_id.path = resume->info.case_path;
+  }
   CaseDef def;
   try {
-    def = load_case(options.case_path);
+    const std::string text = read_case_bytes(case_id.path);
+    case_id.hash = fnv1a64(text);
+    if (resume) check_case_unchanged(*resume, case_id.hash);
+    def = parse_case_text(text, case_id.path);
   } catch (const DefinitionError& e) {
-    std::fprintf(stderr, "%s: %s\n", options.case_path.c_str(), e.what());
+    std::fprintf(stderr, "%s: %s\n", case_id.path.c_str(), e.what());
+    return 2;
+  } catch (const CheckpointError& e) {
+    std::fprintf(stderr, "grainflow: %s%s\n", resume ? "cannot resume: " : "", e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "grainflow: %s\n", e.what());
@@ -519,15 +637,24 @@ int run_case(const RunOptions& options) {
   try {
     world = build_case_world(def, &layout);
   } catch (const DefinitionError& e) {
-    std::fprintf(stderr, "%s: %s\n", options.case_path.c_str(), e.what());
+    std::fprintf(stderr, "%s: %s\n", case_id.path.c_str(), e.what());
     return 2;
   }
-  const fs::path out =
-      options.out_dir.empty() ? fs::path("runs") / def.name : fs::path(options.out_dir);
+  if (resume && !def.silo) {
+    std::fprintf(stderr, "grainflow: cannot resume: %s is not a silo case\n", case_id.path.c_str());
+    return 2;
+  }
+  const fs::path out = resume                    ? fs::path(options.resume_dir)
+                       : options.out_dir.empty() ? fs::path("runs") / def.name
+                                                 : fs::path(options.out_dir);
   try {
     fs::create_directories(out);
-    if (def.silo) return run_silo(options, def, world, layout, out);
+    if (def.silo)
+      return run_silo(options, def, case_id, world, layout, out, resume ? &*resume : nullptr);
     return run_plain(options, def, world, out);
+  } catch (const CheckpointError& e) {  // a checkpoint that does not fit the case's world
+    std::fprintf(stderr, "\ngrainflow: cannot resume: %s\n", e.what());
+    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "\ngrainflow: run failed: %s\n", e.what());
     return 1;

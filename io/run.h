@@ -9,6 +9,7 @@
 //   pictures/       static pack, force chains, discharge snapshots, pressure plots
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 namespace gf {
@@ -20,9 +21,17 @@ struct RunOptions {
   bool quiet = false;
   bool pictures = true;  // cairo pictures and the matplotlib plots
   bool plots = true;     // run io/plot.py at the end
+  // Checkpoints (silo runs; io/checkpoint.h): DIR/checkpoint.bin is written on SIGINT/SIGTERM
+  // (exit 130/143) and every checkpoint_every s of wall-clock (< 0: the case's
+  // output.checkpoint_interval; 0: only on a signal), and removed when the run completes.
+  std::string resume_dir;              // continue the run whose output folder this is
+  double checkpoint_every = -1.0;      // s of wall-clock
+  std::uint64_t stop_after_steps = 0;  // testing: checkpoint and stop (exit 3) at the first
+                                       // chunk boundary at or after this step count; 0: never
 };
 
-// Runs a case; returns the process exit code (0 ok, 1 run failed, 2 bad case).
+// Runs a case, or resumes one; returns the process exit code (0 ok, 1 run failed, 2 bad case or
+// refused checkpoint, 3 stopped by stop_after_steps, 130/143 interrupted by SIGINT/SIGTERM).
 int run_case(const RunOptions& options);
 
 // Validates a case and prints what it derives; returns the exit code.

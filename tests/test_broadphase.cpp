@@ -122,6 +122,7 @@ World random_pack(std::uint64_t seed, int disks, int clumps) {
   def.walls.push_back(test::wall("shelf", "m", 0.0, 0.05, 0.08, 0.07));
   def.domain_min = {-0.1, -0.1};
   def.domain_max = {0.1, 0.1};
+  def.force_strategy = ForceStrategy::colored;  // the colour invariants are checked on it
   const double min_scale[] = {0.1, 1.0, 1.0};
   World w = build_world(def, min_scale);
   std::mt19937_64 rng(seed);
@@ -237,14 +238,16 @@ TEST_CASE("broadphase: a body with more than 63 contacts fills the overflow colo
       const double a = 2.0 * test::pi * k / ring;
       add_body(w, 1, distance * std::cos(a), distance * std::sin(a), 0.0);
     }
-    step(w);  // rebuilds, computes forces, integrates
-    check_colours(w);
-    const int overflow = w.pairs.color_count - 1;
-    const std::size_t in_overflow =
-        w.pairs.pair_color_begin[overflow + 1] - w.pairs.pair_color_begin[overflow];
-    CHECK(w.pairs.color_count == 64);
-    CHECK(in_overflow >= 17);
-    CHECK(w.conditions.overflow_contacts == in_overflow);
+    step(w);                                   // rebuilds, computes forces, integrates
+    if (strategy == ForceStrategy::colored) {  // only this strategy colours the list
+      check_colours(w);
+      const int overflow = w.pairs.color_count - 1;
+      const std::size_t in_overflow =
+          w.pairs.pair_color_begin[overflow + 1] - w.pairs.pair_color_begin[overflow];
+      CHECK(w.pairs.color_count == 64);
+      CHECK(in_overflow >= 17);
+      CHECK(w.conditions.overflow_contacts == in_overflow);
+    }
     // Every contact was evaluated: all 80 carry the normal force kn * 1e-5 = 1 N/m.
     std::size_t loaded = 0;
     for (std::size_t k = 0; k < w.pairs.pair_count(); ++k)
@@ -361,7 +364,14 @@ TEST_CASE("broadphase: contact history follows the bodies through reorder and sp
     reorder_bodies(w, order);
     for (std::size_t k = 0; k < order.size(); ++k)
       CHECK(w.bodies.id[k] == old_ids[order[k]]);
-    CHECK(w.rebuild_needed);
+    // Nothing moved: the list stays complete under the new indices and needs only its colours
+    // and per-body lists redone, not a new search.
+    CHECK(w.pairs_refresh_needed);
+    CHECK_FALSE(w.rebuild_needed);
+    CHECK(shears_by_id(w) == before);
+    refresh_pair_list(w);
+    prepare_force_accumulation(w);
+    CHECK(shears_by_id(w) == before);
     rebuild_pair_list(w);
     prepare_force_accumulation(w);
     // Same contacts (by body id and pebble slot), same shear bits, at new dense indices.

@@ -58,9 +58,12 @@ std::vector<std::vector<double>> read_csv(const fs::path& p, std::vector<std::st
   return rows;
 }
 
-// Writes a copy of a shipped case with every generation count scaled, and runs it.
-fs::path run_scaled_case(const std::string& case_name, double count_scale, int threads) {
+// Writes a copy of a shipped case with every generation count scaled (and the given keys
+// replaced), and runs it.
+fs::path run_scaled_case(const std::string& case_name, double count_scale, int threads,
+                         const json& patch = json::object()) {
   json c = read_json(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / (case_name + ".json"));
+  c.merge_patch(patch);
   for (json& g : c["generation"])
     g["count"] = std::max<std::int64_t>(10, std::llround(g["count"].get<double>() * count_scale));
   const fs::path dir = fs::temp_directory_path() / ("grainflow_e2e_" + case_name);
@@ -163,7 +166,12 @@ TEST_CASE("e2e: the small ball silo fills, settles and discharges consistently",
 
 TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges consistently",
           "[e2e]") {
-  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.1 : 0.34, 2);
+  // A third of the bodies in a silo of 70 mm instead of 120 mm, so that the pack still covers
+  // several pressure sections; the force chains are recorded 0.5 s after the opening, since this
+  // small silo empties in a few seconds.
+  const json patch = {{"silo", {{"half_width", "35 mm"}}},
+                      {"output", {{"force_chain_time", "0.5 s"}}}};
+  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.15 : 0.34, 2, patch);
   check_silo_results(out);
   const json s = read_json(out / "summary.json");
   CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
