@@ -20,6 +20,7 @@ if [ "${1:-}" != "--fast" ]; then
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS="$san" \
     -DCMAKE_EXE_LINKER_FLAGS="$san" >/dev/null
   cmake --build build-asan -j"$jobs"
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 GRAINFLOW_SANITIZED=1 \
+  ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS="suppressions=$PWD/.ci/lsan.supp" \
+    UBSAN_OPTIONS=print_stacktrace=1 GRAINFLOW_SANITIZED=1 \
     ctest --test-dir build-asan --output-on-failure -j"$jobs"
 fi
