@@ -160,7 +160,12 @@ void check_silo_results(const fs::path& out) {
 }  // namespace
 
 TEST_CASE("e2e: the small ball silo fills, settles and discharges consistently", "[e2e]") {
-  const fs::path out = run_scaled_case("small_ball", sanitized() ? 0.3 : 1.0, 2);
+  // Under the sanitizers: 30 % of the disks in a 70 mm silo (the pack still covers several
+  // sections), force chains 0.5 s after the opening (the small silo empties quickly).
+  const json patch = sanitized() ? json{{"silo", {{"half_width", "35 mm"}}},
+                                        {"output", {{"force_chain_time", "0.5 s"}}}}
+                                 : json::object();
+  const fs::path out = run_scaled_case("small_ball", sanitized() ? 0.3 : 1.0, 2, patch);
   check_silo_results(out);
 }
 
@@ -169,9 +174,10 @@ TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges cons
   // A third of the bodies in a silo of 70 mm instead of 120 mm, so that the pack still covers
   // several pressure sections; the force chains are recorded 0.5 s after the opening, since this
   // small silo empties in a few seconds.
-  const json patch = {{"silo", {{"half_width", "35 mm"}}},
+  // Under the sanitizers a quarter of the bodies in a 50 mm silo.
+  const json patch = {{"silo", {{"half_width", sanitized() ? "25 mm" : "35 mm"}}},
                       {"output", {{"force_chain_time", "0.5 s"}}}};
-  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.15 : 0.34, 2, patch);
+  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.25 : 0.34, 2, patch);
   check_silo_results(out);
   const json s = read_json(out / "summary.json");
   CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
