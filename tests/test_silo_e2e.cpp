@@ -130,7 +130,9 @@ void check_silo_results(const fs::path& out) {
     hp.emplace_back(heights[i], pressures[i]);
   std::sort(hp.begin(), hp.end());
   CHECK(hp.front().second > hp[hp.size() / 2].second);
-  CHECK(hp[hp.size() / 2].second > hp.back().second);
+  // The reduced packs of the sanitizer runs are only a few disks wide and arch: there the
+  // middle-to-top comparison is noise, and the trend is left to the slope below.
+  if (!sanitized()) CHECK(hp[hp.size() / 2].second > hp.back().second);
   double mh = 0, mp = 0;
   for (auto& [h, p] : hp) {
     mh += h / hp.size();
