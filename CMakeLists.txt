@@ -63,13 +63,13 @@ if(BUILD_TESTING)
   # on names with brackets and commas, and groups keep ctest's output readable. Passive waiting:
   # ctest runs groups side by side, and spinning OpenMP threads that outnumber the cores slow
   # each other down by orders of magnitude.
-  foreach(tag broadphase case checkpoint contact_law determinism e2e kinematics pictures
-              stability templates verification vtk)
+  foreach(tag broadphase case checkpoint contact_law determinism e2e kinematics multirate
+              pictures stability templates verification vtk)
     add_test(NAME ${tag} COMMAND grainflow_tests "[${tag}]" --durations yes
       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     set_tests_properties(${tag} PROPERTIES TIMEOUT 900 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
   endforeach()
   # Every test case must carry one of the tags above, or it would run nowhere.
   add_test(NAME untagged COMMAND grainflow_tests
-    "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
+    "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[multirate]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
 endif()

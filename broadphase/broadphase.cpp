@@ -241,6 +241,20 @@ void color_and_store(World& world) {
     std::fill(s.wall_color.begin(), s.wall_color.end(), 0);
     highest = 0;
   }
+  // Multi-rate (gather strategy only): colour 0 holds the contacts among slow bodies, colour 1
+  // those that involve a fast body, each in canonical order.
+  const RateClasses& rates = world.rates;
+  if (rates.active && !colored) {
+    const std::vector<std::uint16_t>& template_id = world.bodies.template_id;
+    auto fast = [&](std::uint32_t pebble) {
+      return rates.template_fast[template_id[p.body[pebble]]] != 0;
+    };
+    for (std::size_t k = 0; k < pair_count; ++k)
+      s.pair_color[k] = fast(s.canonical_a[k]) || fast(s.canonical_b[k]) ? 1 : 0;
+    for (std::size_t k = 0; k < wall_count; ++k)
+      s.wall_color[k] = fast(s.canonical_wall_pebble[k]) ? 1 : 0;
+    highest = 1;
+  }
   for (std::size_t k = 0; k < (colored ? pair_count : 0); ++k) {
     const std::uint32_t ba = p.body[s.canonical_a[k]], bb = p.body[s.canonical_b[k]];
     const std::uint64_t free = ~(s.body_colors[ba] | s.body_colors[bb]) & kRegular;
@@ -326,6 +340,11 @@ void color_and_store(World& world) {
     pl.wall_shear[slot] = s.canonical_wall_shear[k];
   }
   world.conditions.overflow_contacts = overflow;
+  pl.fast_pair_begin =
+      rates.active ? pl.pair_color_begin[1] : static_cast<std::uint32_t>(pair_count);
+  pl.fast_wall_begin =
+      rates.active ? pl.wall_color_begin[1] : static_cast<std::uint32_t>(wall_count);
+  world.accumulation_ready = false;
 }
 
 }  // namespace
@@ -356,8 +375,9 @@ void refresh_pair_list(World& world) {
 
 bool pair_list_stale(const World& world) {
   const double skin = world.settings.skin;
-  return world.rebuild_needed || 2.0 * world.max_pebble_displacement > skin ||
-         world.max_pebble_displacement + world.max_wall_displacement > skin;
+  // Sub-stepped contacts see positions up to one step's travel ahead of the checked ones.
+  const double moved = world.max_pebble_displacement + world.rates.reach_margin;
+  return world.rebuild_needed || 2.0 * moved > skin || moved + world.max_wall_displacement > skin;
 }
 
 void rebuild_pair_list(World& world) {

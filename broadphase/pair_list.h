@@ -52,6 +52,9 @@ struct PairList {
   // Colour ranges, color_count + 1 entries each; the last colour is the serial overflow.
   std::vector<std::uint32_t> pair_color_begin, wall_color_begin;
   int color_count = 0;  // including the overflow colour
+  // Multi-rate (RateClasses): pairs [0, fast_pair_begin) and wall pairs [0, fast_wall_begin) are
+  // among slow bodies, the rest involve a fast body. Single rate: the ends of the lists.
+  std::uint32_t fast_pair_begin = 0, fast_wall_begin = 0;
 
   std::size_t pair_count() const { return pebble_a.size(); }
   std::size_t wall_pair_count() const { return wall_pebble.size(); }

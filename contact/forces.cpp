@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "contact/kinematics.h"
 #include "contact/linear.h"
@@ -11,6 +12,9 @@
 namespace gf {
 
 namespace {
+
+// Loops shorter than this run on one thread (fork and join cost ~10-50 us with passive waiting).
+constexpr std::size_t kParallelMinimum = 8192;
 
 // Raw column pointers for the kernels: the loops below touch nothing else.
 struct ForceView {
@@ -75,9 +79,9 @@ inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::siz
       v.bomega[body_b], lever_b, {nx, ny});
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (v.inv_mass[body_a] + v.inv_mass[body_b]);
-  const contact::LinearContactForce f = contact::linear_contact<Viscous>(
-      v.pair_params[pl.params[k]], overlap, rv.normal, rv.tangential, pl.shear[k], v.dt,
-      effective_mass);
+  const contact::LinearContactForce f =
+      contact::linear_contact<Viscous>(v.pair_params[pl.params[k]], overlap, rv.normal,
+                                       rv.tangential, pl.shear[k], v.dt, effective_mass);
   pl.shear[k] = f.shear_spring;
   pl.normal_force[k] = f.normal;
   pl.sliding[k] = f.sliding;
@@ -137,9 +141,9 @@ inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, Pair
       walls.omega[wall], lever_wall, {nx, ny});
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / v.inv_mass[body];
-  const contact::LinearContactForce f = contact::linear_contact<Viscous>(
-      v.wall_params[pl.wall_params[k]], overlap, rv.normal, rv.tangential, pl.wall_shear[k], v.dt,
-      effective_mass);
+  const contact::LinearContactForce f =
+      contact::linear_contact<Viscous>(v.wall_params[pl.wall_params[k]], overlap, rv.normal,
+                                       rv.tangential, pl.wall_shear[k], v.dt, effective_mass);
   pl.wall_shear[k] = f.shear_spring;
   pl.wall_normal_force[k] = f.normal;
   pl.wall_sliding[k] = f.sliding;
@@ -215,64 +219,111 @@ void colored_forces(World& world) {
   }
 }
 
-// Each contact stores its result; each body then sums its own contacts in the order of its list.
-// Two parallel loops and no colours: the summation order per body is fixed, so the bits are
-// the same at any thread count.
+// Evaluates pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin, wall_end); each stores
+// its force for the gather.
 template <bool Viscous>
-void gathered_forces(World& world) {
-  const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  const Walls& walls = world.walls;
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
-  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+void evaluate_contacts(const ForceView& view, PairList& pl, const Walls& walls,
+                       std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                       std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end) {
   double* cfx = pl.contact_force_x.data();
   double* cfy = pl.contact_force_y.data();
   double* cta = pl.contact_torque_a.data();
   double* ctb = pl.contact_torque_b.data();
   double* wt = pl.wall_contact_torque.data();
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t k = pair_begin; k < pair_end; ++k) {
+    const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
+    cfx[k] = f.fx;
+    cfy[k] = f.fy;
+    cta[k] = f.torque_a;
+    ctb[k] = f.torque_b;
+  }
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t k = wall_begin; k < wall_end; ++k)
+    wt[k] = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k)).torque_a;
+}
+
+// The sum of one body's contacts, in the order of its list (entries as in PairList).
+struct BodySum {
+  double fx = 0.0, fy = 0.0, torque = 0.0;
+};
+inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std::uint32_t begin,
+                           std::uint32_t end) {
+  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+  BodySum sum;
+  for (std::uint32_t e = begin; e < end; ++e) {
+    const std::uint32_t entry = entries[e];
+    if (entry >= wall_base) {
+      const std::uint32_t j = entry - wall_base;
+      sum.fx -= pl.wall_force_x[j];
+      sum.fy -= pl.wall_force_y[j];
+      sum.torque += pl.wall_contact_torque[j];
+    } else {
+      const std::uint32_t k = entry >> 1;
+      if (entry & 1u) {
+        sum.fx -= pl.contact_force_x[k];
+        sum.fy -= pl.contact_force_y[k];
+        sum.torque += pl.contact_torque_b[k];
+      } else {
+        sum.fx += pl.contact_force_x[k];
+        sum.fy += pl.contact_force_y[k];
+        sum.torque += pl.contact_torque_a[k];
+      }
+    }
+  }
+  return sum;
+}
+
+// Each contact stores its result; each body then sums its own contacts in the order of its list.
+// Two parallel loops and no colours: the summation order per body is fixed, so the bits are
+// the same at any thread count. Multi-rate: the slow set only (fast_contact_forces does the rest).
+template <bool Viscous>
+void gathered_forces(World& world) {
+  const ForceView view = make_view(world);
+  PairList& pl = world.pairs;
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
   const std::uint32_t* start = pl.body_start.data();
   const std::uint32_t* entries = pl.body_entries.data();
-  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
 #pragma omp parallel
   {
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
-      const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
-      cfx[k] = f.fx;
-      cfy[k] = f.fy;
-      cta[k] = f.torque_a;
-      ctb[k] = f.torque_b;
-    }
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k)
-      wt[k] = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k)).torque_a;
+    evaluate_contacts<Viscous>(view, pl, world.walls, 0, pl.fast_pair_begin, 0, pl.fast_wall_begin);
 #pragma omp for schedule(static)
     for (std::ptrdiff_t b = 0; b < bodies; ++b) {
-      double fx = 0.0, fy = 0.0, torque = 0.0;
-      for (std::uint32_t e = start[b]; e < start[b + 1]; ++e) {
-        const std::uint32_t entry = entries[e];
-        if (entry >= wall_base) {
-          const std::uint32_t j = entry - wall_base;
-          fx -= pl.wall_force_x[j];
-          fy -= pl.wall_force_y[j];
-          torque += wt[j];
-        } else {
-          const std::uint32_t k = entry >> 1;
-          if (entry & 1u) {
-            fx -= cfx[k];
-            fy -= cfy[k];
-            torque += ctb[k];
-          } else {
-            fx += cfx[k];
-            fy += cfy[k];
-            torque += cta[k];
-          }
-        }
-      }
-      view.fx[b] += fx;
-      view.fy[b] += fy;
-      view.torque[b] += torque;
+      const BodySum sum = sum_entries(pl, entries, start[b], start[b + 1]);
+      view.fx[b] += sum.fx;
+      view.fy[b] += sum.fy;
+      view.torque[b] += sum.torque;
+    }
+  }
+}
+
+// One sub-step of the fast set: the contacts that involve a fast body, with dt / substeps for the
+// shear increment, gathered onto the fast bodies and their slow partners.
+template <bool Viscous>
+void fast_gathered_forces(World& world) {
+  ForceView view = make_view(world);
+  const RateClasses& rc = world.rates;
+  view.dt = world.settings.dt / rc.substeps;
+  PairList& pl = world.pairs;
+  const auto gathered = static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size());
+  const std::uint32_t* start = rc.fast_start.data();
+  const std::uint32_t* entries = rc.fast_entries.data();
+  // A sub-step's work is small: below a few thousand items waking the team costs more than it
+  // saves (20 sub-steps a step).
+  const bool parallel =
+      pl.pair_count() - pl.fast_pair_begin + rc.fast_gather_bodies.size() > kParallelMinimum;
+#pragma omp parallel if (parallel)
+  {
+    evaluate_contacts<Viscous>(view, pl, world.walls, pl.fast_pair_begin,
+                               static_cast<std::ptrdiff_t>(pl.pair_count()), pl.fast_wall_begin,
+                               static_cast<std::ptrdiff_t>(pl.wall_pair_count()));
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t i = 0; i < gathered; ++i) {
+      const std::uint32_t b = rc.fast_gather_bodies[i];
+      const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
+      view.fx[b] += sum.fx;
+      view.fy[b] += sum.fy;
+      view.torque[b] += sum.torque;
     }
   }
 }
@@ -307,8 +358,7 @@ void atomic_forces(World& world) {
     }
 #pragma omp for schedule(static)
     for (std::ptrdiff_t k = 0; k < wall_pairs; ++k) {
-      const ContactForce f =
-          wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k));
+      const ContactForce f = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k));
       if (!f.touching) continue;
       const std::uint32_t a = pl.wall_body[k];
 #pragma omp atomic
@@ -365,8 +415,92 @@ void per_thread_forces(World& world) {
 
 }  // namespace
 
+namespace {
+
+// Per-wall sums of wall pairs [begin, end) times weight, in the fixed order of the list
+// (deterministic, and cheap: few wall contacts).
+void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weight) {
+  const PairList& pl = world.pairs;
+  Walls& walls = world.walls;
+  for (std::size_t k = begin; k < end; ++k) {
+    if (pl.wall_normal_force[k] == 0.0 && pl.wall_force_x[k] == 0.0 && pl.wall_force_y[k] == 0.0)
+      continue;
+    const std::uint16_t w = pl.wall_index[k];
+    walls.force_x[w] += weight * pl.wall_force_x[k];
+    walls.force_y[w] += weight * pl.wall_force_y[k];
+    walls.moment[w] += weight * ((pl.wall_point_x[k] - walls.pivot_x[w]) * pl.wall_force_y[k] -
+                                 (pl.wall_point_y[k] - walls.pivot_y[w]) * pl.wall_force_x[k]);
+  }
+}
+
+// Counting sort of contact sides by body over pebble pairs [p0, p1) and wall pairs [w0, w1):
+// start[i] .. start[i + 1] lists the entries of body slot_of[body] == i in increasing order.
+void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::size_t w0,
+                      std::size_t w1, const std::vector<std::uint32_t>& slot_of, std::size_t slots,
+                      std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& entries,
+                      std::vector<std::uint32_t>& cursor) {
+  start.assign(slots + 1, 0);
+  for (std::size_t k = p0; k < p1; ++k) {
+    ++start[slot_of[pl.body_a[k]] + 1];
+    ++start[slot_of[pl.body_b[k]] + 1];
+  }
+  for (std::size_t k = w0; k < w1; ++k)
+    ++start[slot_of[pl.wall_body[k]] + 1];
+  for (std::size_t i = 1; i <= slots; ++i)
+    start[i] += start[i - 1];
+  entries.resize(start[slots]);
+  cursor.assign(start.begin(), start.end() - 1);
+  const std::size_t pairs = pl.pair_count();
+  for (std::size_t k = p0; k < p1; ++k) {
+    entries[cursor[slot_of[pl.body_a[k]]]++] = static_cast<std::uint32_t>(2 * k);
+    entries[cursor[slot_of[pl.body_b[k]]]++] = static_cast<std::uint32_t>(2 * k + 1);
+  }
+  for (std::size_t k = w0; k < w1; ++k)
+    entries[cursor[slot_of[pl.wall_body[k]]]++] = static_cast<std::uint32_t>(2 * pairs + k);
+}
+
+// Multi-rate bookkeeping: body classes, the fast set's gather lists, its slow partners.
+void prepare_rate_lists(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const PairList& pl = world.pairs;
+  const std::size_t bodies = b.size();
+  std::vector<std::uint8_t>& in_set = world.scratch.body_flag;
+  in_set.assign(bodies, 0);
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k)
+    in_set[pl.body_a[k]] = in_set[pl.body_b[k]] = 1;
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    in_set[pl.wall_body[k]] = 1;
+  rc.fast_bodies.clear();
+  rc.partner_bodies.clear();
+  rc.free_slow_bodies.clear();
+  rc.fast_gather_bodies.clear();
+  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
+  slot_of.assign(bodies, 0);
+  for (std::size_t k = 0; k < bodies; ++k) {
+    const auto body = static_cast<std::uint32_t>(k);
+    const bool fast = rc.template_fast[b.template_id[k]] != 0;
+    if (fast)
+      rc.fast_bodies.push_back(body);
+    else
+      (in_set[k] ? rc.partner_bodies : rc.free_slow_bodies).push_back(body);
+    if (!fast && !in_set[k]) continue;
+    slot_of[k] = static_cast<std::uint32_t>(rc.fast_gather_bodies.size());
+    rc.fast_gather_bodies.push_back(body);
+  }
+  build_body_lists(pl, pl.fast_pair_begin, pl.pair_count(), pl.fast_wall_begin,
+                   pl.wall_pair_count(), slot_of, rc.fast_gather_bodies.size(), rc.fast_start,
+                   rc.fast_entries, world.scratch.color_fill);
+  for (auto* v : {&rc.partner_vx, &rc.partner_vy, &rc.partner_omega, &rc.partner_fx, &rc.partner_fy,
+                  &rc.partner_torque})
+    v->resize(rc.partner_bodies.size());
+}
+
+}  // namespace
+
 void prepare_force_accumulation(World& world) {
   PairList& pl = world.pairs;
+  world.accumulation_ready = true;
   if (world.settings.force_strategy != ForceStrategy::gather) return;
   const std::size_t pairs = pl.pair_count(), wall_pairs = pl.wall_pair_count();
   pl.contact_force_x.assign(pairs, 0.0);
@@ -374,38 +508,30 @@ void prepare_force_accumulation(World& world) {
   pl.contact_torque_a.assign(pairs, 0.0);
   pl.contact_torque_b.assign(pairs, 0.0);
   pl.wall_contact_torque.assign(wall_pairs, 0.0);
-  // Counting sort of the contact sides by body; entries come out in increasing order per body.
+  // Every body's contacts of the slow set (single rate: all of them), in increasing order.
   const std::size_t bodies = world.bodies.size();
-  pl.body_start.assign(bodies + 1, 0);
-  for (std::size_t k = 0; k < pairs; ++k) {
-    ++pl.body_start[pl.body_a[k] + 1];
-    ++pl.body_start[pl.body_b[k] + 1];
-  }
-  for (std::size_t k = 0; k < wall_pairs; ++k) ++pl.body_start[pl.wall_body[k] + 1];
-  for (std::size_t b = 1; b <= bodies; ++b) pl.body_start[b] += pl.body_start[b - 1];
-  pl.body_entries.resize(pl.body_start[bodies]);
-  std::vector<std::uint32_t>& cursor = world.scratch.color_fill;
-  cursor.assign(pl.body_start.begin(), pl.body_start.end() - 1);
-  for (std::size_t k = 0; k < pairs; ++k) {
-    pl.body_entries[cursor[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
-    pl.body_entries[cursor[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
-  }
-  for (std::size_t k = 0; k < wall_pairs; ++k)
-    pl.body_entries[cursor[pl.wall_body[k]]++] = static_cast<std::uint32_t>(2 * pairs + k);
+  std::vector<std::uint32_t>& identity = world.scratch.body_slot;
+  identity.resize(bodies);
+  for (std::size_t k = 0; k < bodies; ++k)
+    identity[k] = static_cast<std::uint32_t>(k);
+  build_body_lists(pl, 0, pl.fast_pair_begin, 0, pl.fast_wall_begin, identity, bodies,
+                   pl.body_start, pl.body_entries, world.scratch.color_fill);
+  if (world.rates.active) prepare_rate_lists(world);
 }
 
 void compute_contact_forces(World& world) {
   const bool viscous = world.settings.viscous;
-  // A pair list rebuilt outside step() (tests, tools) has no per-body lists yet.
-  const PairList& pl = world.pairs;
-  if (world.settings.force_strategy == ForceStrategy::gather &&
-      (pl.body_start.size() != world.bodies.size() + 1 ||
-       pl.contact_force_x.size() != pl.pair_count() ||
-       pl.wall_contact_torque.size() != pl.wall_pair_count()))
-    prepare_force_accumulation(world);
+  // A pair list rebuilt outside step() (tests, tools) or restored from a checkpoint has no
+  // per-body lists yet.
+  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  if (world.rates.active && world.settings.force_strategy != ForceStrategy::gather)
+    throw std::logic_error(
+        "multi-rate integration needs the gather strategy (build_world refuses "
+        "the others; the strategy was changed afterwards)");
   switch (world.settings.force_strategy) {
     case ForceStrategy::colored:
-      if (world.pairs.color_count > 0) viscous ? colored_forces<true>(world) : colored_forces<false>(world);
+      if (world.pairs.color_count > 0)
+        viscous ? colored_forces<true>(world) : colored_forces<false>(world);
       break;
     case ForceStrategy::gather:
       viscous ? gathered_forces<true>(world) : gathered_forces<false>(world);
@@ -417,20 +543,18 @@ void compute_contact_forces(World& world) {
       viscous ? per_thread_forces<true>(world) : per_thread_forces<false>(world);
       break;
   }
-  // Per-wall sums in the fixed order of the list (deterministic, and cheap: few wall contacts).
   Walls& walls = world.walls;
   std::fill(walls.force_x.begin(), walls.force_x.end(), 0.0);
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
-  for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
-    if (pl.wall_normal_force[k] == 0.0 && pl.wall_force_x[k] == 0.0 && pl.wall_force_y[k] == 0.0)
-      continue;
-    const std::uint16_t w = pl.wall_index[k];
-    walls.force_x[w] += pl.wall_force_x[k];
-    walls.force_y[w] += pl.wall_force_y[k];
-    walls.moment[w] += (pl.wall_point_x[k] - walls.pivot_x[w]) * pl.wall_force_y[k] -
-                       (pl.wall_point_y[k] - walls.pivot_y[w]) * pl.wall_force_x[k];
-  }
+  add_wall_sums(world, 0, world.pairs.fast_wall_begin, 1.0);
+}
+
+void compute_fast_contact_forces(World& world) {
+  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  world.settings.viscous ? fast_gathered_forces<true>(world) : fast_gathered_forces<false>(world);
+  add_wall_sums(world, world.pairs.fast_wall_begin, world.pairs.wall_pair_count(),
+                1.0 / world.rates.substeps);  // the walls report the step's mean force
 }
 
 }  // namespace gf

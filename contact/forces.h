@@ -12,11 +12,17 @@
 namespace gf {
 
 // Builds what the chosen strategy needs after a pair-list rebuild (the per-body contact lists
-// of the gather strategy).
+// of the gather strategy and, with multi-rate, the classes' body lists).
 void prepare_force_accumulation(World& world);
 
 // Adds contact forces and torques into bodies.fx/fy/torque (which the caller has zeroed) and
 // sets walls.force_x/force_y/moment. Updates the contact history in the pair list.
+// Multi-rate: the slow set only (contacts among slow bodies); single rate: every contact.
 void compute_contact_forces(World& world);
+
+// Multi-rate, once per sub-step: the contacts that involve a fast body, with the sub-step for
+// the shear increment, added to the fast bodies and their slow partners (both then kick by the
+// sub-step), and 1/substeps of it to the walls' sums (the walls report the step's mean force).
+void compute_fast_contact_forces(World& world);
 
 }  // namespace gf

@@ -112,12 +112,25 @@ struct WorldDef {
   // Time step: if set it is used (and refused above the stable limit), otherwise
   // safety_factor * critical.
   std::optional<double> time_step;  // s
-  double safety_factor = 0.25;
-  // Verlet skin (m) added to the interaction range; 0 means "choose": 0.2 x largest pebble radius.
+  // 0.5 from the speed-against-error sweep (bench/RESULTS.md): within the seed-to-seed noise of
+  // a 0.05 reference; disk packs lose stability near 0.7 (a rotational mode).
+  double safety_factor = 0.5;
+  // Verlet skin (m) added to the interaction range; 0 means "choose": 0.8 x the largest pebble
+  // radius (2 mm for the paper's disks: the least CPU time in the sweep, a rebuild every ~7 steps
+  // in a discharge instead of every 2-4 with 0.2 x).
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;
   ForceStrategy force_strategy = ForceStrategy::gather;
+  // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
+  // a quarter of the largest template's are sub-stepped. false forces one global step.
+  bool multi_rate = true;
+  // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)).
+  int substeps = 0;
+  // The sub-step's fraction of the fast class's limit. Lower than safety_factor by default: a
+  // dust disk in a pore touches several grains and dust at once, and at 0.5 of the one-contact
+  // limit the small_clump pack never came to rest (it did at 0.25; bench/RESULTS.md).
+  double fast_safety_factor = 0.25;
 };
 
 // ----- Scenario (silo pipeline)

@@ -27,12 +27,11 @@ inline void turn(double& c, double& s, double d) {
   s = ns * correction;
 }
 
-template <DampingMode Mode, bool DampGravity, bool Clumps>
-double advance_bodies(World& world) {
+// Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt.
+template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
+double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
   Bodies& b = world.bodies;
-  const double dt = world.settings.dt;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
-  const auto n = static_cast<std::ptrdiff_t>(b.size());
   double* x = b.x.data();
   double* y = b.y.data();
   double* angle = b.angle.data();
@@ -49,8 +48,10 @@ double advance_bodies(World& world) {
   const double* mass = b.mass.data();
   const double* alpha = b.local_damping.data();
   double max_speed2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : max_speed2)
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
+  // Short lists (the fast class on a sub-step) run on one thread: waking the team costs more.
+#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > 8192)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
     double force_x = fx[k], force_y = fy[k];
     if constexpr (DampGravity) {
       force_x += mass[k] * gx;
@@ -137,27 +138,175 @@ double refresh_pebbles(World& world) {
   return std::sqrt(max_move2);
 }
 
+using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
+
+// The scene's options select one kernel here, outside the loops.
+template <bool Listed>
+Kernel select_kernel(const World& world) {
+  const WorldSettings& s = world.settings;
+  static constexpr Kernel kernels[2][2][2] = {
+      {{advance_bodies<DampingMode::per_component, false, false, Listed>,
+        advance_bodies<DampingMode::per_component, false, true, Listed>},
+       {advance_bodies<DampingMode::per_component, true, false, Listed>,
+        advance_bodies<DampingMode::per_component, true, true, Listed>}},
+      {{advance_bodies<DampingMode::vector, false, false, Listed>,
+        advance_bodies<DampingMode::vector, false, true, Listed>},
+       {advance_bodies<DampingMode::vector, true, false, Listed>,
+        advance_bodies<DampingMode::vector, true, true, Listed>}}};
+  const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
+  return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
+}
+
+// Pebble world positions of the listed bodies (sub-steps: fast bodies and their partners).
+void place_pebbles(World& world, const std::vector<std::uint32_t>& bodies) {
+  const Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  for (const std::uint32_t body : bodies) {
+    const double c = b.cos_angle[body], s = b.sin_angle[body];
+    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+         ++q) {
+      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
+      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
+    }
+  }
+}
+
 }  // namespace
 
 double integrate(World& world) {
-  const WorldSettings& s = world.settings;
-  // The scene's options select one kernel here, outside the loops.
-  using Kernel = double (*)(World&);
-  static constexpr Kernel kernels[2][2][2] = {
-      {{advance_bodies<DampingMode::per_component, false, false>,
-        advance_bodies<DampingMode::per_component, false, true>},
-       {advance_bodies<DampingMode::per_component, true, false>,
-        advance_bodies<DampingMode::per_component, true, true>}},
-      {{advance_bodies<DampingMode::vector, false, false>,
-        advance_bodies<DampingMode::vector, false, true>},
-       {advance_bodies<DampingMode::vector, true, false>,
-        advance_bodies<DampingMode::vector, true, true>}}};
-  const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
-  const double max_speed = kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world);
+  RateClasses& rc = world.rates;
+  double max_speed;
+  if (rc.active) {
+    // The slow bodies outside the fast set; the partners moved on the sub-steps.
+    max_speed = select_kernel<true>(world)(world, world.settings.dt, rc.free_slow_bodies.data(),
+                                           static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size()));
+    rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
+    max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
+    rc.reach_margin = max_speed * world.settings.dt;
+  } else {
+    max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
+                                            static_cast<std::ptrdiff_t>(world.bodies.size()));
+  }
   advance_walls(world);
   world.max_pebble_displacement =
       world.has_clumps ? refresh_pebbles<true>(world) : refresh_pebbles<false>(world);
   return max_speed;
+}
+
+// The slow partners of the fast set move on the sub-steps but are damped as in a single-rate
+// step: kicks without damping, then at the end of the step one correction by PFC's local
+// damping of the step's total force (slow force, gravity, mean fast force) against the velocity
+// at the step's start. With one sub-step this is exactly the single-rate step; damping each
+// kick on its own would not be, since the slow and the fast forces on a partner carrying dust
+// nearly cancel, and damping both would add a spurious force of 2 alpha times their size.
+void kick_slow_partners(World& world) {
+  RateClasses& rc = world.rates;
+  Bodies& b = world.bodies;
+  const double dt = world.settings.dt;
+  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
+  const bool damp_gravity = world.settings.damp_gravity;
+  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+    const std::uint32_t k = rc.partner_bodies[i];
+    rc.partner_vx[i] = b.vx[k];
+    rc.partner_vy[i] = b.vy[k];
+    rc.partner_omega[i] = b.omega[k];
+    // The damped force: contacts, and gravity if the scene damps it.
+    rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
+    rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
+    rc.partner_torque[i] = b.torque[k];
+    b.vx[k] += (b.fx[k] * b.inv_mass[k] + gx) * dt;
+    b.vy[k] += (b.fy[k] * b.inv_mass[k] + gy) * dt;
+    b.omega[k] += b.torque[k] * b.inv_inertia[k] * dt;
+    b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
+  }
+}
+
+namespace {
+
+// A partner on a sub-step: undamped kick by the fast contacts' force, drift.
+double move_partners(World& world, double h) {
+  RateClasses& rc = world.rates;
+  Bodies& b = world.bodies;
+  const double share = 1.0 / rc.substeps;
+  double max_speed2 = 0.0;
+  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+    const std::uint32_t k = rc.partner_bodies[i];
+    rc.partner_fx[i] += share * b.fx[k];
+    rc.partner_fy[i] += share * b.fy[k];
+    rc.partner_torque[i] += share * b.torque[k];
+    b.vx[k] += b.fx[k] * b.inv_mass[k] * h;
+    b.vy[k] += b.fy[k] * b.inv_mass[k] * h;
+    b.omega[k] += b.torque[k] * b.inv_inertia[k] * h;
+    b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
+    b.x[k] += b.vx[k] * h;
+    b.y[k] += b.vy[k] * h;
+    b.angle[k] += b.omega[k] * h;
+    if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], b.omega[k] * h);
+    max_speed2 = std::max(max_speed2, b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
+  }
+  return std::sqrt(max_speed2);
+}
+
+}  // namespace
+
+void damp_slow_partners(World& world) {
+  RateClasses& rc = world.rates;
+  Bodies& b = world.bodies;
+  const double dt = world.settings.dt;
+  const bool per_component = world.settings.damping_mode == DampingMode::per_component;
+  auto sign = [](double v) { return static_cast<double>((v > 0.0) - (v < 0.0)); };
+  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+    const std::uint32_t k = rc.partner_bodies[i];
+    const double alpha = b.local_damping[k];
+    const double fx = rc.partner_fx[i], fy = rc.partner_fy[i];
+    double damping_x, damping_y;  // the damping force (N/m): F (1 - alpha s) - F = -alpha s F
+    if (per_component) {
+      damping_x = -alpha * sign(fx * rc.partner_vx[i]) * fx;
+      damping_y = -alpha * sign(fy * rc.partner_vy[i]) * fy;
+    } else {
+      const double s = sign(fx * rc.partner_vx[i] + fy * rc.partner_vy[i]);
+      damping_x = -alpha * s * fx;
+      damping_y = -alpha * s * fy;
+    }
+    const double damping_moment =
+        -alpha * sign(rc.partner_torque[i] * rc.partner_omega[i]) * rc.partner_torque[i];
+    // In the leapfrog the step's velocity acts over the whole step: the position follows.
+    const double dvx = damping_x * b.inv_mass[k] * dt, dvy = damping_y * b.inv_mass[k] * dt;
+    const double domega = damping_moment * b.inv_inertia[k] * dt;
+    b.vx[k] += dvx;
+    b.vy[k] += dvy;
+    b.omega[k] += domega;
+    b.x[k] += dvx * dt;
+    b.y[k] += dvy * dt;
+    b.angle[k] += domega * dt;
+    if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
+  }
+}
+
+void integrate_fast_bodies(World& world, int substep) {
+  RateClasses& rc = world.rates;
+  const double h = world.settings.dt / rc.substeps;
+  const double speed = select_kernel<true>(world)(
+      world, h, rc.fast_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_bodies.size()));
+  const double partner_speed = move_partners(world, h);
+  rc.fast_max_speed = substep == 0 ? speed : std::max(rc.fast_max_speed, speed);
+  rc.partner_max_speed =
+      substep == 0 ? partner_speed : std::max(rc.partner_max_speed, partner_speed);
+  // Their pebbles follow at once: the next sub-step's contacts read them.
+  place_pebbles(world, rc.fast_bodies);
+  place_pebbles(world, rc.partner_bodies);
+  const Pebbles& p = world.pebbles;
+  const double half_skin2 = 0.25 * world.settings.skin * world.settings.skin;
+  const Bodies& b = world.bodies;
+  bool overrun = false;
+  for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
+    for (const std::uint32_t body : *list)
+      for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+           ++q) {
+        const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+        overrun |= dx * dx + dy * dy > half_skin2;
+      }
+  if (overrun) ++world.conditions.skin_overruns;
 }
 
 }  // namespace gf

@@ -15,7 +15,22 @@ namespace gf {
 // Advances bodies and walls by one step, zeroes the force accumulators, refreshes pebble
 // positions and the displacement since the last pair-list build. Returns the largest body speed
 // after the step (m/s), for the kinematic check.
+// Multi-rate: the slow bodies outside the fast set (the others moved on the sub-steps).
 double integrate(World& world);
+
+// Multi-rate, before the sub-steps: kicks the slow partners of the fast set by dt with their
+// slow contact force and gravity, undamped (they drift on the sub-steps).
+void kick_slow_partners(World& world);
+
+// Multi-rate, after the sub-steps: PFC local damping of the partners' total force over the step
+// (slow, gravity, mean fast), against their velocity at the step's start, as a single-rate step
+// would damp it.
+void damp_slow_partners(World& world);
+
+// Multi-rate, sub-step `substep` (0-based) of the step: kicks and drifts by dt / substeps the
+// fast bodies (contact force and gravity, damped) and their slow partners (the fast contacts'
+// force, undamped until damp_slow_partners), and places their pebbles for the next sub-step.
+void integrate_fast_bodies(World& world, int substep);
 
 // The damping law on one force component (or the force vector's projection), exposed for tests:
 // returns force * (1 - alpha sign(force * velocity)).

@@ -22,8 +22,8 @@ double restitution_from_damping_ratio(double zeta) {
 
 double damping_ratio_from_restitution(double restitution) {
   if (!(restitution >= kMinimumRestitution && restitution <= 1.0))
-    throw std::invalid_argument(fmt::format("restitution must be in [{}, 1], got {}",
-                                            kMinimumRestitution, restitution));
+    throw std::invalid_argument(
+        fmt::format("restitution must be in [{}, 1], got {}", kMinimumRestitution, restitution));
   if (restitution == 1.0) return 0.0;
   // e(zeta) falls monotonically on [0, 1); e(0.999) = 0.1355 < kMinimumRestitution, so the root
   // lies in the bracket.

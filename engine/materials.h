@@ -40,7 +40,8 @@ MaterialTable build_material_table(const WorldDef& def);
 // Restitution of the engine's normal law, the linear spring-dashpot with no tension
 // (F_n = max(0, kn d + c d'), c = 2 zeta sqrt(m* kn)), for zeta in [0, 1). The clamp makes the
 // contact end when the total force reaches zero, before the overlap does, at
-// wd t* = pi - atan2(2 zeta s, 1 - 2 zeta^2), s = sqrt(1 - zeta^2), where |d'| = v0 exp(-zeta w t*):
+// wd t* = pi - atan2(2 zeta s, 1 - 2 zeta^2), s = sqrt(1 - zeta^2), where |d'| = v0 exp(-zeta w
+// t*):
 //   e = exp(-zeta / s * (pi - atan2(2 zeta s, 1 - 2 zeta^2)))
 // (Schwager & Poeschel 2007). It is 0.5 %, 2 % and 9 % above the textbook
 // exp(-pi zeta / s) at zeta = 0.05, 0.1, 0.2, and falls to exp(-2) = 0.135 as zeta -> 1.

@@ -76,7 +76,8 @@ double SiloScenario::next_uniform() {
 double SiloScenario::rms_speed() const {
   const Energies e = kinetic_energy(world_);
   double mass = 0.0;
-  for (double m : world_.bodies.mass) mass += m;
+  for (double m : world_.bodies.mass)
+    mass += m;
   return mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0;
 }
 
@@ -346,14 +347,13 @@ void SiloScenario::discharge_step_hook() {
 
 Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
   if (phase_ == Phase::done) return Event::finished;
-  const double min_radius = world_.min_pebble_radius;
   for (std::uint64_t n = 0; n < max_steps; ++n) {
     const Phase before = phase_;
     const StepReport report = step(world_, profile);
     ++steps_in_phase_;
     last_max_speed_ = report.max_speed;
     results_.max_speed_seen = std::max(results_.max_speed_seen, report.max_speed);
-    if (report.max_speed * world_.settings.dt > 0.25 * min_radius) ++results_.kinematic_warnings;
+    if (report.travel_per_radius > 0.25) ++results_.kinematic_warnings;
     if (report.rebuilt) remove_escaped();
     sample_pressure();
 

@@ -2,6 +2,8 @@
 
 #include <omp.h>
 
+#include <algorithm>
+
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
@@ -48,12 +50,35 @@ StepReport step(World& world, StepProfile* profile) {
   }
   {
     StageTimer timer(profile, Stage::forces);
-    compute_contact_forces(world);
+    compute_contact_forces(world);  // multi-rate: the contacts among slow bodies
+  }
+  if (world.rates.active) {
+    // The fast class's sub-steps; the slow bodies they touch move with them, after the kick
+    // of their own slow contacts.
+    {
+      StageTimer timer(profile, Stage::integrate);
+      kick_slow_partners(world);
+    }
+    for (int k = 0; k < world.rates.substeps; ++k) {
+      {
+        StageTimer timer(profile, Stage::forces);
+        compute_fast_contact_forces(world);
+      }
+      StageTimer timer(profile, Stage::integrate);
+      integrate_fast_bodies(world, k);
+    }
+    StageTimer timer(profile, Stage::integrate);
+    damp_slow_partners(world);
   }
   {
     StageTimer timer(profile, Stage::integrate);
     report.max_speed = integrate(world);
   }
+  const RateClasses& rc = world.rates;
+  report.travel_per_radius =
+      rc.active ? std::max(rc.slow_max_speed * world.settings.dt / rc.slow_min_radius,
+                           rc.fast_max_speed * world.settings.dt / rc.substeps / rc.fast_min_radius)
+                : report.max_speed * world.settings.dt / world.min_pebble_radius;
   world.time += world.settings.dt;
   ++world.step_count;
   if (profile) ++profile->steps;

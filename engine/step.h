@@ -25,6 +25,9 @@ struct StepProfile {
 
 struct StepReport {
   double max_speed = 0.0;  // m/s, largest body speed after the step
+  // Largest distance a body moved in one of its own steps (the sub-step for the fast class), as
+  // a fraction of its class's smallest pebble radius: above ~0.25 contacts are poorly resolved.
+  double travel_per_radius = 0.0;
   bool rebuilt = false;
 };
 

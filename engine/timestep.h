@@ -10,6 +10,7 @@
 // critical step; a pack with several contacts per body needs a safety factor below one.
 #pragma once
 
+#include <cstdint>
 #include <limits>
 #include <span>
 #include <string>
@@ -31,5 +32,21 @@ TimeStepEstimate estimate_critical_time_step(const MaterialTable& materials,
                                              const std::vector<Template>& templates,
                                              std::span<const std::uint16_t> wall_materials,
                                              std::span<const double> template_min_scale = {});
+
+// Rate classes (engine/world.h, RateClasses): a template's own limit is the smaller of its
+// contacts with itself and with the walls; templates whose own limit is below 1/kFastRatio of
+// the largest one are fast. slow covers the contacts among slow templates and with walls, fast
+// every contact that involves a fast template. No fast template: fast_template is all zeros and
+// fast.critical is infinite.
+inline constexpr double kFastRatio = 4.0;
+struct RateEstimate {
+  std::vector<std::uint8_t> fast_template;
+  TimeStepEstimate slow, fast;
+  bool any_fast() const { return fast.critical < std::numeric_limits<double>::infinity(); }
+};
+RateEstimate estimate_rate_classes(const MaterialTable& materials,
+                                   const std::vector<Template>& templates,
+                                   std::span<const std::uint16_t> wall_materials,
+                                   std::span<const double> template_min_scale = {});
 
 }  // namespace gf

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "engine/timestep.h"
 
@@ -69,7 +70,8 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
     pl.sliding[kept] = pl.sliding[k];
     ++kept;
   }
-  for (auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params}) v->resize(kept);
+  for (auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params})
+    v->resize(kept);
   pl.shear.resize(kept);
   pl.normal_force.resize(kept);
   pl.sliding.resize(kept);
@@ -90,7 +92,8 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
     pl.wall_point_y[kept_wall] = pl.wall_point_y[k];
     ++kept_wall;
   }
-  for (auto* v : {&pl.wall_pebble, &pl.wall_body, &pl.wall_params}) v->resize(kept_wall);
+  for (auto* v : {&pl.wall_pebble, &pl.wall_body, &pl.wall_params})
+    v->resize(kept_wall);
   pl.wall_index.resize(kept_wall);
   for (auto* v : {&pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x, &pl.wall_force_y,
                   &pl.wall_point_x, &pl.wall_point_y})
@@ -101,6 +104,7 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
   pl.color_count = 0;
   pl.body_start.clear();
   pl.body_entries.clear();
+  world.accumulation_ready = false;
   // Removing or reordering bodies moves no pebble: every pair that can touch before the skin
   // runs out is still in the list, so only the colours need redoing, not the search.
   world.pairs_refresh_needed = true;
@@ -209,27 +213,78 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
     world.min_pebble_radius = std::min(world.min_pebble_radius, world.templates[t].min_radius * lo);
     world.max_pebble_radius = std::max(world.max_pebble_radius, world.templates[t].max_radius);
   }
-  s.skin = def.skin > 0.0 ? def.skin : 0.2 * world.max_pebble_radius;
+  s.skin = def.skin > 0.0 ? def.skin : kDefaultSkinPerRadius * world.max_pebble_radius;
 
   const TimeStepEstimate estimate = estimate_critical_time_step(world.materials, world.templates,
                                                                 wall_materials, template_min_scale);
+  world.critical_dt = estimate.critical;
+  world.critical_dt_limit = estimate.limiting;
+  const RateEstimate rates =
+      estimate_rate_classes(world.materials, world.templates, wall_materials, template_min_scale);
+  RateClasses& rc = world.rates;
+  rc.active = def.multi_rate && rates.any_fast() && std::isfinite(rates.slow.critical);
+  if (def.substeps < 0) throw DefinitionError("integration.substeps", "must be >= 0");
+  if (def.substeps > 0 && !rc.active)
+    throw DefinitionError("integration.substeps",
+                          def.multi_rate ? "no template is fast enough to be sub-stepped (every "
+                                           "template's stable step is within a factor 4 of the "
+                                           "largest); remove the key"
+                                         : "needs integration.multi_rate true");
+  if (rc.active && s.force_strategy != ForceStrategy::gather)
+    throw DefinitionError(
+        "integration.force_strategy",
+        fmt::format("multi-rate integration (the {} needs sub-steps) works with the \"gather\" "
+                    "strategy only; use it, or set integration.multi_rate false",
+                    rates.fast.limiting));
+  if (!(def.fast_safety_factor > 0.0 && def.fast_safety_factor <= 1.0))
+    throw DefinitionError("integration.fast_safety_factor", "must be in (0, 1]");
+  // With sub-steps, the step answers to the slow contacts only.
+  const double limit = rc.active ? rates.slow.critical : estimate.critical;
+  const std::string& limiting = rc.active ? rates.slow.limiting : estimate.limiting;
   if (def.time_step) {
     if (!(*def.time_step > 0.0)) throw DefinitionError("integration.time_step", "must be positive");
-    if (*def.time_step > estimate.critical)
+    if (*def.time_step > limit)
       throw DefinitionError(
           "integration.time_step",
           fmt::format("{:.4g} s is above the stable limit {:.4g} s (set by the {}); use at most "
                       "{:.4g} s or omit it to get {} x the limit",
-                      *def.time_step, estimate.critical, estimate.limiting, estimate.critical,
-                      def.safety_factor));
+                      *def.time_step, limit, limiting, limit, def.safety_factor));
     s.dt = *def.time_step;
   } else {
     if (!(def.safety_factor > 0.0 && def.safety_factor <= 1.0))
       throw DefinitionError("integration.safety_factor", "must be in (0, 1]");
-    s.dt = def.safety_factor * estimate.critical;
+    s.dt = def.safety_factor * limit;
+    // One global step in a scene with a fast class: its contacts get their own safety factor.
+    if (!rc.active && rates.any_fast())
+      s.dt = std::min({s.dt, def.fast_safety_factor * rates.fast.critical,
+                       def.safety_factor * rates.slow.critical});
   }
-  world.critical_dt = estimate.critical;
-  world.critical_dt_limit = estimate.limiting;
+  if (rc.active) {
+    rc.template_fast = rates.fast_template;
+    rc.slow_critical_dt = rates.slow.critical;
+    rc.fast_critical_dt = rates.fast.critical;
+    rc.slow_limit = rates.slow.limiting;
+    rc.fast_limit = rates.fast.limiting;
+    rc.slow_min_radius = rc.fast_min_radius = std::numeric_limits<double>::infinity();
+    for (std::size_t t = 0; t < world.templates.size(); ++t) {
+      const double r = world.templates[t].min_radius *
+                       (t < template_min_scale.size() ? template_min_scale[t] : 1.0);
+      double& class_min = rc.template_fast[t] ? rc.fast_min_radius : rc.slow_min_radius;
+      class_min = std::min(class_min, r);
+    }
+    rc.substeps =
+        def.substeps > 0
+            ? def.substeps
+            : static_cast<int>(std::ceil(s.dt / (def.fast_safety_factor * rates.fast.critical)));
+    if (s.dt / rc.substeps > rates.fast.critical)
+      throw DefinitionError(
+          "integration.substeps",
+          fmt::format("{} sub-steps of {:.4g} s make {:.4g} s, above the stable limit {:.4g} s of "
+                      "the {}; use at least {}",
+                      rc.substeps, s.dt, s.dt / rc.substeps, rates.fast.critical,
+                      rates.fast.limiting,
+                      static_cast<int>(std::ceil(s.dt / rates.fast.critical))));
+  }
   return world;
 }
 

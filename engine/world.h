@@ -78,6 +78,44 @@ struct Walls {
   std::size_t size() const { return x0.size(); }
 };
 
+// Multi-rate integration. Bodies whose own stable step is far below the others' (the paper's
+// dust: 0.5 mm, density 2000, kn 3.2e6) form the fast class. A step is an impulse multiple-time-
+// step scheme in the PFC leapfrog's kick-drift form: the contacts among slow bodies are evaluated
+// once and kick the slow bodies by dt; then `substeps` sub-steps of h = dt / substeps evaluate
+// the contacts that involve a fast body, and kick and drift by h the fast bodies and their slow
+// partners (the slow bodies those contacts touch); last, the other slow bodies drift by dt.
+// Every contact force acts on both of its sides over the same interval, so momentum is exchanged
+// exactly, and with one sub-step the scheme is the single-rate step. A scene without a fast
+// class uses none of this (active = false).
+struct RateClasses {
+  bool active = false;
+  int substeps = 1;                         // fast sub-steps per step
+  double slow_critical_dt = 0.0;            // s, limit of the contacts among slow bodies
+  double fast_critical_dt = 0.0;            // s, limit of the contacts that involve a fast body
+  std::string slow_limit, fast_limit;       // which contacts set them
+  std::vector<std::uint8_t> template_fast;  // per template: 1 if its bodies are fast
+  // How far a body can move within one step (m): the largest speed of the last step times dt.
+  // The positions seen on the sub-steps run ahead of the ones the skin check saw by at most this.
+  double reach_margin = 0.0;
+  double fast_max_speed = 0.0;     // m/s, largest speed on the last step's sub-steps
+  double slow_max_speed = 0.0;     // m/s, largest slow-body speed after the last step
+  double partner_max_speed = 0.0;  // m/s, largest partner speed on the last step's sub-steps
+  double slow_min_radius = 0.0, fast_min_radius = 0.0;  // m, smallest pebble of each class
+  // Derived from the bodies and the pair list by prepare_force_accumulation (not state); dense
+  // body indices in increasing order.
+  std::vector<std::uint32_t> fast_bodies;
+  std::vector<std::uint32_t> partner_bodies;            // slow bodies with contacts in the fast set
+  std::vector<std::uint32_t> free_slow_bodies;          // the other slow bodies
+  std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
+  std::vector<std::uint32_t> fast_start, fast_entries;  // their fast-set contacts
+  // Per partner, over the current step: velocity at its start and the force to damp.
+  std::vector<double> partner_vx, partner_vy, partner_omega;
+  std::vector<double> partner_fx, partner_fy, partner_torque;
+};
+
+// integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).
+inline constexpr double kDefaultSkinPerRadius = 0.8;
+
 struct WorldSettings {
   Vec2 gravity{0.0, -9.81};
   DampingMode damping_mode = DampingMode::per_component;
@@ -95,6 +133,9 @@ struct WorldConditions {
   std::uint64_t escaped_bodies = 0;     // pebbles found outside the domain box at a rebuild
   std::uint64_t non_finite = 0;         // NaN/inf positions seen at a rebuild
   std::uint64_t overflow_contacts = 0;  // contacts in the serial overflow colour (last rebuild)
+  // Multi-rate: sub-steps on which a fast pebble had moved more than half the skin since the last
+  // build (a contact could have been missed; the reach margin should prevent it).
+  std::uint64_t skin_overruns = 0;
 };
 
 struct World {
@@ -108,6 +149,7 @@ struct World {
   CellGrid grid;
   BroadphaseScratch scratch;
   WorldConditions conditions;
+  RateClasses rates;
   double time = 0.0;  // s
   std::uint64_t step_count = 0;
   std::uint32_t next_body_id = 0;
@@ -115,6 +157,9 @@ struct World {
   // Bodies were removed or reordered: the pair list is still complete, only its colours and
   // per-body lists must be redone.
   bool pairs_refresh_needed = false;
+  // The per-body contact lists of the force accumulation match the pair list (set by
+  // prepare_force_accumulation, cleared by every rebuild or refresh and by a restart).
+  bool accumulation_ready = false;
   double max_pebble_displacement = 0.0;  // m, since the last build (set by integration)
   double max_wall_displacement = 0.0;    // m, since the last build
   std::uint64_t rebuild_count = 0;

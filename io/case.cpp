@@ -1019,9 +1019,10 @@ class CaseParser {
   }
 
   void integration(const json& v) {
-    const Obj in(v, "integration",
-                 {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
-                  "sort_interval", "force_strategy"});
+    const Obj in(
+        v, "integration",
+        {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
+         "sort_interval", "force_strategy", "multi_rate", "substeps", "fast_safety_factor"});
     WorldDef& w = c_.world;
     w.gravity = in.opt_vec("gravity", Dim::acceleration).value_or(w.gravity);
     w.damping_mode =
@@ -1044,6 +1045,14 @@ class CaseParser {
                                   {"atomic", ForceStrategy::atomic},
                                   {"per_thread", ForceStrategy::per_thread}},
                                  w.force_strategy);
+    w.multi_rate = in.opt_bool("multi_rate").value_or(w.multi_rate);
+    w.fast_safety_factor =
+        in.get("fast_safety_factor", Dim::none, w.fast_safety_factor, Check::positive);
+    if (w.fast_safety_factor > 1.0)
+      fail(in.at("fast_safety_factor"),
+           "must be in (0, 1] (got " + shown(*in.find("fast_safety_factor")) + ")");
+    w.substeps = static_cast<int>(
+        std::min<std::int64_t>(in.opt_int("substeps", 1).value_or(w.substeps), 100000));
   }
 
   void domain(const Obj& root) {

@@ -35,10 +35,10 @@ constexpr std::size_t kTrailerSize = 8;  // checksum
 static_assert(sizeof(Bodies) == 21 * 24, "Bodies changed: update io/checkpoint.cpp");
 static_assert(sizeof(Pebbles) == 10 * 24, "Pebbles changed: update io/checkpoint.cpp");
 static_assert(sizeof(Walls) == 23 * 24, "Walls changed: update io/checkpoint.cpp");
-static_assert(sizeof(PairList) == 28 * 24 + 8, "PairList changed: update io/checkpoint.cpp");
+static_assert(sizeof(PairList) == 28 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
 static_assert(sizeof(CellGrid) == 3 * 8 + 2 * 4 + 5 * 24 + 8,
               "CellGrid changed: update io/checkpoint.cpp");
-static_assert(sizeof(WorldConditions) == 3 * 8,
+static_assert(sizeof(WorldConditions) == 4 * 8,
               "WorldConditions changed: update io/checkpoint.cpp");
 static_assert(sizeof(PairParams) == 6 * 8, "PairParams changed: update io/checkpoint.cpp");
 static_assert(sizeof(ContactCounts) == 3 * 8, "ContactCounts changed: update io/checkpoint.cpp");
@@ -52,7 +52,7 @@ static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 
 static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloScenario) == 920,
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-static_assert(sizeof(World) == 2928, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 3440, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -329,7 +329,9 @@ void world_fields(A& ar, W& w) {
      pl.wall_point_y);
   ar(pl.contact_force_x, pl.contact_force_y, pl.contact_torque_a, pl.contact_torque_b,
      pl.wall_contact_torque, pl.body_start, pl.body_entries, pl.pair_color_begin,
-     pl.wall_color_begin, pl.color_count);
+     pl.wall_color_begin, pl.color_count, pl.fast_pair_begin, pl.fast_wall_begin);
+  ar.same("sub-steps", w.rates.substeps);
+  ar(w.rates.reach_margin, w.rates.fast_max_speed);
   // The grid as the last build left it: its configuration decides whether the next build
   // reconfigures, and the body sort reads its cell size.
   auto& g = w.grid;

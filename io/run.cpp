@@ -108,6 +108,13 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   j["time_step"] = world.settings.dt;
   j["critical_time_step"] = world.critical_dt;
   j["critical_time_step_limited_by"] = world.critical_dt_limit;
+  if (world.rates.active)
+    j["multi_rate"] = {{"substeps", world.rates.substeps},
+                       {"sub_step", world.settings.dt / world.rates.substeps},
+                       {"slow_critical_time_step", world.rates.slow_critical_dt},
+                       {"slow_limited_by", world.rates.slow_limit},
+                       {"fast_critical_time_step", world.rates.fast_critical_dt},
+                       {"fast_limited_by", world.rates.fast_limit}};
   j["steps"] = world.step_count;
   j["simulated_time"] = world.time;
   j["wall_clock_seconds"] = wall_seconds;
@@ -240,7 +247,8 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   j["checks"] = {{"kinematic_warnings", r.kinematic_warnings},
                  {"max_speed", r.max_speed_seen},
                  {"lost_bodies", r.lost_count},
-                 {"overflow_contacts", world.conditions.overflow_contacts}};
+                 {"overflow_contacts", world.conditions.overflow_contacts},
+                 {"skin_overruns", world.conditions.skin_overruns}};
 
   // The paper's values beside ours.
   const PaperValues& pv = def.paper;
@@ -363,9 +371,15 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
   Progress progress(options.quiet);
   const int threads = omp_get_max_threads();
   progress.message(fmt::format(
-      "grainflow: case {} | {} threads | dt = {:.3g} s (critical {:.3g} s, set by the {}) | "
+      "grainflow: case {} | {} threads | dt = {:.3g} s (critical {:.3g} s, set by the {}){} | "
       "outlet {:.4g} m | output {}",
-      def.name, threads, world.settings.dt, world.critical_dt, world.critical_dt_limit,
+      def.name, threads, world.settings.dt,
+      world.rates.active ? world.rates.slow_critical_dt : world.critical_dt,
+      world.rates.active ? world.rates.slow_limit : world.critical_dt_limit,
+      world.rates.active
+          ? fmt::format(", {} sub-steps of {:.3g} s for the {}", world.rates.substeps,
+                        world.settings.dt / world.rates.substeps, world.rates.fast_limit)
+          : std::string(),
       def.silo->outlet_width, out.string()));
   SiloScenario scenario(world, def, layout);
   Outputs outputs(options, def, out);
@@ -726,9 +740,28 @@ int check_case(const std::string& case_path) {
     std::printf("  stable limit for %-10s alone: %.4g s (%s)\n", world.templates[a].name.c_str(),
                 e.critical, e.limiting.c_str());
   }
-  std::printf("  critical %.4g s (set by the %s), chosen %.4g s (%.3g x critical)\n",
-              world.critical_dt, world.critical_dt_limit.c_str(), world.settings.dt,
-              world.settings.dt / world.critical_dt);
+  const RateClasses& rc = world.rates;
+  if (rc.active) {
+    std::string fast_names;
+    for (std::size_t t = 0; t < world.templates.size(); ++t)
+      if (rc.template_fast[t])
+        fast_names += (fast_names.empty() ? "" : ", ") + world.templates[t].name;
+    std::printf("  critical %.4g s for one global step (set by the %s)\n", world.critical_dt,
+                world.critical_dt_limit.c_str());
+    std::printf("  multi-rate: the slow class steps %.4g s = %.3g x its limit %.4g s (%s);\n",
+                world.settings.dt, world.settings.dt / rc.slow_critical_dt, rc.slow_critical_dt,
+                rc.slow_limit.c_str());
+    std::printf(
+        "  the fast class (%s) takes %d sub-steps of %.4g s = %.3g x its limit %.4g s "
+        "(%s)\n",
+        fast_names.c_str(), rc.substeps, world.settings.dt / rc.substeps,
+        world.settings.dt / rc.substeps / rc.fast_critical_dt, rc.fast_critical_dt,
+        rc.fast_limit.c_str());
+  } else {
+    std::printf("  critical %.4g s (set by the %s), chosen %.4g s (%.3g x critical)\n",
+                world.critical_dt, world.critical_dt_limit.c_str(), world.settings.dt,
+                world.settings.dt / world.critical_dt);
+  }
   std::printf("  skin %.4g mm, walls %zu\n", world.settings.skin * 1e3, world.walls.size());
   if (def.silo)
     std::printf(

@@ -101,6 +101,9 @@ inline WorldDef one_material_def(const MaterialDef& m, double disk_radius,
   def.gravity = {0.0, 0.0};
   def.domain_min = {-half_domain, -half_domain};
   def.domain_max = {half_domain, half_domain};
+  // The verification tolerances were worked out at a quarter of the stable step (the engine's
+  // default is 0.5, chosen for silo packs by the speed-against-error sweep).
+  def.safety_factor = 0.25;
   return def;
 }
 

@@ -123,6 +123,7 @@ World random_pack(std::uint64_t seed, int disks, int clumps) {
   def.domain_min = {-0.1, -0.1};
   def.domain_max = {0.1, 0.1};
   def.force_strategy = ForceStrategy::colored;  // the colour invariants are checked on it
+  def.multi_rate = false;                       // (colours need one global step)
   const double min_scale[] = {0.1, 1.0, 1.0};
   World w = build_world(def, min_scale);
   std::mt19937_64 rng(seed);
@@ -228,6 +229,7 @@ TEST_CASE("broadphase: a body with more than 63 contacts fills the overflow colo
   WorldDef def = test::one_material_def(test::material("m", 2500, kn, 0.0), big, 0.05);
   def.templates.push_back(test::disk_template("small", "m", small));
   std::vector<std::vector<double>> vx, vy;
+  def.multi_rate = false;  // the same single-rate step for both strategies
   for (ForceStrategy strategy : {ForceStrategy::gather, ForceStrategy::colored}) {
     def.force_strategy = strategy;
     World w = build_world(def);

@@ -227,7 +227,7 @@ TEST_CASE("defaults apply and the name comes from the file", "[case]") {
   CHECK(c.plain_run->duration == 0.1);
   CHECK_FALSE(c.silo.has_value());
   CHECK(c.world.gravity == std::array<double, 2>{0.0, -9.81});
-  CHECK(c.world.safety_factor == 0.25);
+  CHECK(c.world.safety_factor == 0.5);
   CHECK_FALSE(c.world.time_step.has_value());
   CHECK(c.world.walls.size() == 1);
   CHECK(c.world.walls[0].motion == gf::WallMotion::fixed);

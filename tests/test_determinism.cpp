@@ -25,7 +25,7 @@ namespace {
 
 using namespace gf;
 
-World settling_pack(ForceStrategy strategy) {
+World settling_pack(ForceStrategy strategy, bool multi_rate) {
   const double box_w = 0.12, box_h = 0.2;
   WorldDef def;
   def.materials = {test::material("grain", 2500, 1e5, 5e4, 0.4, 0.1),
@@ -42,6 +42,7 @@ World settling_pack(ForceStrategy strategy) {
   def.domain_max = {box_w + 0.01, box_h + 0.01};
   def.sort_interval = 10;
   def.force_strategy = strategy;
+  def.multi_rate = multi_rate;
   const double min_scale[] = {1.0, 0.8, 1.0};
   World w = build_world(def, min_scale);
   // A dense start: one body per cell of a 6.2 mm grid (bounding circles 3 mm at most, so
@@ -92,21 +93,25 @@ std::uint64_t body_hash(const World& w) {
 }
 
 // The common start: the grid start let fall for 0.25 s (on one thread), so that the runs begin
-// from a pack that is still settling, with many contacts loaded in shear. Built once.
-const World& settled_start() {
-  static const World start = [] {
+// from a pack that is still settling, with many contacts loaded in shear. Built once per rate
+// mode: single rate (for both deterministic strategies) and multi-rate (gather; the dust is
+// sub-stepped).
+const World& settled_start(bool multi_rate = false) {
+  auto make = [](bool multi) {
     test::ScopedThreads scoped(1);
-    World w = settling_pack(ForceStrategy::gather);
+    World w = settling_pack(ForceStrategy::gather, multi);
     while (w.time < 0.25)
       step(w);
     return w;
-  }();
-  return start;
+  };
+  static const World single = make(false);
+  static const World multi = make(true);
+  return multi_rate ? multi : single;
 }
 
-World run(ForceStrategy strategy, int threads, int steps) {
+World run(ForceStrategy strategy, int threads, int steps, bool multi_rate = false) {
   test::ScopedThreads scoped(threads);
-  World w = settled_start();  // a copy: same bits for every run
+  World w = settled_start(multi_rate);  // a copy: same bits for every run
   w.settings.force_strategy = strategy;
   w.rebuild_needed = true;  // rebuild (and prepare the strategy) before the first step
   advance(w, static_cast<std::uint64_t>(steps));
@@ -167,6 +172,18 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, de
 TEST_CASE("determinism: 1 and 2 threads give identical bits (colored strategy)", "[determinism]") {
   const World one = run(ForceStrategy::colored, 1, 1000);
   const World two = run(ForceStrategy::colored, 2, 1000);
+  compare(one, two);
+}
+
+TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, multi-rate dust)",
+          "[determinism]") {
+  // The same pack with the dust sub-stepped: fast and partner lists, sub-step gathers and the
+  // partners' damping correction must all be independent of the thread count.
+  const World one = run(ForceStrategy::gather, 1, 300, true);
+  const World two = run(ForceStrategy::gather, 2, 300, true);
+  REQUIRE(one.rates.active);
+  CHECK(one.rates.substeps > 1);
+  CHECK_FALSE(one.rates.partner_bodies.empty());
   compare(one, two);
 }
 

@@ -122,6 +122,7 @@ gf::World make_world() {
   def.walls = {floor, left, lid};
   def.domain_min = {-0.2, -0.1};
   def.domain_max = {0.2, 0.3};
+  def.safety_factor = 0.25;  // the contacts below last the 5 steps at this step
   gf::World world = gf::build_world(def);
   const auto ball = static_cast<std::uint16_t>(gf::find_template(world, "ball"));
   const auto grain = static_cast<std::uint16_t>(gf::find_template(world, "grain"));

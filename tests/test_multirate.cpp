@@ -1,0 +1,299 @@
+// Multi-rate integration (engine/world.h, RateClasses): the paper's dust sub-stepped inside the
+// grains' step, checked against the single-rate reference (one global step set by the dust).
+//
+// Materials are the paper's Table 2 (grain kn 3.2e5 / ks 1.6e5, density 1000; dust 0.5 mm,
+// kn 3.2e6 / ks 1.6e6, density 2000; wall kn 3.2e6 / ks 1.6e6), combined in series; the grain is
+// the paper's three-pebble clump (2 mm and two 1.72 mm pebbles at +-1.28 mm).
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include "broadphase/broadphase.h"
+#include "engine/step.h"
+#include "engine/timestep.h"
+#include "engine/world.h"
+#include "scene_helpers.h"
+
+namespace {
+
+using namespace gf;
+
+constexpr double kDustRadius = 0.25e-3;  // m
+
+WorldDef paper_materials_def(double local_damping, bool multi_rate) {
+  WorldDef def;
+  def.materials = {test::material("grain", 1000, 3.2e5, 1.6e5, 0.3, local_damping),
+                   test::material("dust", 2000, 3.2e6, 1.6e6, 0.3, local_damping),
+                   test::material("wall", 0, 3.2e6, 1.6e6, 0.62)};
+  def.stiffness_combination = StiffnessCombination::series;
+  def.templates = {
+      test::clump_template("grain", "grain",
+                           {PebbleDef{-1.28e-3, 0.0, 1.72e-3}, PebbleDef{0.0, 0.0, 2e-3},
+                            PebbleDef{1.28e-3, 0.0, 1.72e-3}}),
+      test::disk_template("dust", "dust", kDustRadius, "dust")};
+  def.multi_rate = multi_rate;
+  def.skin = 0.5e-3;
+  return def;
+}
+
+// A box 40 mm x 60 mm with 40 grains on a staggered grid and 60 dust disks in the gaps, at rest.
+World grain_and_dust_box(bool multi_rate, double local_damping = 0.05,
+                         std::optional<double> time_step = {}, int substeps = 0) {
+  WorldDef def = paper_materials_def(local_damping, multi_rate);
+  def.time_step = time_step;
+  def.substeps = substeps;
+  test::add_box(def, "wall", 0.0, 0.0, 0.04, 0.06);
+  def.domain_min = {-0.01, -0.01};
+  def.domain_max = {0.05, 0.07};
+  World w = build_world(def);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int row = 0; row < 8; ++row)
+    for (int col = 0; col < 5; ++col)
+      add_body(w, 0, 0.0045 + col * 0.0075 + (row % 2) * 0.0015, 0.003 + row * 0.0055,
+               0.3 * (unit(rng) - 0.5));
+  int dust = 0;
+  for (int row = 0; row < 8 && dust < 60; ++row)
+    for (int col = 0; col < 8 && dust < 60; ++col, ++dust)
+      add_body(w, 1, 0.0011 + col * 0.0051 + (row % 2) * 0.0007, 0.0059 + row * 0.0055, 0.0,
+               0.2 * (unit(rng) - 0.5), 0.2 * (unit(rng) - 0.5));
+  return w;
+}
+
+void run_for(World& w, double seconds) {
+  const auto steps = static_cast<std::uint64_t>(std::llround(seconds / w.settings.dt));
+  advance(w, steps);
+}
+
+double total_momentum(const World& w, int axis) {
+  double p = 0.0;
+  for (std::size_t b = 0; b < w.bodies.size(); ++b)
+    p += w.bodies.mass[b] * (axis == 0 ? w.bodies.vx[b] : w.bodies.vy[b]);
+  return p;
+}
+
+double total_mass(const World& w) {
+  double m = 0.0;
+  for (double v : w.bodies.mass)
+    m += v;
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step count from the limits",
+          "[multirate]") {
+  const test::ScopedThreads threads(1);
+  const World multi = grain_and_dust_box(true);
+  const World single = grain_and_dust_box(false);
+  REQUIRE(multi.rates.active);
+  CHECK_FALSE(single.rates.active);
+  CHECK(multi.rates.template_fast == std::vector<std::uint8_t>{0, 1});
+  // By hand (physics notes, section 2): dust m = 2000 pi (0.25e-3)^2 = 3.927e-4 kg/m, w = 3/m
+  // (disk, tangential mode with rotation); dust-dust kn in series 1.6e6 -> dt = 2/sqrt(1.6e6 *
+  // 2 * 3/m) = 1.279e-5 s. The grain-grain limit 2.52e-4 s (test_templates checks the clump's
+  // mass and inertia; here only its ratio to the dust matters).
+  CHECK(single.settings.dt == Approx(0.25 * 1.2792e-5).epsilon(2e-4));
+  CHECK(multi.rates.fast_critical_dt == Approx(1.2792e-5).epsilon(2e-4));
+  CHECK(multi.rates.fast_limit == "dust - dust contact");
+  CHECK(multi.rates.slow_limit == "grain - grain contact");
+  // The step: safety_factor (0.5) x the grains' limit; the sub-step: fast_safety_factor (0.25)
+  // x the dust's limit, and so is the single-rate step.
+  CHECK(multi.settings.dt == Approx(0.5 * multi.rates.slow_critical_dt));
+  CHECK(multi.rates.substeps ==
+        static_cast<int>(std::ceil(multi.settings.dt / (0.25 * multi.rates.fast_critical_dt))));
+  CHECK(multi.rates.substeps == 40);
+  CHECK(multi.settings.dt / multi.rates.substeps <= 0.25 * multi.rates.fast_critical_dt);
+}
+
+TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, naming it",
+          "[multirate]") {
+  WorldDef def = paper_materials_def(0.05, true);
+  def.substeps = 8;  // 8 sub-steps of 0.5 x 2.52e-4 s: 1.58e-5 s, above the dust's 1.28e-5 s
+  try {
+    (void)build_world(def);
+    FAIL("expected a DefinitionError");
+  } catch (const DefinitionError& e) {
+    CHECK(e.path == "integration.substeps");
+    CHECK_THAT(e.what(), Catch::Contains("dust - dust contact") && Catch::Contains("at least 10"));
+  }
+  def.substeps = 0;
+  def.force_strategy = ForceStrategy::colored;
+  CHECK_THROWS_WITH(build_world(def), Catch::Contains("gather"));
+}
+
+TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)", "[multirate]") {
+  // A cloud of grains and dust thrown at each other in free space: every contact impulse must
+  // cancel between the two sides, including grain-dust contacts resolved on the dust's sub-steps.
+  // Expected: P(t) - P(0) = M g t exactly (leapfrog velocities are half-step values, but gravity
+  // is constant, so the half-step offset cancels in the difference). Tolerance: 1e-12 relative to
+  // the sum of |impulses| scale m |v| (rounding of ~1e5 additions).
+  const test::ScopedThreads threads(1);
+  WorldDef def = paper_materials_def(0.0, true);
+  def.domain_min = {-0.05, -0.1};
+  def.domain_max = {0.05, 0.05};
+  World w = build_world(def);
+  REQUIRE(w.rates.active);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int i = 0; i < 16; ++i)
+    add_body(w, 0, -0.012 + (i % 4) * 0.0075, -0.012 + (i / 4) * 0.0075, unit(rng) * 3.0,
+             0.4 * (unit(rng) - 0.5), 0.4 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
+  for (int i = 0; i < 36; ++i)
+    add_body(w, 1, -0.0155 + (i % 6) * 0.0062, -0.0155 + (i / 6) * 0.0062, 0.0,
+             1.0 * (unit(rng) - 0.5), 1.0 * (unit(rng) - 0.5));
+  const double px0 = total_momentum(w, 0), py0 = total_momentum(w, 1), mass = total_mass(w);
+  double scale = 0.0;
+  for (std::size_t b = 0; b < w.bodies.size(); ++b)
+    scale += w.bodies.mass[b] * std::hypot(w.bodies.vx[b], w.bodies.vy[b]);
+  std::uint64_t touching_dust_grain = 0;
+  for (int k = 0; k < 800; ++k) {
+    step(w);
+    for (std::size_t c = w.pairs.fast_pair_begin; c < w.pairs.pair_count(); ++c)
+      touching_dust_grain += w.pairs.normal_force[c] > 0.0 &&
+                             (w.rates.template_fast[w.bodies.template_id[w.pairs.body_a[c]]] !=
+                              w.rates.template_fast[w.bodies.template_id[w.pairs.body_b[c]]]);
+  }
+  REQUIRE(touching_dust_grain > 10);  // the test exercises cross-class contacts
+  const double t = w.time;
+  CHECK(std::abs(total_momentum(w, 0) - px0) < 1e-12 * scale);
+  CHECK(std::abs(total_momentum(w, 1) - py0 - mass * -9.81 * t) < 1e-12 * scale);
+}
+
+TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as the step shrinks",
+          "[multirate]") {
+  // The box settles for 0.4 s (multi-rate): the grains rest on each other and on the walls and
+  // creep by micrometres while the dust still rattles in the pores at up to ~0.1 m/s. From that
+  // state the run goes on for 0.01 s with the same dust sub-step h = 3.15e-6 s (0.25 x the dust
+  // limit) and a grain step of 40 h (the default: 0.5 x the grain limit), 20 h, 10 h, 5 h, and h
+  // (one global step: the single-rate reference). The multi-rate error comes from holding the
+  // grains' own contacts over their step, so it must shrink with the grain step.
+  // Tolerances: the floor force (mean over the 0.01 s) and the dust's kinetic energy within 1 %
+  // of the reference at the default step (both are dominated by the dust's rattling and the
+  // weight); the largest grain centroid difference falls at least by 1.5x per halving of the
+  // grain step (first order would be 2x), and is below 10 micrometres (0.2 % of a grain) at
+  // the default step.
+  const test::ScopedThreads threads(1);
+  World settled = grain_and_dust_box(true);
+  run_for(settled, 0.4);
+  const double h = settled.settings.dt / settled.rates.substeps;
+  auto from_settled = [&](World w) {
+    w.bodies = settled.bodies;
+    w.pebbles = settled.pebbles;
+    w.pairs = settled.pairs;  // the rebuild carries the contact history over
+    w.time = settled.time;
+    w.rebuild_needed = true;
+    return w;
+  };
+  struct Result {
+    World world;
+    double floor_force = 0.0, dust_energy = 0.0;
+  };
+  auto run = [&](World w) {
+    Result r{std::move(w)};
+    const auto steps = static_cast<std::uint64_t>(std::llround(0.01 / r.world.settings.dt));
+    for (std::uint64_t k = 0; k < steps; ++k) {
+      step(r.world);
+      r.floor_force -= r.world.walls.force_y[0];  // the floor is wall 0; it is pushed down
+    }
+    r.floor_force /= static_cast<double>(steps);
+    for (std::size_t b = 0; b < r.world.bodies.size(); ++b)
+      if (r.world.bodies.template_id[b] == 1)
+        r.dust_energy += 0.5 * r.world.bodies.mass[b] *
+                         (std::pow(r.world.bodies.vx[b], 2) + std::pow(r.world.bodies.vy[b], 2));
+    return r;
+  };
+  const Result reference = run(from_settled(grain_and_dust_box(false, 0.05, h)));
+  REQUIRE_FALSE(reference.world.rates.active);
+  auto grain_error = [&](const World& w) {
+    double worst = 0.0;
+    for (std::size_t b = 0; b < w.bodies.size(); ++b)
+      if (w.bodies.template_id[b] == 0)
+        worst = std::max(worst, std::hypot(w.bodies.x[b] - reference.world.bodies.x[b],
+                                           w.bodies.y[b] - reference.world.bodies.y[b]));
+    return worst;
+  };
+  std::vector<double> errors;
+  for (const int substeps : {40, 20, 10, 5}) {
+    const Result r = run(from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps)));
+    REQUIRE(r.world.rates.substeps == substeps);
+    errors.push_back(grain_error(r.world));
+    INFO(substeps << " sub-steps: grain error " << errors.back() * 1e6 << " um, floor "
+                  << r.floor_force << " (reference " << reference.floor_force << "), dust KE "
+                  << r.dust_energy << " (reference " << reference.dust_energy << ")");
+    CHECK(r.world.conditions.skin_overruns == 0);
+    if (substeps == 40) {
+      CHECK(r.floor_force == Approx(reference.floor_force).epsilon(0.01));
+      CHECK(r.dust_energy == Approx(reference.dust_energy).epsilon(0.01));
+      CHECK(errors.back() < 10e-6);
+    }
+  }
+  INFO("grain errors (um) at 40, 20, 10, 5 sub-steps: "
+       << errors[0] * 1e6 << ", " << errors[1] * 1e6 << ", " << errors[2] * 1e6 << ", "
+       << errors[3] * 1e6);
+  CHECK(errors[0] > 1.5 * errors[1]);
+  CHECK(errors[1] > 1.5 * errors[2]);
+  CHECK(errors[2] > 1.5 * errors[3]);
+}
+
+TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain keeps its restitution",
+          "[multirate]") {
+  // Local damping 0.05 sets the restitution (PFC: e = 0.9512 for an undamped-spring impact,
+  // test_verification checks that); here only the multi-rate run against the single-rate one:
+  // rebound speed / impact speed within 0.5 % of each other. Gravity off, so the speeds before
+  // and after the contact are constant and read exactly.
+  const test::ScopedThreads threads(1);
+  auto bounce = [](bool multi_rate, bool on_grain) {
+    WorldDef def = paper_materials_def(0.05, multi_rate);
+    def.gravity = {0.0, 0.0};
+    def.walls.push_back(test::wall("floor", "wall", -0.02, 0.0, 0.02, 0.0));
+    def.domain_min = {-0.03, -0.01};
+    def.domain_max = {0.03, 0.03};
+    World w = build_world(def);
+    double target = 0.0;  // top of what the dust lands on
+    if (on_grain) {
+      // A grain lying on the floor, flat (its 2 mm pebble's bottom at y = 0, pressed in by its
+      // weight is not needed: gravity is off, so it rests exactly touching).
+      add_body(w, 0, 0.0, 2e-3, 0.0);
+      target = 4e-3;
+    }
+    const double impact_speed = 0.5;
+    add_body(w, 1, 0.0, target + kDustRadius + 1e-3, 0.0, 0.0, -impact_speed);
+    const std::uint32_t dust = static_cast<std::uint32_t>(w.bodies.size() - 1);
+    for (int k = 0; k < 200000 &&
+                    !(w.bodies.vy[dust] > 0 && w.pebbles.y[dust] > target + kDustRadius + 0.5e-3);
+         ++k)
+      step(w);
+    return w.bodies.vy[dust] / impact_speed;
+  };
+  for (const bool on_grain : {false, true}) {
+    const double e_single = bounce(false, on_grain), e_multi = bounce(true, on_grain);
+    INFO((on_grain ? "on a grain" : "on the wall")
+         << ": e single " << e_single << " multi " << e_multi);
+    CHECK(e_single > 0.5);
+    CHECK(e_multi == Approx(e_single).epsilon(0.005));
+  }
+}
+
+TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
+  auto run = [](int thread_count) {
+    const test::ScopedThreads threads(thread_count);
+    World w = grain_and_dust_box(true);
+    run_for(w, 0.03);
+    test::BitHash h;
+    h.add_all(w.bodies.x);
+    h.add_all(w.bodies.y);
+    h.add_all(w.bodies.vx);
+    h.add_all(w.bodies.vy);
+    h.add_all(w.bodies.omega);
+    h.add_all(w.pairs.shear);
+    h.add_all(w.walls.force_y);
+    return h.value();
+  };
+  CHECK(run(1) == run(2));
+}
