@@ -200,7 +200,17 @@ void SiloScenario::fill_step_hook() {
                               : layout_.top_y + 0.5 * band_height,
                world_.settings.domain_max.y() - band_height - max_bounding_radius_);
   const double band_bottom = std::min(cap, slow_top + def_.fill.drop_height);
-  if (highest >= band_bottom) return;  // the band is not clear yet
+  if (highest >= band_bottom) {
+    // Pebbles in the band: the last batch still falling through it (wait), or a few strays, such
+    // as dust bouncing on the surface (fill around them: waiting for every bouncing dust disk
+    // stalled the paper's clump fill five-fold).
+    strays_.clear();
+    for (std::size_t k = 0; k < p.size(); ++k)
+      if (p.y[k] + p.radius[k] >= band_bottom) strays_.push_back(static_cast<std::uint32_t>(k));
+    if (strays_.size() > kMaxStrays) return;
+  } else {
+    strays_.clear();
+  }
 
   // A jittered lattice of sites, each far enough from the others that no two bodies overlap.
   const double spacing = 2.0 * max_bounding_radius_ * 1.1;
@@ -231,6 +241,11 @@ void SiloScenario::fill_step_hook() {
       const double angle = 2.0 * std::numbers::pi * next_uniform();
       const double spread = def_.generation[g].size_spread;
       const double scale = 1.0 + spread * (2.0 * next_uniform() - 1.0);
+      bool clear = true;  // of the strays (the sites are clear of each other by construction)
+      for (const std::uint32_t k : strays_)
+        clear &= std::hypot(p.x[k] - x, p.y[k] - y) >
+                 p.radius[k] + max_bounding_radius_ * (1.0 + spread) + kStrayClearance;
+      if (!clear) continue;
       const std::uint16_t t = generation_template_[g];
       const std::uint32_t index =
           add_body(world_, t, x, y, angle, 0.0, -def_.fill.inlet_velocity, 0.0, scale);

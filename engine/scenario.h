@@ -152,6 +152,11 @@ class SiloScenario {
   double initial_mass_ = 0.0;
   std::uint64_t steps_in_phase_ = 0;
   std::vector<std::uint8_t> remove_flag_;
+  std::vector<std::uint32_t> strays_;  // pebbles inside the inlet band (fill; scratch)
+  // A fill batch waits while more pebbles than this are in the band; fewer are filled around,
+  // at least this far (m) from each.
+  static constexpr std::size_t kMaxStrays = 8;
+  static constexpr double kStrayClearance = 0.5e-3;
 };
 
 }  // namespace gf
