@@ -161,7 +161,10 @@ Kernel select_kernel(const World& world) {
 void place_pebbles(World& world, const std::vector<std::uint32_t>& bodies) {
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
-  for (const std::uint32_t body : bodies) {
+  const auto n = static_cast<std::ptrdiff_t>(bodies.size());
+#pragma omp parallel for schedule(static) if (n > 4096)
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    const std::uint32_t body = bodies[static_cast<std::size_t>(i)];
     const double c = b.cos_angle[body], s = b.sin_angle[body];
     for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
          ++q) {
@@ -182,7 +185,9 @@ double integrate(World& world) {
                                            static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size()));
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
-    rc.reach_margin = max_speed * world.settings.dt;
+    // Only the fast bodies and their partners are seen between the checked positions; the
+    // other slow bodies are evaluated where the check saw them.
+    rc.reach_margin = std::max(rc.fast_max_speed, rc.partner_max_speed) * world.settings.dt;
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
@@ -229,7 +234,10 @@ double move_partners(World& world, double h) {
   Bodies& b = world.bodies;
   const double share = 1.0 / rc.substeps;
   double max_speed2 = 0.0;
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > 4096)
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
     rc.partner_fx[i] += share * b.fx[k];
     rc.partner_fy[i] += share * b.fy[k];
@@ -298,6 +306,8 @@ void integrate_fast_bodies(World& world, int substep) {
   const Pebbles& p = world.pebbles;
   const double half_skin2 = 0.25 * world.settings.skin * world.settings.skin;
   const Bodies& b = world.bodies;
+  // Checked at the step's end, where a pebble has usually come furthest within the step.
+  if (substep + 1 < rc.substeps) return;
   bool overrun = false;
   for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
     for (const std::uint32_t body : *list)

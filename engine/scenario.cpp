@@ -201,9 +201,9 @@ void SiloScenario::fill_step_hook() {
                world_.settings.domain_max.y() - band_height - max_bounding_radius_);
   const double band_bottom = std::min(cap, slow_top + def_.fill.drop_height);
   if (highest >= band_bottom) {
-    // Pebbles in the band: the last batch still falling through it (wait), or a few strays, such
-    // as dust bouncing on the surface (fill around them: waiting for every bouncing dust disk
-    // stalled the paper's clump fill five-fold).
+    // Pebbles in the band: the last batch still falling through it (wait), or strays, such as
+    // dust bouncing on the surface (fill around them: waiting for every bouncing dust disk
+    // stalled the clump fills five-fold).
     strays_.clear();
     for (std::size_t k = 0; k < p.size(); ++k)
       if (p.y[k] + p.radius[k] >= band_bottom) strays_.push_back(static_cast<std::uint32_t>(k));

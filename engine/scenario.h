@@ -153,10 +153,12 @@ class SiloScenario {
   std::uint64_t steps_in_phase_ = 0;
   std::vector<std::uint8_t> remove_flag_;
   std::vector<std::uint32_t> strays_;  // pebbles inside the inlet band (fill; scratch)
-  // A fill batch waits while more pebbles than this are in the band; fewer are filled around,
-  // at least this far (m) from each.
-  static constexpr std::size_t kMaxStrays = 8;
-  static constexpr double kStrayClearance = 0.5e-3;
+  // A fill batch waits while more pebbles than this are in the band (the last batch is still
+  // falling through it); fewer are filled around, at least kStrayClearance (m) from each. The
+  // dust bounces (restitution ~0.95 under local damping 0.05): with 8, dozens of dust disks
+  // hopping on the surface held the paper's clump fill to ~650 bodies per simulated second.
+  static constexpr std::size_t kMaxStrays = 256;
+  static constexpr double kStrayClearance = 1e-3;
 };
 
 }  // namespace gf

@@ -17,7 +17,7 @@ usage:
   grainflow run CASE.json [options]     run a case: fill, settle, discharge (or a plain run)
   grainflow run --resume OUTDIR [opts]  continue an interrupted run from its checkpoint
   grainflow check CASE.json             validate a case and print what it derives
-  grainflow plot OUTDIR                 redraw the plots of a finished run
+  grainflow plot OUTDIR [--format svg|pdf]  redraw the plots of a finished run
   grainflow bench [NAME|CASE.json ...] [options]   benchmarks (see grainflow bench --help)
   grainflow --help | run --help
 
@@ -35,6 +35,8 @@ options:
   --quiet          no progress on stderr
   --no-pictures    skip the cairo pictures and the matplotlib plots
   --no-plots       skip only the matplotlib plots (io/plot.py)
+  --picture-format svg|pdf
+                   also write every picture and plot as SVG or PDF (vector) beside its PNG
   --resume OUTDIR  continue the interrupted run whose output folder is OUTDIR, from
                    OUTDIR/checkpoint.bin (the case file is the one the run used; it must not
                    have changed); the results equal those of an uninterrupted run bit for bit
@@ -89,6 +91,11 @@ int main(int argc, char** argv) {
         options.pictures = false;
       } else if (a == "--no-plots") {
         options.plots = false;
+      } else if (a == "--picture-format" && i + 1 < args.size()) {
+        options.picture_format = args[++i];
+        if (options.picture_format != "png" && options.picture_format != "svg" &&
+            options.picture_format != "pdf")
+          return fail("--picture-format takes png, svg or pdf");
       } else if (a == "--resume" && i + 1 < args.size()) {
         options.resume_dir = args[++i];
       } else if (a == "--checkpoint-every" && i + 1 < args.size()) {
@@ -138,7 +145,10 @@ int main(int argc, char** argv) {
     return gf::check_case(args[1]);
   }
   if (command == "plot") {
-    if (args.size() != 2) return fail("plot takes one output folder");
+    if (args.size() == 4 && args[2] == "--format" &&
+        (args[3] == "png" || args[3] == "svg" || args[3] == "pdf"))
+      return gf::plot_run(args[1], args[3]);
+    if (args.size() != 2) return fail("plot takes one output folder [--format png|svg|pdf]");
     return gf::plot_run(args[1]);
   }
   if (command == "bench") {

@@ -155,10 +155,17 @@ def paper_peaks(summary):
     return out
 
 
+EXTRA_FORMAT = None  # "svg" or "pdf": also written beside every PNG (--format)
+
+
 def finish(fig, path):
     fig.savefig(path, dpi=150)
-    plt.close(fig)
     print(f"plot.py: wrote {path}")
+    if EXTRA_FORMAT:
+        vector = os.path.splitext(path)[0] + "." + EXTRA_FORMAT
+        fig.savefig(vector)
+        print(f"plot.py: wrote {vector}")
+    plt.close(fig)
 
 
 def plot_monitor_points(p, t0, peaks, path):
@@ -326,9 +333,14 @@ def plot_discharge(d, t0, have_t0, path):
 
 
 def main(argv):
+    global EXTRA_FORMAT
+    if len(argv) == 4 and argv[2] == "--format" and argv[3] in ("png", "svg", "pdf"):
+        EXTRA_FORMAT = None if argv[3] == "png" else argv[3]
+        argv = argv[:2]
     if len(argv) != 2 or argv[1] in ("-h", "--help"):
-        print("usage: plot.py OUTDIR  (reads pressure.csv, discharge.csv, summary.json; "
-              "writes OUTDIR/pictures/*.png)", file=sys.stderr)
+        print("usage: plot.py OUTDIR [--format svg|pdf]  (reads pressure.csv, discharge.csv, "
+              "summary.json; writes OUTDIR/pictures/*.png, and *.svg or *.pdf beside them)",
+              file=sys.stderr)
         return 2
     out = argv[1]
     if not os.path.isdir(out):

@@ -350,11 +350,16 @@ class Outputs {
     PictureOptions po;
     po.title = title;
     po.width_px = 900;
-    const std::string path = (out_ / "pictures" / (name + ".png")).string();
-    if (force_chains)
-      draw_force_chains(world, path, po);
-    else
-      draw_pack(world, path, po, by);
+    // PNG always (quick look, the README); a vector copy beside it when asked.
+    for (const std::string& format : {std::string("png"), options_.picture_format}) {
+      po.format = format;
+      const std::string path = (out_ / "pictures" / (name + "." + format)).string();
+      if (force_chains)
+        draw_force_chains(world, path, po);
+      else
+        draw_pack(world, path, po, by);
+      if (options_.picture_format == "png") break;
+    }
   }
 
  private:
@@ -541,7 +546,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
                   summary["discharge"]["discharge_time"].get<double>(), r.discharge_end_reason,
                   r.residual_count, world.step_count, wall_seconds,
                   static_cast<double>(world.step_count) / wall_seconds));
-  if (options.plots && options.pictures) plot_run(out.string());
+  if (options.plots && options.pictures) plot_run(out.string(), options.picture_format);
   return 0;
 }
 
@@ -589,13 +594,15 @@ int run_plain(const RunOptions& options, const CaseDef& def, World& world, const
 
 }  // namespace
 
-int plot_run(const std::string& out_dir) {
+int plot_run(const std::string& out_dir, const std::string& extra_format) {
   const std::string script = find_plot_script();
   if (script.empty()) {
     std::fprintf(stderr, "grainflow: io/plot.py not found; plots skipped\n");
     return 1;
   }
-  const std::string command = fmt::format("/usr/bin/python3 '{}' '{}'", script, out_dir);
+  const std::string command =
+      fmt::format("/usr/bin/python3 '{}' '{}'{}", script, out_dir,
+                  extra_format == "png" ? std::string() : " --format " + extra_format);
   const int status = std::system(command.c_str());
   if (status != 0) {
     std::fprintf(stderr,

@@ -21,6 +21,9 @@ struct RunOptions {
   bool quiet = false;
   bool pictures = true;  // cairo pictures and the matplotlib plots
   bool plots = true;     // run io/plot.py at the end
+  // Also write every picture and plot as "svg" or "pdf" (vector, for papers) beside the PNG;
+  // "png" alone by default.
+  std::string picture_format = "png";
   // Checkpoints (silo runs; io/checkpoint.h): DIR/checkpoint.bin is written on SIGINT/SIGTERM
   // (exit 130/143) and every checkpoint_every s of wall-clock (< 0: the case's
   // output.checkpoint_interval; 0: only on a signal), and removed when the run completes.
@@ -38,6 +41,6 @@ int run_case(const RunOptions& options);
 int check_case(const std::string& case_path);
 
 // Redraws the plots of a finished run (io/plot.py); returns the exit code.
-int plot_run(const std::string& out_dir);
+int plot_run(const std::string& out_dir, const std::string& extra_format = "png");
 
 }  // namespace gf

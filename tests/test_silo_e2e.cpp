@@ -61,7 +61,7 @@ std::vector<std::vector<double>> read_csv(const fs::path& p, std::vector<std::st
 // Writes a copy of a shipped case with every generation count scaled (and the given keys
 // replaced), and runs it.
 fs::path run_scaled_case(const std::string& case_name, double count_scale, int threads,
-                         const json& patch = json::object()) {
+                         const json& patch = json::object(), const std::string& extra = "") {
   json c = read_json(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / (case_name + ".json"));
   c.merge_patch(patch);
   for (json& g : c["generation"])
@@ -74,7 +74,7 @@ fs::path run_scaled_case(const std::string& case_name, double count_scale, int t
   const fs::path out = dir / "out";
   const std::string command = std::string(GRAINFLOW_BINARY) + " run '" + case_path.string() +
                               "' --out '" + out.string() + "' --quiet --no-plots --threads " +
-                              std::to_string(threads);
+                              std::to_string(threads) + extra;
   INFO(command);
   REQUIRE(std::system(command.c_str()) == 0);
   return out;
@@ -179,10 +179,21 @@ TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges cons
   // Under the sanitizers a quarter of the bodies in a 50 mm silo.
   const json patch = {{"silo", {{"half_width", sanitized() ? "25 mm" : "35 mm"}}},
                       {"output", {{"force_chain_time", "0.5 s"}}}};
-  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.25 : 0.34, 2, patch);
+  const fs::path out =
+      run_scaled_case("small_clump", sanitized() ? 0.25 : 0.34, 2, patch, " --picture-format pdf");
   check_silo_results(out);
   const json s = read_json(out / "summary.json");
   CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
+  CHECK(s["multi_rate"]["substeps"].get<int>() > 1);  // the dust was sub-stepped
+  CHECK(s["checks"]["kinematic_warnings"].get<int>() == 0);
+  // --picture-format pdf: a PDF beside every cairo PNG.
+  for (const char* name : {"static_pack", "force_chains"}) {
+    std::ifstream pdf(out / "pictures" / (std::string(name) + ".pdf"), std::ios::binary);
+    std::string head(5, '\0');
+    pdf.read(head.data(), 5);
+    CHECK(head == "%PDF-");
+    CHECK(fs::exists(out / "pictures" / (std::string(name) + ".png")));
+  }
 }
 
 TEST_CASE("e2e: check prints the derived quantities and bad input exits with 2", "[e2e]") {
