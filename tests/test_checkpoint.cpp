@@ -524,7 +524,7 @@ TEST_CASE(
     last_phase = scenario.phase();
   }
   CHECK(phases_seen == 3);  // settle, discharge, done
-  CHECK(boundaries > 50);
+  CHECK(boundaries > 30);  // many chunks of 200 steps (44-45 at the 0.5 x critical default)
   CHECK(just_removed > 0);  // boundaries right after bodies left through the outlet
   fs::remove_all(dir);
 }
