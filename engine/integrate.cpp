@@ -186,8 +186,10 @@ double integrate(World& world) {
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
     // Only the fast bodies and their partners are seen between the checked positions; the
-    // other slow bodies are evaluated where the check saw them.
-    rc.reach_margin = std::max(rc.fast_max_speed, rc.partner_max_speed) * world.settings.dt;
+    // other slow bodies are evaluated where the check saw them. Twice the last step's travel:
+    // dust squeezed out of a closing pore speeds up within a step (small_clump, N = 20: skin
+    // overruns 59 with one step's travel, 16 with two, at the same CPU time).
+    rc.reach_margin = 2.0 * std::max(rc.fast_max_speed, rc.partner_max_speed) * world.settings.dt;
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));

@@ -94,8 +94,10 @@ struct RateClasses {
   double fast_critical_dt = 0.0;            // s, limit of the contacts that involve a fast body
   std::string slow_limit, fast_limit;       // which contacts set them
   std::vector<std::uint8_t> template_fast;  // per template: 1 if its bodies are fast
-  // How far a body can move within one step (m): the largest speed of the last step times dt.
-  // The positions seen on the sub-steps run ahead of the ones the skin check saw by at most this.
+  // How far a sub-stepped body may move within one step (m): twice the largest speed of the last
+  // step's fast bodies and partners times dt. The positions seen on the sub-steps run ahead of
+  // the ones the skin check saw by this much, unless a body speeds up more than that within a
+  // step (counted as a skin overrun).
   double reach_margin = 0.0;
   double fast_max_speed = 0.0;     // m/s, largest speed on the last step's sub-steps
   double slow_max_speed = 0.0;     // m/s, largest slow-body speed after the last step
