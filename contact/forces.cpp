@@ -274,27 +274,40 @@ inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std
   return sum;
 }
 
-// Each contact stores its result; each body then sums its own contacts in the order of its list.
-// Two parallel loops and no colours: the summation order per body is fixed, so the bits are
-// the same at any thread count. Multi-rate: the slow set only (fast_contact_forces does the rest).
-template <bool Viscous>
-void gathered_forces(World& world) {
-  const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
-  const std::uint32_t* start = pl.body_start.data();
-  const std::uint32_t* entries = pl.body_entries.data();
-#pragma omp parallel
+// Evaluates one contact set (pebble pairs [pair_begin, pair_end), wall pairs [wall_begin,
+// wall_end)), then every body of the set sums its own contacts in the order of its list and adds
+// them to its accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its
+// entries are entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the
+// bits are the same at any thread count.
+template <bool Viscous, bool Listed>
+void evaluate_and_gather(const ForceView& view, PairList& pl, const Walls& walls,
+                         std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                         std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                         const std::uint32_t* bodies, std::ptrdiff_t count,
+                         const std::uint32_t* start, const std::uint32_t* entries, bool parallel) {
+#pragma omp parallel if (parallel)
   {
-    evaluate_contacts<Viscous>(view, pl, world.walls, 0, pl.fast_pair_begin, 0, pl.fast_wall_begin);
+    evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end);
 #pragma omp for schedule(static)
-    for (std::ptrdiff_t b = 0; b < bodies; ++b) {
-      const BodySum sum = sum_entries(pl, entries, start[b], start[b + 1]);
+    for (std::ptrdiff_t i = 0; i < count; ++i) {
+      const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
+      const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
       view.fx[b] += sum.fx;
       view.fy[b] += sum.fy;
       view.torque[b] += sum.torque;
     }
   }
+}
+
+// Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
+// only (fast_gathered_forces does the rest).
+template <bool Viscous>
+void gathered_forces(World& world) {
+  PairList& pl = world.pairs;
+  evaluate_and_gather<Viscous, false>(make_view(world), pl, world.walls, 0, pl.fast_pair_begin, 0,
+                                      pl.fast_wall_begin, nullptr,
+                                      static_cast<std::ptrdiff_t>(world.bodies.size()),
+                                      pl.body_start.data(), pl.body_entries.data(), true);
 }
 
 // One sub-step of the fast set: the contacts that involve a fast body, with dt / substeps for the
@@ -305,27 +318,15 @@ void fast_gathered_forces(World& world) {
   const RateClasses& rc = world.rates;
   view.dt = world.settings.dt / rc.substeps;
   PairList& pl = world.pairs;
-  const auto gathered = static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size());
-  const std::uint32_t* start = rc.fast_start.data();
-  const std::uint32_t* entries = rc.fast_entries.data();
   // A sub-step's work is small: below a few thousand items waking the team costs more than it
   // saves (20 sub-steps a step).
   const bool parallel =
       pl.pair_count() - pl.fast_pair_begin + rc.fast_gather_bodies.size() > kParallelMinimum;
-#pragma omp parallel if (parallel)
-  {
-    evaluate_contacts<Viscous>(view, pl, world.walls, pl.fast_pair_begin,
-                               static_cast<std::ptrdiff_t>(pl.pair_count()), pl.fast_wall_begin,
-                               static_cast<std::ptrdiff_t>(pl.wall_pair_count()));
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t i = 0; i < gathered; ++i) {
-      const std::uint32_t b = rc.fast_gather_bodies[i];
-      const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
-      view.fx[b] += sum.fx;
-      view.fy[b] += sum.fy;
-      view.torque[b] += sum.torque;
-    }
-  }
+  evaluate_and_gather<Viscous, true>(
+      view, pl, world.walls, pl.fast_pair_begin, static_cast<std::ptrdiff_t>(pl.pair_count()),
+      pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
+      rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
+      rc.fast_start.data(), rc.fast_entries.data(), parallel);
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
