@@ -96,7 +96,7 @@ std::size_t world_bytes(const World& w) {
   add(b.id);
   const Pebbles& p = w.pebbles;
   for (const auto* v : {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build,
-                        &p.y_at_build})
+                        &p.y_at_build, &p.halo})
     add(*v);
   add(p.body);
   add(p.material);

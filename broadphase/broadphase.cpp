@@ -121,7 +121,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   const CellGrid& g = world.grid;
   const Pebbles& p = world.pebbles;
   const Walls& w = world.walls;
-  const double skin = world.settings.skin;
+  const std::uint8_t* wide = world.scratch.wide.data();
+  const double half_skin = 0.5 * world.settings.skin;
   // The box the grid's cells cover (pebbles beyond it are clamped into the border cells).
   const double lo_x = g.origin_x, lo_y = g.origin_y;
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
@@ -135,37 +136,69 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
     const int ci = static_cast<int>(cell % g.nx), cj = static_cast<int>(cell / g.nx);
     for (std::uint32_t s = begin; s < end; ++s) {
       const std::uint32_t a = g.cell_pebbles[s];
-      const double ax = p.x[a], ay = p.y[a], ar = p.radius[a] + skin;
+      const double ax = p.x[a], ay = p.y[a], ar = p.radius[a] + p.halo[a];
       const std::uint32_t abody = p.body[a];
       auto test = [&](std::uint32_t b) {
-        if (p.body[b] == abody) return;  // pebbles of one body never touch
-        const double dx = p.x[b] - ax, dy = p.y[b] - ay, reach = ar + p.radius[b];
+        // (radius + halo) of each side, summed: the same bits whichever side searches.
+        const double dx = p.x[b] - ax, dy = p.y[b] - ay, reach = ar + (p.radius[b] + p.halo[b]);
         if (dx * dx + dy * dy < reach * reach) {
           out_pairs.push_back(std::min(a, b));
           out_pairs.push_back(std::max(a, b));
         }
       };
-      for (std::uint32_t s2 = s + 1; s2 < end; ++s2)
-        test(g.cell_pebbles[s2]);
-      for (const auto& off : kOffsets) {
-        const int ni = ci + off[0], nj = cj + off[1];
-        if (ni < 0 || ni >= g.nx || nj >= g.ny) continue;
-        const std::size_t ncell = static_cast<std::size_t>(nj) * g.nx + ni;
-        for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2)
-          test(g.cell_pebbles[s2]);
+      if (wide[a] == 0) {
+        // Half stencil. A narrow pair reaches at most one cell; pairs with a wide pebble are
+        // found from the wide side.
+        auto test_narrow = [&](std::uint32_t b) {
+          if (p.body[b] != abody && wide[b] == 0) test(b);  // one body's pebbles never touch
+        };
+        for (std::uint32_t s2 = s + 1; s2 < end; ++s2)
+          test_narrow(g.cell_pebbles[s2]);
+        for (const auto& off : kOffsets) {
+          const int ni = ci + off[0], nj = cj + off[1];
+          if (ni < 0 || ni >= g.nx || nj >= g.ny) continue;
+          const std::size_t ncell = static_cast<std::size_t>(nj) * g.nx + ni;
+          for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2)
+            test_narrow(g.cell_pebbles[s2]);
+        }
+      } else {
+        // Full stencil over every cell the pebble's reach can touch; a pair of two wide pebbles
+        // is taken by the lower index.
+        const double range = ar + world.scratch.partner_reach;
+        auto cell_index = [&](double coordinate, double origin, int count) {
+          return std::clamp(static_cast<int>(std::floor((coordinate - origin) / g.cell_size)), 0,
+                            count - 1);
+        };
+        const int i0 = cell_index(ax - range, g.origin_x, g.nx);
+        const int i1 = cell_index(ax + range, g.origin_x, g.nx);
+        const int j0 = cell_index(ay - range, g.origin_y, g.ny);
+        const int j1 = cell_index(ay + range, g.origin_y, g.ny);
+        for (int j = j0; j <= j1; ++j)
+          for (int i = i0; i <= i1; ++i) {
+            const std::size_t ncell = static_cast<std::size_t>(j) * g.nx + i;
+            for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2) {
+              const std::uint32_t b = g.cell_pebbles[s2];
+              if (p.body[b] != abody && (wide[b] == 0 || a < b)) test(b);
+            }
+          }
       }
+      // A wall is listed within radius + halo + half the skin: a static wall is reached only
+      // after the pebble moved further than its halo; a moving wall triggers a rebuild once it
+      // moved half the skin.
+      const double wall_reach = ar + half_skin;
       auto test_wall = [&](std::uint16_t wall) {
         double t;
         const double d2 =
             distance_squared_to_segment(ax, ay, w.x0[wall], w.y0[wall], w.x1[wall], w.y1[wall], t);
-        if (d2 < ar * ar) {
+        if (d2 < wall_reach * wall_reach) {
           out_walls.push_back(a);
           out_walls.push_back(wall);
         }
       };
       // A pebble outside the box sits in a border cell whose wall list was made for the cell,
-      // not for where the pebble is: such (rare) pebbles test every active wall.
-      const bool outside = ax < lo_x || ax > hi_x || ay < lo_y || ay > hi_y;
+      // not for where the pebble is; a wide pebble may reach beyond its cell's list: such (rare)
+      // pebbles test every active wall.
+      const bool outside = ax < lo_x || ax > hi_x || ay < lo_y || ay > hi_y || wide[a] != 0;
       if (outside) {
         for (std::size_t wall = 0; wall < w.size(); ++wall)
           if (w.active[wall]) test_wall(static_cast<std::uint16_t>(wall));
@@ -175,6 +208,45 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
       }
     }
   }
+}
+
+// Each pebble's halo for the next list: half the skin, or, for a pebble fast enough to cross
+// that in fewer than adaptive_skin_steps steps, that many steps of travel at its current speed
+// (capped at one cell). A pebble of a sub-stepped (fast) body gets at least half the skin beyond
+// the fast margin (RateClasses), as far as that keeps it narrow: otherwise every check would
+// find it stale. A pebble whose reach (radius + halo) exceeds half a cell is "wide": the half
+// stencil cannot find its pairs, so it searches every cell its reach can touch.
+void assign_halos(World& world) {
+  Pebbles& p = world.pebbles;
+  const Bodies& b = world.bodies;
+  BroadphaseScratch& s = world.scratch;
+  const double half_skin = 0.5 * world.settings.skin;
+  const double half_cell = 0.5 * world.grid.cell_size;
+  const double travel_time = world.settings.adaptive_skin_steps * world.settings.dt;  // s
+  const std::size_t n = p.size();
+  p.halo.resize(n);
+  s.wide.assign(n, 0);
+  double widest = 0.0;
+  const RateClasses& rc = world.rates;
+  for (std::size_t q = 0; q < n; ++q) {
+    double halo = half_skin;
+    const std::uint32_t owner = p.body[q];
+    if (rc.active && rc.template_fast[b.template_id[owner]] != 0)
+      halo = std::max(half_skin, std::min(rc.fast_margin + half_skin, half_cell - p.radius[q]));
+    if (travel_time > 0.0) {
+      // Pebble speed bound: centroid speed + |omega| x lever.
+      const double speed = std::hypot(b.vx[owner], b.vy[owner]) +
+                           std::abs(b.omega[owner]) * std::hypot(p.offset_x[q], p.offset_y[q]);
+      halo = std::clamp(speed * travel_time, halo, std::max(halo, world.grid.cell_size));
+    }
+    p.halo[q] = halo;
+    if (p.radius[q] + halo > half_cell) {
+      s.wide[q] = 1;
+      widest = std::max(widest, p.radius[q] + halo);
+    }
+  }
+  // The furthest a partner of a wide pebble can reach: half a cell, or another wide pebble.
+  s.partner_reach = std::max(half_cell, widest);
 }
 
 // Contact history of the previous list as CSR over the lower pebble, touching contacts only.
@@ -374,10 +446,9 @@ void refresh_pair_list(World& world) {
 }
 
 bool pair_list_stale(const World& world) {
-  const double skin = world.settings.skin;
-  // Sub-stepped contacts see positions up to one step's travel ahead of the checked ones.
-  const double moved = world.max_pebble_displacement + world.rates.reach_margin;
-  return world.rebuild_needed || 2.0 * moved > skin || moved + world.max_wall_displacement > skin;
+  return world.rebuild_needed || world.max_halo_excess > 0.0 ||
+         (world.rates.active && world.rates.fast_halo_excess > 0.0) ||
+         world.max_wall_displacement > 0.5 * world.settings.skin;
 }
 
 void rebuild_pair_list(World& world) {
@@ -389,6 +460,7 @@ void rebuild_pair_list(World& world) {
   for (std::size_t w = 0; w < world.walls.size(); ++w)
     walls_moving |= world.walls.active[w] && world.walls.motion[w] != 0;
   if (!g.walls_valid || walls_moving) rasterize_walls(world);
+  assign_halos(world);
 
   // Chunk boundaries that split the pebbles evenly over the cells (fixed count, see above).
   BroadphaseScratch& s = world.scratch;
@@ -452,14 +524,14 @@ void rebuild_pair_list(World& world) {
   w.y0_at_build = w.y0;
   w.x1_at_build = w.x1;
   w.y1_at_build = w.y1;
-  world.max_pebble_displacement = 0.0;
+  world.max_halo_excess = -0.5 * world.settings.skin;  // nothing moved: every excess is -halo
   world.max_wall_displacement = 0.0;
   world.rebuild_needed = false;
   world.pairs_refresh_needed = false;
   ++world.rebuild_count;
 }
 
-void brute_force_pairs(const World& world, double reach,
+void brute_force_pairs(const World& world,
                        std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
                        std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs) {
   const Pebbles& p = world.pebbles;
@@ -470,7 +542,7 @@ void brute_force_pairs(const World& world, double reach,
     for (std::uint32_t b = a + 1; b < p.size(); ++b) {
       if (p.body[a] == p.body[b]) continue;
       const double dx = p.x[b] - p.x[a], dy = p.y[b] - p.y[a];
-      const double limit = p.radius[a] + p.radius[b] + reach;
+      const double limit = (p.radius[a] + p.halo[a]) + (p.radius[b] + p.halo[b]);
       if (dx * dx + dy * dy < limit * limit) pebble_pairs.emplace_back(a, b);
     }
     for (std::uint16_t wall = 0; wall < w.size(); ++wall) {
@@ -478,7 +550,7 @@ void brute_force_pairs(const World& world, double reach,
       double t;
       const double d2 = distance_squared_to_segment(p.x[a], p.y[a], w.x0[wall], w.y0[wall],
                                                     w.x1[wall], w.y1[wall], t);
-      const double limit = p.radius[a] + reach;
+      const double limit = (p.radius[a] + p.halo[a]) + 0.5 * world.settings.skin;
       if (d2 < limit * limit) wall_pairs.emplace_back(a, wall);
     }
   }

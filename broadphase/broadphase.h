@@ -6,8 +6,9 @@
 namespace gf {
 
 // True when the pair list no longer covers every pair that can touch before the next check:
-// a pebble moved more than half the skin, or a pebble and a wall together moved more than the
-// skin, or the structure changed (bodies added, removed or re-sorted; a wall removed).
+// a pebble moved further than its halo (half the skin, more for a pebble that was moving fast
+// at the build), a wall moved half the skin, or the structure changed (bodies added, removed or
+// re-sorted; a wall removed).
 bool pair_list_stale(const World& world);
 
 // Rebuilds the grid and the candidate lists, carries the shear history of touching contacts
@@ -18,9 +19,10 @@ void rebuild_pair_list(World& world);
 // every pair that can touch, under the new indices; this rebuilds only its colours.
 void refresh_pair_list(World& world);
 
-// O(N^2) reference search (tests): every pebble pair of different bodies, and every pebble-wall
-// pair, closer than the given reach (m) beyond the sum of radii. Pairs are (lower, higher).
-void brute_force_pairs(const World& world, double reach,
+// O(N^2) reference search (tests) with the halos of the last build: every pebble pair of
+// different bodies closer than (radius + halo) + (radius + halo), and every pebble-wall pair
+// closer than radius + halo + half the skin. Pairs are (lower, higher).
+void brute_force_pairs(const World& world,
                        std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
                        std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs);
 

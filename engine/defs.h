@@ -121,6 +121,10 @@ struct WorldDef {
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;
+  // Adaptive skin: a pebble that moves fast at a rebuild (a falling grain, dust in a jet) gets
+  // a halo of this many steps of its travel instead of half the skin, so that it does not force
+  // a rebuild every few steps (0: uniform skin).
+  int adaptive_skin_steps = 10;
   ForceStrategy force_strategy = ForceStrategy::gather;
   // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
   // a quarter of the largest template's are sub-stepped. false forces one global step.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace gf {
 
@@ -116,12 +117,12 @@ void advance_walls(World& world) {
 
 // Pebble world positions; in a scene of disks only, pebble k is body k at offset zero.
 template <bool Clumps>
-double refresh_pebbles(World& world) {
+double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
   const auto n = static_cast<std::ptrdiff_t>(p.size());
-  double max_move2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : max_move2)
+  double max_excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(max : max_excess)
   for (std::ptrdiff_t k = 0; k < n; ++k) {
     if constexpr (Clumps) {
       const std::uint32_t owner = p.body[k];
@@ -133,9 +134,9 @@ double refresh_pebbles(World& world) {
       p.y[k] = b.y[k];
     }
     const double dx = p.x[k] - p.x_at_build[k], dy = p.y[k] - p.y_at_build[k];
-    max_move2 = std::max(max_move2, dx * dx + dy * dy);
+    max_excess = std::max(max_excess, std::sqrt(dx * dx + dy * dy) - p.halo[k]);
   }
-  return std::sqrt(max_move2);
+  return max_excess;
 }
 
 using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
@@ -174,6 +175,36 @@ void place_pebbles(World& world, const std::vector<std::uint32_t>& bodies) {
   }
 }
 
+// Only the fast bodies and their partners are seen between the checked positions; the other
+// slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
+// Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
+// N = 20: skin overruns 59 with one step's travel, 16 with two, at the same CPU time). The
+// fastest dust disk's margin applied to every pebble made the paper_clump fill rebuild on every
+// step (6.6 m/s: 0.83 mm against half a 1 mm skin); a dust disk's own speed alone missed
+// contacts (a disk at rest is hit within the step).
+double fast_halo_excess(const World& world) {
+  const RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const Pebbles& p = world.pebbles;
+  const double dt = world.settings.dt;
+  double excess = -std::numeric_limits<double>::infinity();
+  auto check = [&](std::uint32_t body, double margin) {
+    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+         ++q) {
+      const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+      excess = std::max(excess, std::sqrt(dx * dx + dy * dy) + margin - p.halo[q]);
+    }
+  };
+  for (const std::uint32_t body : rc.fast_bodies)
+    check(body, rc.fast_margin);
+  for (const std::uint32_t body : rc.partner_bodies) {
+    // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
+    const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
+    check(body, 2.0 * dt * (std::hypot(b.vx[body], b.vy[body]) + std::abs(b.omega[body]) * lever));
+  }
+  return excess;
+}
+
 }  // namespace
 
 double integrate(World& world) {
@@ -185,18 +216,18 @@ double integrate(World& world) {
                                            static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size()));
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
-    // Only the fast bodies and their partners are seen between the checked positions; the
-    // other slow bodies are evaluated where the check saw them. Twice the last step's travel:
-    // dust squeezed out of a closing pore speeds up within a step (small_clump, N = 20: skin
-    // overruns 59 with one step's travel, 16 with two, at the same CPU time).
-    rc.reach_margin = 2.0 * std::max(rc.fast_max_speed, rc.partner_max_speed) * world.settings.dt;
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
   }
   advance_walls(world);
-  world.max_pebble_displacement =
+  world.max_halo_excess =
       world.has_clumps ? refresh_pebbles<true>(world) : refresh_pebbles<false>(world);
+  if (rc.active) {
+    rc.fast_margin =
+        2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
+    rc.fast_halo_excess = fast_halo_excess(world);
+  }
   return max_speed;
 }
 
@@ -306,7 +337,6 @@ void integrate_fast_bodies(World& world, int substep) {
   place_pebbles(world, rc.fast_bodies);
   place_pebbles(world, rc.partner_bodies);
   const Pebbles& p = world.pebbles;
-  const double half_skin2 = 0.25 * world.settings.skin * world.settings.skin;
   const Bodies& b = world.bodies;
   // Checked at the step's end, where a pebble has usually come furthest within the step.
   if (substep + 1 < rc.substeps) return;
@@ -316,7 +346,7 @@ void integrate_fast_bodies(World& world, int substep) {
       for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
            ++q) {
         const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-        overrun |= dx * dx + dy * dy > half_skin2;
+        overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
       }
   if (overrun) ++world.conditions.skin_overruns;
 }

@@ -204,6 +204,7 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   if (!(s.domain_max.x() > s.domain_min.x() && s.domain_max.y() > s.domain_min.y()))
     throw DefinitionError("domain", "max must exceed min in x and y");
   s.sort_interval = def.sort_interval;
+  s.adaptive_skin_steps = def.adaptive_skin_steps;
   s.force_strategy = def.force_strategy;
 
   world.max_pebble_radius = 0.0;
@@ -332,6 +333,7 @@ std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double
     p.slot.push_back(static_cast<std::uint8_t>(k));
     p.x_at_build.push_back(p.x.back());
     p.y_at_build.push_back(p.y.back());
+    p.halo.push_back(0.5 * world.settings.skin);
     world.max_pebble_radius = std::max(world.max_pebble_radius, t.radius[k] * scale);
     world.min_pebble_radius = std::min(world.min_pebble_radius, t.radius[k] * scale);
   }
@@ -372,7 +374,7 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
   gather_all(new_order, b.pebble_count, b.template_id, b.scale, b.id);
   b.first_pebble = std::move(new_first);
   gather_all(std::span<const std::uint32_t>(pebble_source), p.x, p.y, p.radius, p.offset_x,
-             p.offset_y, p.x_at_build, p.y_at_build);
+             p.offset_y, p.x_at_build, p.y_at_build, p.halo);
   gather_all(std::span<const std::uint32_t>(pebble_source), p.material, p.slot);
   p.body.resize(pebble_source.size());
   for (std::size_t k = 0; k < body_count; ++k)

@@ -58,6 +58,11 @@ struct Pebbles {
   std::vector<std::uint16_t> material;
   std::vector<std::uint8_t> slot;              // index within its body
   std::vector<double> x_at_build, y_at_build;  // positions at the last pair-list build
+  // m: this pebble's share of the Verlet skin since the last build (broadphase/broadphase.h):
+  // half the skin, more for a pebble that was moving fast. The list holds every pair within
+  // radius_a + halo_a + radius_b + halo_b, so it stays complete while no pebble has moved
+  // further than its own halo.
+  std::vector<double> halo;
 
   std::size_t size() const { return x.size(); }
 };
@@ -94,11 +99,17 @@ struct RateClasses {
   double fast_critical_dt = 0.0;            // s, limit of the contacts that involve a fast body
   std::string slow_limit, fast_limit;       // which contacts set them
   std::vector<std::uint8_t> template_fast;  // per template: 1 if its bodies are fast
-  // How far a sub-stepped body may move within one step (m): twice the largest speed of the last
-  // step's fast bodies and partners times dt. The positions seen on the sub-steps run ahead of
-  // the ones the skin check saw by this much, unless a body speeds up more than that within a
-  // step (counted as a skin overrun).
-  double reach_margin = 0.0;
+  // The fast bodies and their partners move on the sub-steps, so their contacts are evaluated
+  // up to one step's travel ahead of the positions the skin check saw. fast_margin (m) is how
+  // far a fast body may travel within the next step: twice dt times the larger of the fastest
+  // fast body and twice the fastest partner of the last step (a dust disk can be kicked to
+  // those speeds within the step). A partner's margin is twice its own last step's travel (a
+  // grain is 48 times heavier than a dust disk: a collision barely changes its speed). A body
+  // that moves further than that within a step is counted as a skin overrun.
+  double fast_margin = 0.0;
+  // m: the largest (distance moved since the last build + margin - halo) over the pebbles of
+  // the fast bodies and partners, set by integration; the list is complete while it is < 0.
+  double fast_halo_excess = 0.0;
   double fast_max_speed = 0.0;     // m/s, largest speed on the last step's sub-steps
   double slow_max_speed = 0.0;     // m/s, largest slow-body speed after the last step
   double partner_max_speed = 0.0;  // m/s, largest partner speed on the last step's sub-steps
@@ -127,6 +138,9 @@ struct WorldSettings {
   double skin = 0.0;     // m
   Vec2 domain_min{-1, -1}, domain_max{1, 1};
   int sort_interval = 50;
+  // A pebble moving fast at a rebuild gets a halo for this many steps at its speed (0: every
+  // pebble gets half the skin).
+  int adaptive_skin_steps = 10;
   ForceStrategy force_strategy = ForceStrategy::gather;
 };
 
@@ -162,8 +176,10 @@ struct World {
   // The per-body contact lists of the force accumulation match the pair list (set by
   // prepare_force_accumulation, cleared by every rebuild or refresh and by a restart).
   bool accumulation_ready = false;
-  double max_pebble_displacement = 0.0;  // m, since the last build (set by integration)
-  double max_wall_displacement = 0.0;    // m, since the last build
+  // m: the largest (distance moved since the last build - halo) over the pebbles, set by
+  // integration; the list is complete while it is negative.
+  double max_halo_excess = 0.0;
+  double max_wall_displacement = 0.0;  // m, since the last build
   std::uint64_t rebuild_count = 0;
   double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
   bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation

@@ -1019,10 +1019,10 @@ class CaseParser {
   }
 
   void integration(const json& v) {
-    const Obj in(
-        v, "integration",
-        {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
-         "sort_interval", "force_strategy", "multi_rate", "substeps", "fast_safety_factor"});
+    const Obj in(v, "integration",
+                 {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
+                  "sort_interval", "adaptive_skin_steps", "force_strategy", "multi_rate",
+                  "substeps", "fast_safety_factor"});
     WorldDef& w = c_.world;
     w.gravity = in.opt_vec("gravity", Dim::acceleration).value_or(w.gravity);
     w.damping_mode =
@@ -1039,6 +1039,8 @@ class CaseParser {
     w.skin = in.get("skin", Dim::length, w.skin, Check::non_negative);
     w.sort_interval = static_cast<int>(std::min<std::int64_t>(
         in.opt_int("sort_interval", 0).value_or(w.sort_interval), 1000000000));
+    w.adaptive_skin_steps = static_cast<int>(std::min<std::int64_t>(
+        in.opt_int("adaptive_skin_steps", 0).value_or(w.adaptive_skin_steps), 1000000));
     w.force_strategy = in.choice("force_strategy",
                                  {{"colored", ForceStrategy::colored},
                                   {"gather", ForceStrategy::gather},

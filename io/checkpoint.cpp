@@ -33,7 +33,7 @@ constexpr std::size_t kTrailerSize = 8;  // checksum
 // libstdc++ on a 64-bit target; other standard libraries skip the check.
 #if defined(__GLIBCXX__) && !defined(_GLIBCXX_DEBUG) && UINTPTR_MAX == 0xffffffffffffffffu
 static_assert(sizeof(Bodies) == 21 * 24, "Bodies changed: update io/checkpoint.cpp");
-static_assert(sizeof(Pebbles) == 10 * 24, "Pebbles changed: update io/checkpoint.cpp");
+static_assert(sizeof(Pebbles) == 11 * 24, "Pebbles changed: update io/checkpoint.cpp");
 static_assert(sizeof(Walls) == 23 * 24, "Walls changed: update io/checkpoint.cpp");
 static_assert(sizeof(PairList) == 28 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
 static_assert(sizeof(CellGrid) == 3 * 8 + 2 * 4 + 5 * 24 + 8,
@@ -52,7 +52,7 @@ static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 
 static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-static_assert(sizeof(World) == 3440, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 3504, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -156,6 +156,7 @@ struct Fields<RunDriverState> {
 
 class Writer {
  public:
+  static constexpr std::uint32_t version = kCheckpointFormatVersion;
   template <class... T>
   void operator()(const T&... values) {
     (put(values), ...);
@@ -206,8 +207,11 @@ class Writer {
 
 class Reader {
  public:
-  Reader(std::span<const unsigned char> data, std::string where)
-      : data_(data), where_(std::move(where)) {}
+  Reader(std::span<const unsigned char> data, std::string where,
+         std::uint32_t format_version = kCheckpointFormatVersion)
+      : version(format_version), data_(data), where_(std::move(where)) {}
+
+  std::uint32_t version;  // of the file being read
 
   template <class... T>
   void operator()(T&... values) {
@@ -303,6 +307,7 @@ void world_fields(A& ar, W& w) {
   ar.count("walls", w.walls.name.size());
   ar.same("time step", w.settings.dt);
   ar.same("Verlet skin", w.settings.skin);
+  if (ar.version >= 3) ar.same("adaptive skin steps", w.settings.adaptive_skin_steps);
   ar.same("critical time step", w.critical_dt);
   // Friction in force (the fill sets the particle value; pair counts follow the material count).
   for (auto& p : w.materials.pairs)
@@ -317,6 +322,12 @@ void world_fields(A& ar, W& w) {
   auto& p = w.pebbles;
   ar(p.x, p.y, p.radius, p.offset_x, p.offset_y, p.body, p.material, p.slot, p.x_at_build,
      p.y_at_build);
+  // Version 2 had one uniform skin: every halo was half of it.
+  if (ar.version >= 3) {
+    ar(p.halo);
+  } else if constexpr (!std::is_const_v<W>) {
+    p.halo.assign(p.x.size(), 0.5 * w.settings.skin);
+  }
   auto& wl = w.walls;  // name and group come from the case
   ar(wl.x0, wl.y0, wl.x1, wl.y1, wl.material, wl.motion, wl.vx, wl.vy, wl.omega, wl.pivot_x,
      wl.pivot_y, wl.active, wl.cap_start, wl.cap_end, wl.force_x, wl.force_y, wl.moment,
@@ -331,15 +342,28 @@ void world_fields(A& ar, W& w) {
      pl.wall_contact_torque, pl.body_start, pl.body_entries, pl.pair_color_begin,
      pl.wall_color_begin, pl.color_count, pl.fast_pair_begin, pl.fast_wall_begin);
   ar.same("sub-steps", w.rates.substeps);
-  ar(w.rates.reach_margin, w.rates.fast_max_speed);
+  if (ar.version >= 3) {
+    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
+  } else {
+    ar(w.rates.fast_margin, w.rates.fast_max_speed);  // version 2's reach margin
+  }
   // The grid as the last build left it: its configuration decides whether the next build
   // reconfigures, and the body sort reads its cell size.
   auto& g = w.grid;
   ar(g.origin_x, g.origin_y, g.cell_size, g.nx, g.ny, g.cell_start, g.cell_pebbles, g.pebble_cell,
      g.wall_start, g.cell_walls, g.walls_valid);
   ar(w.conditions, w.time, w.step_count, w.next_body_id, w.rebuild_needed, w.pairs_refresh_needed,
-     w.max_pebble_displacement, w.max_wall_displacement, w.rebuild_count, w.max_pebble_radius,
+     w.max_halo_excess, w.max_wall_displacement, w.rebuild_count, w.max_pebble_radius,
      w.min_pebble_radius, w.has_clumps);
+  if constexpr (!std::is_const_v<W>) {
+    if (ar.version < 3) {
+      // Version 2 stored the largest displacement since the build where the halo excess is
+      // now, and checked every pebble against half the skin plus the reach margin.
+      const double moved = w.max_halo_excess;
+      w.max_halo_excess = moved - 0.5 * w.settings.skin;
+      w.rates.fast_halo_excess = moved + w.rates.fast_margin - 0.5 * w.settings.skin;
+    }
+  }
 }
 
 // The restored world must be one the engine can step: consistent column sizes and indices in
@@ -375,7 +399,7 @@ void check_world(const World& w, const std::string& where) {
   const std::size_t np = p.x.size();
   for (std::size_t n :
        {p.y.size(), p.radius.size(), p.offset_x.size(), p.offset_y.size(), p.body.size(),
-        p.material.size(), p.slot.size(), p.x_at_build.size(), p.y_at_build.size()})
+        p.material.size(), p.slot.size(), p.x_at_build.size(), p.y_at_build.size(), p.halo.size()})
     if (n != np) fail("pebble columns of different lengths");
   std::size_t next = 0;
   for (std::size_t k = 0; k < nb; ++k) {
@@ -509,7 +533,7 @@ const std::vector<unsigned char>& find_section(const Checkpoint& c, const char* 
 
 void restore_world(const Checkpoint& c, World& world) {
   const std::string where = fmt::format("checkpoint {} (world state)", c.path);
-  Reader r(find_section(c, "WRLD"), where);
+  Reader r(find_section(c, "WRLD"), where, c.format_version);
   world_fields(r, world);
   r.finish();
   check_world(world, where);
@@ -584,11 +608,12 @@ Checkpoint read_checkpoint(const std::string& path) {
       throw fail("written on a machine of the other byte order");
     throw fail("corrupt header (byte-order mark)");
   }
-  if (version != kCheckpointFormatVersion)
+  if (version != kCheckpointFormatVersion && version != kOldestReadableFormatVersion)
     throw fail(fmt::format(
-        "format version {}, but this grainflow reads version {}: it was written by another "
-        "version of grainflow",
-        version, kCheckpointFormatVersion));
+        "format version {}, but this grainflow reads versions {} and {}: it was written by "
+        "another version of grainflow",
+        version, kOldestReadableFormatVersion, kCheckpointFormatVersion));
+  c.format_version = version;
   const std::uint64_t expected = kHeaderSize + payload + kTrailerSize;
   if (payload > file.size() || file.size() < expected)
     throw fail(

@@ -44,7 +44,9 @@
 
 namespace gf {
 
-inline constexpr std::uint32_t kCheckpointFormatVersion = 2;
+inline constexpr std::uint32_t kCheckpointFormatVersion = 3;
+// Version 2 lacks the per-pebble halos of the adaptive skin; it is read with uniform halos.
+inline constexpr std::uint32_t kOldestReadableFormatVersion = 2;
 
 struct CheckpointError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -89,6 +91,7 @@ struct Checkpoint {
   std::string path;
   CheckpointInfo info;
   std::vector<std::pair<std::string, std::vector<unsigned char>>> sections;  // tag, bytes
+  std::uint32_t format_version = kCheckpointFormatVersion;
 };
 
 Checkpoint read_checkpoint(const std::string& path);

@@ -43,14 +43,14 @@ void list_pairs(const World& w, PebblePairs& pebbles, WallPairs& walls) {
 }
 
 // Rebuilds the list (and what the force strategy needs, as step() does after a rebuild) and
-// checks it against brute_force_pairs with reach = skin.
+// checks it against brute_force_pairs with the halos the build assigned.
 void check_against_brute_force(World& w) {
   rebuild_pair_list(w);
   prepare_force_accumulation(w);
   PebblePairs list, brute;
   WallPairs list_walls, brute_walls;
   list_pairs(w, list, list_walls);
-  brute_force_pairs(w, w.settings.skin, brute, brute_walls);
+  brute_force_pairs(w, brute, brute_walls);
   std::sort(brute.begin(), brute.end());
   std::sort(brute_walls.begin(), brute_walls.end());
   // No duplicates in the list.
@@ -191,6 +191,97 @@ TEST_CASE("broadphase: pair list equals the brute-force reference on random pack
     check_against_brute_force(w);
     check_colours(w);
   }
+}
+
+TEST_CASE(
+    "broadphase: adaptive skin: fast pebbles get larger halos and wide searches, and the "
+    "list equals the brute-force reference",
+    "[broadphase]") {
+  // The random pack of the test above with every body thrown at up to 15 m/s: at a step of
+  // 1e-4 s and 10 steps of travel, a body faster than 0.5 m/s gets a halo above half the skin,
+  // and one faster than a cell per 10 steps a halo of a whole cell, which makes it wide (searched
+  // over every cell its reach touches). Exact set equality with the O(N^2) search using the same
+  // halos, for pairs of two narrow, a narrow and a wide, and two wide pebbles.
+  for (std::uint64_t seed : {4u, 5u}) {
+    World w = random_pack(seed, 300, 60);
+    w.settings.dt = 1e-4;
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (std::size_t b = 0; b < w.bodies.size(); ++b) {
+      const double speed = 15.0 * unit(rng) * unit(rng), angle = 2.0 * test::pi * unit(rng);
+      w.bodies.vx[b] = speed * std::cos(angle);
+      w.bodies.vy[b] = speed * std::sin(angle);
+    }
+    gf::test::ScopedThreads threads(2);
+    check_against_brute_force(w);
+    check_colours(w);
+    const double half_skin = 0.5 * w.settings.skin;
+    std::size_t enlarged = 0, wide = 0;
+    for (std::size_t q = 0; q < w.pebbles.size(); ++q) {
+      enlarged += w.pebbles.halo[q] > half_skin;
+      wide += w.scratch.wide[q];
+      // Halo = max(half the skin, 10 steps of travel), at most one cell.
+      CHECK(w.pebbles.halo[q] >= half_skin);
+      CHECK(w.pebbles.halo[q] <= w.grid.cell_size);
+    }
+    INFO("seed " << seed << ": " << enlarged << " enlarged halos, " << wide << " wide pebbles of "
+                 << w.pebbles.size());
+    CHECK(enlarged > w.pebbles.size() / 2);
+    CHECK(wide > 20);
+  }
+}
+
+TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the list",
+          "[broadphase]") {
+  // The list is complete while every pebble has moved less than its halo since the build. A
+  // violent scene checks that: the random pack thrown at up to 8 m/s, bouncing off the walls and
+  // each other for 300 steps. After every step, every pair of pebbles that overlaps and every
+  // pebble that overlaps a wall must be in the list the next step will use (step() rebuilds it
+  // first when it is stale).
+  World w = random_pack(6, 300, 60);
+  std::mt19937_64 rng(6);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (std::size_t b = 0; b < w.bodies.size(); ++b) {
+    w.bodies.vx[b] = 8.0 * (unit(rng) - 0.5);
+    w.bodies.vy[b] = 8.0 * (unit(rng) - 0.5);
+  }
+  gf::test::ScopedThreads threads(1);
+  const Pebbles& p = w.pebbles;
+  const Walls& walls = w.walls;
+  std::size_t missing = 0, touching = 0;
+  const std::uint64_t rebuilds_before = w.rebuild_count;
+  for (int k = 0; k < 300; ++k) {
+    step(w);
+    if (pair_list_stale(w)) rebuild_pair_list(w);  // as the next step() would
+    std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+    for (std::size_t c = 0; c < w.pairs.pair_count(); ++c)
+      listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
+    std::set<std::pair<std::uint32_t, std::uint16_t>> listed_walls;
+    for (std::size_t c = 0; c < w.pairs.wall_pair_count(); ++c)
+      listed_walls.emplace(w.pairs.wall_pebble[c], w.pairs.wall_index[c]);
+    for (std::uint32_t a = 0; a < p.size(); ++a) {
+      for (std::uint32_t b = a + 1; b < p.size(); ++b) {
+        if (p.body[a] == p.body[b]) continue;
+        const double reach = p.radius[a] + p.radius[b];
+        if (std::pow(p.x[b] - p.x[a], 2) + std::pow(p.y[b] - p.y[a], 2) >= reach * reach) continue;
+        ++touching;
+        missing += listed.count({a, b}) == 0;
+      }
+      for (std::uint16_t wall = 0; wall < walls.size(); ++wall) {
+        double t;
+        if (walls.active[wall] &&
+            distance_squared_to_segment(p.x[a], p.y[a], walls.x0[wall], walls.y0[wall],
+                                        walls.x1[wall], walls.y1[wall],
+                                        t) < p.radius[a] * p.radius[a])
+          missing += listed_walls.count({a, wall}) == 0;
+      }
+    }
+  }
+  INFO(touching << " touching pair-steps, " << w.rebuild_count - rebuilds_before << " rebuilds");
+  CHECK(touching > 1000);
+  CHECK(missing == 0);
+  // The fast start makes rebuilds frequent, but not every step: the halos carry the fast bodies.
+  CHECK(w.rebuild_count - rebuilds_before < 150);
 }
 
 TEST_CASE("broadphase: bodies and walls outside the domain box still find their pairs",

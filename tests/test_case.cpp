@@ -252,7 +252,10 @@ TEST_CASE("unit strings convert to SI", "[case][units]") {
   j["bodies"][0]["angular_velocity"] = "180 deg/s";
   j["bodies"][1]["angle"] = 0.5;
   j["bodies"][1]["position"] = {"20mm", "10 mm"};
-  j["integration"] = {{"gravity", {0, "-9.81 m/s^2"}}, {"time_step", "10 us"}, {"skin", "0.5 mm"}};
+  j["integration"] = {{"gravity", {0, "-9.81 m/s^2"}},
+                      {"time_step", "10 us"},
+                      {"skin", "0.5 mm"},
+                      {"adaptive_skin_steps", 4}};
   j["run"]["duration"] = "250 ms";
   const gf::CaseDef c = gf::parse_case(j, "x.json");
   const auto& p = template_def(c, "disk").pebbles[0];
@@ -270,7 +273,12 @@ TEST_CASE("unit strings convert to SI", "[case][units]") {
   CHECK(c.world.gravity[1] == -9.81);
   CHECK(c.world.time_step == 1e-5);
   CHECK(c.world.skin == 0.0005);
+  CHECK(c.world.adaptive_skin_steps == 4);
   CHECK(c.plain_run->duration == 0.25);
+  CHECK(gf::parse_case(plain_case(), "x.json").world.adaptive_skin_steps == 10);  // the default
+  j["integration"]["adaptive_skin_steps"] = -1;
+  CHECK_THROWS_WITH(gf::parse_case(j, "x.json"),
+                    Catch::Contains("integration.adaptive_skin_steps"));
 }
 
 TEST_CASE("angles in _deg keys default to degrees", "[case][units]") {

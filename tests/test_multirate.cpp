@@ -9,11 +9,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <random>
+#include <set>
 #include <vector>
 
 #include "broadphase/broadphase.h"
+#include "contact/forces.h"
+#include "engine/integrate.h"
 #include "engine/step.h"
 #include "engine/timestep.h"
 #include "engine/world.h"
@@ -131,8 +135,9 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
   // A cloud of grains and dust thrown at each other in free space: every contact impulse must
   // cancel between the two sides, including grain-dust contacts resolved on the dust's sub-steps.
   // Expected: P(t) - P(0) = M g t exactly (leapfrog velocities are half-step values, but gravity
-  // is constant, so the half-step offset cancels in the difference). Tolerance: 1e-12 relative to
-  // the sum of |impulses| scale m |v| (rounding of ~1e5 additions).
+  // is constant, so the half-step offset cancels in the difference). Tolerance: the rounding
+  // bound of the velocity updates, 4 eps sum over kicks of m |v| (each kick rounds v to eps |v|
+  // per component, twice); a contact impulse applied to one side only would be ~1e-6 N s/m.
   const test::ScopedThreads threads(1);
   WorldDef def = paper_materials_def(0.0, true);
   def.domain_min = {-0.05, -0.1};
@@ -148,12 +153,13 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
     add_body(w, 1, -0.0155 + (i % 6) * 0.0062, -0.0155 + (i / 6) * 0.0062, 0.0,
              1.0 * (unit(rng) - 0.5), 1.0 * (unit(rng) - 0.5));
   const double px0 = total_momentum(w, 0), py0 = total_momentum(w, 1), mass = total_mass(w);
-  double scale = 0.0;
-  for (std::size_t b = 0; b < w.bodies.size(); ++b)
-    scale += w.bodies.mass[b] * std::hypot(w.bodies.vx[b], w.bodies.vy[b]);
+  double kicked_momentum = 0.0;  // sum over kicks of m |v| (N s/m)
   std::uint64_t touching_dust_grain = 0;
   for (int k = 0; k < 800; ++k) {
     step(w);
+    for (std::size_t b = 0; b < w.bodies.size(); ++b)
+      kicked_momentum += w.bodies.mass[b] * std::hypot(w.bodies.vx[b], w.bodies.vy[b]) *
+                         (w.rates.template_fast[w.bodies.template_id[b]] ? w.rates.substeps : 1);
     for (std::size_t c = w.pairs.fast_pair_begin; c < w.pairs.pair_count(); ++c)
       touching_dust_grain += w.pairs.normal_force[c] > 0.0 &&
                              (w.rates.template_fast[w.bodies.template_id[w.pairs.body_a[c]]] !=
@@ -161,8 +167,76 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
   }
   REQUIRE(touching_dust_grain > 10);  // the test exercises cross-class contacts
   const double t = w.time;
-  CHECK(std::abs(total_momentum(w, 0) - px0) < 1e-12 * scale);
-  CHECK(std::abs(total_momentum(w, 1) - py0 - mass * -9.81 * t) < 1e-12 * scale);
+  const double tolerance = 4.0 * std::numeric_limits<double>::epsilon() * kicked_momentum;
+  CHECK(std::abs(total_momentum(w, 0) - px0) < tolerance);
+  CHECK(std::abs(total_momentum(w, 1) - py0 - mass * -9.81 * t) < tolerance);
+}
+
+TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step", "[multirate]") {
+  // Dust moves on the sub-steps, up to a step's travel beyond the positions the skin check saw;
+  // the fast margin covers that (engine/world.h, RateClasses). A dust disk at rest can be hit
+  // and leave at the speed of the one that hit it, within the step, so the margin must come
+  // from the fastest fast body, not from each body's own speed (which missed contacts in a
+  // dense grain-and-dust pack: test_stability.cpp). Here a cloud of grains and dust at up to
+  // 1.4 and 4.2 m/s collides in a box; before every sub-step's contacts every overlapping pebble
+  // pair must be in the list. Zero tolerance: one missing pair is a contact the engine did not
+  // see.
+  const test::ScopedThreads threads(1);
+  WorldDef def = paper_materials_def(0.05, true);
+  test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
+  def.domain_min = {-0.04, -0.04};
+  def.domain_max = {0.04, 0.04};
+  World w = build_world(def);
+  REQUIRE(w.rates.active);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int i = 0; i < 25; ++i)
+    add_body(w, 0, -0.02 + (i % 5) * 0.01, -0.02 + (i / 5) * 0.01, unit(rng) * 3.0,
+             2.0 * (unit(rng) - 0.5), 2.0 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
+  // Four dust disks around the middle of each square of four grains (no initial overlap).
+  for (int cell = 0; cell < 16; ++cell)
+    for (int corner = 0; corner < 4; ++corner)
+      add_body(w, 1, -0.015 + (cell % 4) * 0.01 + (corner % 2 ? 0.0015 : -0.0015),
+               -0.015 + (cell / 4) * 0.01 + (corner / 2 ? 0.0015 : -0.0015), 0.0,
+               6.0 * (unit(rng) - 0.5), 6.0 * (unit(rng) - 0.5));
+  const Pebbles& p = w.pebbles;
+  std::size_t missing = 0, touching = 0;
+  const int steps = 400;
+  for (int k = 0; k < steps; ++k) {
+    // One step by hand, as step() does it, with the check after every sub-step.
+    if (pair_list_stale(w)) rebuild_pair_list(w);
+    if (!w.accumulation_ready) prepare_force_accumulation(w);
+    std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+    for (std::size_t c = 0; c < w.pairs.pair_count(); ++c)
+      listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
+    auto check_pairs = [&] {
+      for (std::uint32_t a = 0; a < p.size(); ++a)
+        for (std::uint32_t b = a + 1; b < p.size(); ++b) {
+          if (p.body[a] == p.body[b]) continue;
+          const double reach = p.radius[a] + p.radius[b];
+          if (std::pow(p.x[b] - p.x[a], 2) + std::pow(p.y[b] - p.y[a], 2) >= reach * reach)
+            continue;
+          ++touching;
+          missing += listed.count({a, b}) == 0;
+        }
+    };
+    // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
+    compute_contact_forces(w);
+    kick_slow_partners(w);
+    for (int sub = 0; sub < w.rates.substeps; ++sub) {
+      check_pairs();
+      compute_fast_contact_forces(w);
+      integrate_fast_bodies(w, sub);
+    }
+    damp_slow_partners(w);
+    integrate(w);
+    w.time += w.settings.dt;
+    ++w.step_count;
+  }
+  INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds in " << steps
+                << " steps, skin overruns " << w.conditions.skin_overruns);
+  CHECK(touching > 10000);
+  CHECK(missing == 0);
 }
 
 TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as the step shrinks",
@@ -170,15 +244,16 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // The box settles for 0.4 s (multi-rate): the grains rest on each other and on the walls and
   // creep by micrometres while the dust still rattles in the pores at up to ~0.1 m/s. From that
   // state the run goes on for 0.01 s with the same dust sub-step h = 3.15e-6 s (0.25 x the dust
-  // limit) and a grain step of 40 h (the default: 0.5 x the grain limit), 20 h, 10 h, 5 h, and h
-  // (one global step: the single-rate reference). The multi-rate error comes from holding the
-  // grains' own contacts over their step, so it must shrink with the grain step.
-  // Tolerances: the floor force (mean over the 0.01 s) within 1 % of the reference at the
-  // default step (it carries the weight; 0.3-0.6 % measured); the dust's kinetic energy, the
+  // limit) and a grain step of 40 h (the default: 0.5 x the grain limit), 20 h, 10 h, 5 h, 2 h
+  // and h (one sub-step) against one global step h (the single-rate reference). The multi-rate
+  // error comes from holding the grains' own contacts over their step, so it must shrink with the
+  // grain step. Tolerances: the floor force (mean over the 0.01 s) within 1 % of the reference at
+  // the default step (it carries the weight; 0.3-0.6 % measured); the dust's kinetic energy, the
   // rattling itself and chaotic in detail, within 30 % (1 % in a -march=native build, 17 % in
   // the sanitizer build, whose rounding settles another pack); the largest grain centroid
-  // difference falls at least by 1.5x per halving of the grain step (first order would be 2x),
-  // and is below 20 micrometres (0.4 % of a grain) at the default step (6-11 um measured).
+  // difference is of first order in the grain step (fitted order within 0.8-1.3, below), below
+  // 5 % of the default step's at one sub-step, and below 20 micrometres (0.4 % of a grain) at
+  // the default step (6-18 um measured).
   const test::ScopedThreads threads(1);
   World settled = grain_and_dust_box(true);
   run_for(settled, 0.4);
@@ -220,7 +295,8 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
     return worst;
   };
   std::vector<double> errors;
-  for (const int substeps : {40, 20, 10, 5}) {
+  const std::vector<int> substep_counts = {40, 20, 10, 5, 2, 1};
+  for (const int substeps : substep_counts) {
     const Result r = run(from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps)));
     REQUIRE(r.world.rates.substeps == substeps);
     errors.push_back(grain_error(r.world));
@@ -234,12 +310,28 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
       CHECK(errors.back() < 20e-6);
     }
   }
-  INFO("grain errors (um) at 40, 20, 10, 5 sub-steps: "
+  // First order in the grain step: the least-squares slope of log(error) against log(N). One
+  // sub-step is the single-rate scheme itself; what is left there is rounding, amplified by the
+  // stick-slip of the friction (the lists are rebuilt at other steps, so sums run in another
+  // order). Measured: 14.7, 6.04, 3.47, 2.40, 0.79 and 0.27 um at 40 ... 1, slope 1.02; the
+  // pairwise ratios scatter (1.44 from 10 to 5), so the test fits all six.
+  double sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
+  const auto count = static_cast<double>(errors.size());
+  for (std::size_t k = 0; k < errors.size(); ++k) {
+    const double x = std::log(substep_counts[k]), y = std::log(errors[k]);
+    sx += x;
+    sy += y;
+    sxx += x * x;
+    sxy += x * y;
+  }
+  const double order = (count * sxy - sx * sy) / (count * sxx - sx * sx);
+  INFO("grain errors (um) at 40, 20, 10, 5, 2, 1 sub-steps: "
        << errors[0] * 1e6 << ", " << errors[1] * 1e6 << ", " << errors[2] * 1e6 << ", "
-       << errors[3] * 1e6);
-  CHECK(errors[0] > 1.5 * errors[1]);
-  CHECK(errors[1] > 1.5 * errors[2]);
-  CHECK(errors[2] > 1.5 * errors[3]);
+       << errors[3] * 1e6 << ", " << errors[4] * 1e6 << ", " << errors[5] * 1e6 << "; order "
+       << order);
+  CHECK(order > 0.8);
+  CHECK(order < 1.3);
+  CHECK(errors[5] < 0.05 * errors[0]);
 }
 
 TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain keeps its restitution",
