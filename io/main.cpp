@@ -49,8 +49,9 @@ The output folder holds summary.json, pressure.csv, discharge.csv, vtk/series.pv
 ParaView) and pictures/.
 
 Checkpoints (silo runs): on Ctrl-C (SIGINT) or SIGTERM the run finishes its current few hundred
-steps, writes OUTDIR/checkpoint.bin and exits with 130 or 143; a second Ctrl-C quits at once
-(the last checkpoint stays good: it is written to a temporary file and renamed). A completed run
+steps, writes OUTDIR/checkpoint.bin and the results so far (summary.json with "complete":
+false and "stopped_at", pressure.csv, discharge.csv) and exits with 130 or 143; a second Ctrl-C
+quits at once (the last checkpoint stays good: it is written to a temporary file and renamed). A completed run
 removes its checkpoint; a new run in a folder that holds one moves it to checkpoint.bin.earlier.
 A corrupt, truncated or foreign checkpoint, or one whose case file changed, is refused (exit 2).
 )";

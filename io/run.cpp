@@ -439,6 +439,21 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     write_run_checkpoint(checkpoint_path, case_id, world, scenario, driver);
     last_checkpoint = elapsed();
   };
+  // pressure.csv, discharge.csv and summary.json as they stand; "complete" says whether the run
+  // ended (an interrupted run's figures stop at "stopped_at" and its phase).
+  auto write_results = [&](bool complete) {
+    const SiloResults& results = scenario.results();
+    write_text_atomically(out / "pressure.csv", pressure_csv(results));
+    write_text_atomically(out / "discharge.csv", discharge_csv(results));
+    json summary = make_summary(def, world, scenario, elapsed(), threads, profile);
+    summary["complete"] = complete;
+    if (!complete)
+      summary["stopped_at"] = {{"time", world.time},
+                               {"step", world.step_count},
+                               {"phase", phase_name(scenario.phase())}};
+    write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
+    return summary;
+  };
   std::optional<SignalCatcher> signals(std::in_place);
 
   while (true) {
@@ -511,6 +526,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
         std::fprintf(stderr, "grainflow: %s\n", e.what());
         return 1;
       }
+      // The results so far, marked incomplete: a long run can be looked at where it stopped.
+      write_results(false);
       std::fprintf(stderr,
                    "grainflow: %s at t = %.4f s, step %llu (%s); checkpoint %s\n"
                    "  continue with: grainflow run --resume '%s'\n",
@@ -535,10 +552,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
   const double wall_seconds = elapsed();
   outputs.snapshot(world);
   const SiloResults& r = scenario.results();
-  write_text_atomically(out / "pressure.csv", pressure_csv(r));
-  write_text_atomically(out / "discharge.csv", discharge_csv(r));
-  const json summary = make_summary(def, world, scenario, wall_seconds, threads, profile);
-  write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
+  const json summary = write_results(true);
   fs::remove(checkpoint_path);  // the run is complete: nothing to resume
   progress.message(
       fmt::format("  done: discharge time {:.2f} s ({}), residual {} bodies, {} steps in {:.1f} s "

@@ -269,7 +269,16 @@ TEST_CASE(
     CHECK_THAT(r.err, Catch::Contains(plan.stop_phase[0]));
     CHECK_THAT(r.err, Catch::Contains("grainflow run --resume"));
     REQUIRE(fs::exists(out / "checkpoint.bin"));
-    CHECK_FALSE(fs::exists(out / "summary.json"));
+    {
+      // The results so far are written and marked incomplete, with where the run stopped.
+      const json partial = json::parse(read_file(out / "summary.json"));
+      CHECK(partial.at("complete") == false);
+      CHECK(partial.at("stopped_at").at("step") == partial.at("steps"));
+      CHECK_THAT(plan.stop_phase[0],
+                 Catch::Contains(partial.at("stopped_at").at("phase").get<std::string>()));
+      CHECK(fs::exists(out / "pressure.csv"));
+      CHECK(fs::exists(out / "discharge.csv"));
+    }
     r = grainflow(dir, resume_args(out, plan.threads[1]) + " --stop-after-steps " +
                            std::to_string(plan.stop[1]));
     INFO(r.err);
@@ -279,6 +288,9 @@ TEST_CASE(
     INFO(r.err);
     REQUIRE(r.code == 0);
     require_same_results(full[plan.threads[2]], out);
+    const json final_summary = json::parse(read_file(out / "summary.json"));
+    CHECK(final_summary.at("complete") == true);
+    CHECK_FALSE(final_summary.contains("stopped_at"));
   }
 
   {
@@ -354,6 +366,7 @@ TEST_CASE(
   const fs::path file = out / "checkpoint.bin";
   const std::string good = read_file(file);
   REQUIRE(good.size() > 1000);
+  const std::string partial_summary = read_file(out / "summary.json");  // the results so far
 
   auto refused = [&](const std::string& bytes, const std::string& message) {
     INFO("expecting: " << message);
@@ -365,7 +378,7 @@ TEST_CASE(
     CHECK_THAT(r.err, Catch::Contains(message));
     const bool untouched = read_file(file) == bytes;  // a refused checkpoint is left as it was
     CHECK(untouched);
-    CHECK_FALSE(fs::exists(out / "summary.json"));
+    CHECK(read_file(out / "summary.json") == partial_summary);  // and no results are written
   };
   std::string flipped = good;
   flipped[flipped.size() / 2] = static_cast<char>(flipped[flipped.size() / 2] ^ 0x20);
@@ -422,7 +435,7 @@ TEST_CASE(
   r = grainflow(dir, resume_args(out, 1));
   INFO(r.err);
   CHECK(r.code == 0);
-  CHECK(fs::exists(out / "summary.json"));
+  CHECK(json::parse(read_file(out / "summary.json")).at("complete") == true);
   CHECK_FALSE(fs::exists(file));
 
   // A fresh run into a folder with a checkpoint never resumed keeps that one aside.
