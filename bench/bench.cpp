@@ -29,6 +29,7 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 
+#include "bench/machine.h"
 #include "engine/measure.h"
 #include "engine/scenario.h"
 #include "io/case.h"
@@ -53,6 +54,7 @@ benchmarks (default: ball flow clump):
   flow      the ball silo 2 s after the outlet opened
   small     the README's default case, settled (quick)
   scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
+  machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2) and FMA peak
   CASE.json a silo case of your own, settled
 
 options:
@@ -359,6 +361,11 @@ int bench_main(const std::vector<std::string>& args) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "grainflow bench: %s\n", e.what());
     return 2;
+  }
+  if (const auto it = std::find(names.begin(), names.end(), "machine"); it != names.end()) {
+    names.erase(it);
+    probe_machine(threads);
+    if (names.empty()) return 0;
   }
   if (names.empty()) names = {"ball", "flow", "clump"};
   const fs::path cases = fs::path(GRAINFLOW_SOURCE_DIR) / "cases";
