@@ -29,14 +29,19 @@ Progress::~Progress() {
   finish();
 }
 
+bool Progress::due() const {
+  return !quiet_ &&
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - last_).count() >=
+             interval_s_;
+}
+
 void Progress::update(const ProgressState& st) {
-  if (quiet_) return;
+  if (!due()) return;
   const auto now = std::chrono::steady_clock::now();
-  if (std::chrono::duration<double>(now - last_).count() < interval_s_) return;
   last_ = now;
   const std::string line = fmt::format(
       "{:<9} t = {:7.3f} s (stage ends by {:.1f} s)  bodies {:>7}  {:>7.0f} steps/s  "
-      "ETA {}{}{}",
+      "stage done in at most {}{}{}",
       st.stage, st.time, st.stage_target, st.bodies, st.steps_per_second,
       format_duration(st.eta_seconds), st.detail.empty() ? "" : "  ", st.detail);
   if (tty_) {

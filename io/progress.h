@@ -22,6 +22,7 @@ class Progress {
   explicit Progress(bool quiet);
   ~Progress();
   void update(const ProgressState& state);  // rate-limited
+  bool due() const;                         // the next update() would print
   void message(const std::string& line);    // a line of its own (keeps the progress line)
   void finish();                            // ends the in-place line
 

@@ -471,8 +471,21 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     ps.bodies = world.bodies.size();
     ps.steps_per_second = rate;
     if (rate > 0) ps.eta_seconds = (ps.stage_target - world.time) / world.settings.dt / rate;
-    if (scenario.phase() == Phase::fill)
+    if (scenario.phase() == Phase::fill) {
       ps.detail = fmt::format("{}/{} in", scenario.bodies_inserted(), scenario.bodies_to_fill());
+    } else if (scenario.phase() == Phase::settle && progress.due()) {
+      // How far the pack is from the case's rest criterion (what ends the stage).
+      const Energies e = kinetic_energy(world);
+      double mass = 0.0;
+      for (const double m : world.bodies.mass)
+        mass += m;
+      const double per_body = world.bodies.size() ? e.total() / world.bodies.size() : 0.0;
+      const double rms = mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0;
+      ps.detail = fmt::format(
+          "kinetic energy {:.2g} J/body (rest below {:.2g}), rms speed {:.2g} "
+          "m/s (below {:.2g})",
+          per_body, def.settle.kinetic_energy_per_body, rms, def.settle.rms_speed);
+    }
     progress.update(ps);
 
     if (world.time >= next_snapshot) {
