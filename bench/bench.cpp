@@ -172,7 +172,11 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
 }
 
 // N disks of the paper's ball (r = 2.5 mm, Table 1/2) on a jittered triangular lattice, at the
-// density of the settled silo pack, in a flat box twice as wide as the pack is tall.
+// density of the settled silo pack, in a flat box: always 100 rows (0.43 m) deep, as wide as N
+// needs, so that every size has the same depth, contacts per disk and settling dynamics. (A box
+// twice as wide as tall made the 1M pack 3.3 m deep: after the 500 loading steps it was still
+// closing its gaps, with 0.83 contacts per disk against 2.1 at 4k, and the sizes could not be
+// compared.)
 World lattice_pack(std::size_t count) {
   WorldDef def;
   def.materials = {{"ball", 1000.0, 3.2e5, 1.6e5, 0.43, 0.05}, {"wall", 0.0, 3.2e6, 1.6e6, 0.62, 0.0}};
@@ -181,7 +185,8 @@ World lattice_pack(std::size_t count) {
   const double radius = 0.0025;
   const double spacing = 2.0 * radius * 1.002;  // nearly touching: a pack, not a gas
   const double row_height = spacing * std::sqrt(3.0) / 2.0;
-  const auto columns = static_cast<std::size_t>(std::ceil(std::sqrt(2.0 * count * row_height / spacing)));
+  constexpr std::size_t kRows = 100;
+  const std::size_t columns = std::max<std::size_t>(1, (count + kRows - 1) / kRows);
   const std::size_t rows = (count + columns - 1) / columns;
   const double width = (columns + 1) * spacing, height = (rows + 1) * row_height;
   auto wall = [](std::string name, std::array<double, 2> a, std::array<double, 2> b) {
@@ -211,8 +216,10 @@ World lattice_pack(std::size_t count) {
       const double y = radius * 1.001 + r * row_height;
       add_body(world, 0, x, y, 0.0);
     }
-  // Let gravity load the contacts so the pack carries its weight like the silo's.
+  // Let gravity load the contacts so the pack carries its weight like the silo's; then bodies in
+  // cell order, as a run keeps them (sort_interval).
   advance(world, 500);
+  sort_bodies_spatially(world);
   return world;
 }
 
