@@ -84,14 +84,8 @@ void rasterize_walls(World& world) {
       const double xmax = std::max(w.x0[wall], w.x1[wall]) + limit;
       const double ymin = std::min(w.y0[wall], w.y1[wall]) - limit;
       const double ymax = std::max(w.y0[wall], w.y1[wall]) + limit;
-      const int i0 =
-          std::clamp(static_cast<int>(std::floor((xmin - g.origin_x) / g.cell_size)), 0, g.nx - 1);
-      const int i1 =
-          std::clamp(static_cast<int>(std::floor((xmax - g.origin_x) / g.cell_size)), 0, g.nx - 1);
-      const int j0 =
-          std::clamp(static_cast<int>(std::floor((ymin - g.origin_y) / g.cell_size)), 0, g.ny - 1);
-      const int j1 =
-          std::clamp(static_cast<int>(std::floor((ymax - g.origin_y) / g.cell_size)), 0, g.ny - 1);
+      const int i0 = g.column_of(xmin), i1 = g.column_of(xmax);
+      const int j0 = g.row_of(ymin), j1 = g.row_of(ymax);
       for (int j = j0; j <= j1; ++j)
         for (int i = i0; i <= i1; ++i) {
           const double cx = g.origin_x + (i + 0.5) * g.cell_size;
@@ -165,14 +159,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         // Full stencil over every cell the pebble's reach can touch; a pair of two wide pebbles
         // is taken by the lower index.
         const double range = ar + world.scratch.partner_reach;
-        auto cell_index = [&](double coordinate, double origin, int count) {
-          return std::clamp(static_cast<int>(std::floor((coordinate - origin) / g.cell_size)), 0,
-                            count - 1);
-        };
-        const int i0 = cell_index(ax - range, g.origin_x, g.nx);
-        const int i1 = cell_index(ax + range, g.origin_x, g.nx);
-        const int j0 = cell_index(ay - range, g.origin_y, g.ny);
-        const int j1 = cell_index(ay + range, g.origin_y, g.ny);
+        const int i0 = g.column_of(ax - range), i1 = g.column_of(ax + range);
+        const int j0 = g.row_of(ay - range), j1 = g.row_of(ay + range);
         for (int j = j0; j <= j1; ++j)
           for (int i = i0; i <= i1; ++i) {
             const std::size_t ncell = static_cast<std::size_t>(j) * g.nx + i;

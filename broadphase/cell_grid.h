@@ -13,6 +13,8 @@
 // the pair search stays exact, and the count of such pebbles is reported.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +32,13 @@ struct CellGrid {
   bool walls_valid = false;  // wall lists match the current wall positions
 
   std::size_t cell_count() const { return static_cast<std::size_t>(nx) * ny; }
+  // Column (row) of the cell that holds x (y), clamped to the grid.
+  int column_of(double x) const {
+    return std::clamp(static_cast<int>(std::floor((x - origin_x) / cell_size)), 0, nx - 1);
+  }
+  int row_of(double y) const {
+    return std::clamp(static_cast<int>(std::floor((y - origin_y) / cell_size)), 0, ny - 1);
+  }
 };
 
 // Scratch reused across rebuilds so that a rebuild does not allocate once capacities settle.

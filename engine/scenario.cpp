@@ -73,12 +73,13 @@ double SiloScenario::next_uniform() {
   return static_cast<double>(splitmix64(rng_state_) >> 11) * 0x1.0p-53;
 }
 
-double SiloScenario::rms_speed() const {
+SiloScenario::RestMeasure SiloScenario::rest_measure() const {
   const Energies e = kinetic_energy(world_);
   double mass = 0.0;
   for (double m : world_.bodies.mass)
     mass += m;
-  return mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0;
+  return {world_.bodies.size() ? e.total() / world_.bodies.size() : 0.0,
+          mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0};
 }
 
 double SiloScenario::phase_target_time() const {
@@ -186,7 +187,7 @@ void SiloScenario::fill_step_hook() {
   }
   const bool all_in = inserted_ == total_to_fill_;
   if (all_in) {
-    if (rms_speed() < def_.fill.settle_speed) {
+    if (rest_measure().rms_speed < def_.fill.settle_speed) {
       results_.fill_end_time = world_.time;
       restore_friction(world_);
       begin_phase(Phase::settle);
@@ -260,10 +261,9 @@ void SiloScenario::fill_step_hook() {
 
 void SiloScenario::settle_check() {
   const double elapsed = world_.time - phase_start_;
-  const Energies e = kinetic_energy(world_);
-  const double per_body = world_.bodies.size() ? e.total() / world_.bodies.size() : 0.0;
-  const bool at_rest =
-      per_body < def_.settle.kinetic_energy_per_body && rms_speed() < def_.settle.rms_speed;
+  const RestMeasure rest = rest_measure();
+  const bool at_rest = rest.kinetic_energy_per_body < def_.settle.kinetic_energy_per_body &&
+                       rest.rms_speed < def_.settle.rms_speed;
   if (elapsed < def_.settle.min_time) return;
   if (!at_rest && elapsed < def_.settle.max_time) return;
   results_.settle_converged = at_rest;

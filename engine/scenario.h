@@ -97,6 +97,12 @@ class SiloScenario {
   double phase_target_time() const;
   std::uint64_t bodies_to_fill() const { return total_to_fill_; }
   std::uint64_t bodies_inserted() const { return inserted_; }
+  // The settle stage's rest criterion, measured now: kinetic energy per body (J, per m of
+  // thickness) and the mass-weighted rms speed sqrt(2 KE_translational / M) (m/s).
+  struct RestMeasure {
+    double kinetic_energy_per_body, rms_speed;
+  };
+  RestMeasure rest_measure() const;
 
   // Checkpoints (io/checkpoint.cpp): calls f(member, ...) once with every member that changes as
   // the run goes on, so that a scenario restored into a freshly built one (same case, same world)
@@ -129,7 +135,6 @@ class SiloScenario {
   void remove_escaped();
   std::uint64_t bodies_in_silo(double* mass) const;
   double next_uniform();
-  double rms_speed() const;  // mass-weighted, sqrt(2 KE_translational / M), m/s
 
   World& world_;
   const CaseDef& def_;

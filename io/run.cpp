@@ -475,16 +475,11 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       ps.detail = fmt::format("{}/{} in", scenario.bodies_inserted(), scenario.bodies_to_fill());
     } else if (scenario.phase() == Phase::settle && progress.due()) {
       // How far the pack is from the case's rest criterion (what ends the stage).
-      const Energies e = kinetic_energy(world);
-      double mass = 0.0;
-      for (const double m : world.bodies.mass)
-        mass += m;
-      const double per_body = world.bodies.size() ? e.total() / world.bodies.size() : 0.0;
-      const double rms = mass > 0.0 ? std::sqrt(2.0 * e.translational / mass) : 0.0;
+      const SiloScenario::RestMeasure rest = scenario.rest_measure();
       ps.detail = fmt::format(
-          "kinetic energy {:.2g} J/body (rest below {:.2g}), rms speed {:.2g} "
-          "m/s (below {:.2g})",
-          per_body, def.settle.kinetic_energy_per_body, rms, def.settle.rms_speed);
+          "kinetic energy {:.2g} J/body (rest below {:.2g}), rms speed {:.2g} m/s (below {:.2g})",
+          rest.kinetic_energy_per_body, def.settle.kinetic_energy_per_body, rest.rms_speed,
+          def.settle.rms_speed);
     }
     progress.update(ps);
 
