@@ -7,6 +7,8 @@
 #include <bit>
 #include <cmath>
 
+#include "engine/parallel.h"
+
 namespace gf {
 
 namespace {
@@ -45,7 +47,11 @@ void bin_pebbles(World& world) {
   std::fill(g.cell_start.begin(), g.cell_start.end(), 0);
   std::uint64_t escaped = 0, non_finite = 0;
   const double inv_h = 1.0 / g.cell_size;
-  for (std::size_t k = 0; k < n; ++k) {
+  const auto count = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static) reduction(+ : escaped, non_finite) \
+    if (count > kParallelMinimum)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
     const double x = p.x[k], y = p.y[k];
     std::uint32_t cell = 0;
     if (!std::isfinite(x) || !std::isfinite(y)) {
@@ -57,8 +63,9 @@ void bin_pebbles(World& world) {
       cell = static_cast<std::uint32_t>(static_cast<int>(fy) * g.nx + static_cast<int>(fx));
     }
     g.pebble_cell[k] = cell;
-    ++g.cell_start[cell + 1];
   }
+  for (std::size_t k = 0; k < n; ++k)
+    ++g.cell_start[g.pebble_cell[k] + 1];
   for (std::size_t c = 1; c < g.cell_start.size(); ++c)
     g.cell_start[c] += g.cell_start[c - 1];
   g.cell_pebbles.resize(n);
@@ -122,8 +129,15 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
   // Half stencil: the cell itself (pairs after i), then E, NW, N, NE.
   constexpr int kOffsets[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
-  out_pairs.clear();
-  out_walls.clear();
+  // The chunks' vectors sit side by side in the scratch arrays, so their headers share cache
+  // lines: pushing through them from two threads at once made every push_back a cache miss and
+  // doubled the search's work (flow pack: 0.28 s per thread at 2 threads against 0.27 s on one).
+  // Each chunk fills a local vector (the capacity moves in and out with it).
+  std::vector<std::uint32_t> found_pairs, found_walls;
+  found_pairs.swap(out_pairs);
+  found_walls.swap(out_walls);
+  found_pairs.clear();
+  found_walls.clear();
   for (std::size_t cell = cell_begin; cell < cell_end; ++cell) {
     const std::uint32_t begin = g.cell_start[cell], end = g.cell_start[cell + 1];
     if (begin == end) continue;
@@ -136,8 +150,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         // (radius + halo) of each side, summed: the same bits whichever side searches.
         const double dx = p.x[b] - ax, dy = p.y[b] - ay, reach = ar + (p.radius[b] + p.halo[b]);
         if (dx * dx + dy * dy < reach * reach) {
-          out_pairs.push_back(std::min(a, b));
-          out_pairs.push_back(std::max(a, b));
+          found_pairs.push_back(std::min(a, b));
+          found_pairs.push_back(std::max(a, b));
         }
       };
       if (wide[a] == 0) {
@@ -179,8 +193,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         const double d2 =
             distance_squared_to_segment(ax, ay, w.x0[wall], w.y0[wall], w.x1[wall], w.y1[wall], t);
         if (d2 < wall_reach * wall_reach) {
-          out_walls.push_back(a);
-          out_walls.push_back(wall);
+          found_walls.push_back(a);
+          found_walls.push_back(wall);
         }
       };
       // A pebble outside the box sits in a border cell whose wall list was made for the cell,
@@ -196,6 +210,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
       }
     }
   }
+  out_pairs.swap(found_pairs);
+  out_walls.swap(found_walls);
 }
 
 // Each pebble's halo for the next list: half the skin, or, for a pebble fast enough to cross
@@ -216,15 +232,20 @@ void assign_halos(World& world) {
   s.wide.assign(n, 0);
   double widest = 0.0;
   const RateClasses& rc = world.rates;
-  for (std::size_t q = 0; q < n; ++q) {
+  const auto count = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static) reduction(max : widest) if (count > kParallelMinimum)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const auto q = static_cast<std::size_t>(i);
     double halo = half_skin;
     const std::uint32_t owner = p.body[q];
     if (rc.active && rc.template_fast[b.template_id[owner]] != 0)
       halo = std::max(half_skin, std::min(rc.fast_margin + half_skin, half_cell - p.radius[q]));
     if (travel_time > 0.0) {
-      // Pebble speed bound: centroid speed + |omega| x lever.
-      const double speed = std::hypot(b.vx[owner], b.vy[owner]) +
-                           std::abs(b.omega[owner]) * std::hypot(p.offset_x[q], p.offset_y[q]);
+      // Pebble speed bound: centroid speed + |omega| x lever (sqrt: hypot's care for overflow
+      // costs several times more, and these are m/s and m).
+      const double speed = std::sqrt(b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner]) +
+                           std::abs(b.omega[owner]) * std::sqrt(p.offset_x[q] * p.offset_x[q] +
+                                                                p.offset_y[q] * p.offset_y[q]);
       halo = std::clamp(speed * travel_time, halo, std::max(halo, world.grid.cell_size));
     }
     p.halo[q] = halo;
@@ -365,9 +386,17 @@ void color_and_store(World& world) {
   pl.shear.resize(pair_count);
   pl.normal_force.assign(pair_count, 0.0);
   pl.sliding.assign(pair_count, 0);
+  // Each contact's place (in colour order, canonical order within a colour) first, then the
+  // stores, which write disjoint places, in parallel.
+  s.pair_slot.resize(pair_count);
   s.color_fill.assign(pl.pair_color_begin.begin(), pl.pair_color_begin.end() - 1);
-  for (std::size_t k = 0; k < pair_count; ++k) {
-    const std::uint32_t slot = s.color_fill[slot_of(s.pair_color[k])]++;
+  for (std::size_t k = 0; k < pair_count; ++k)
+    s.pair_slot[k] = s.color_fill[slot_of(s.pair_color[k])]++;
+  const auto pairs = static_cast<std::ptrdiff_t>(pair_count);
+#pragma omp parallel for schedule(static) if (pairs > kParallelMinimum)
+  for (std::ptrdiff_t i = 0; i < pairs; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const std::uint32_t slot = s.pair_slot[k];
     const std::uint32_t a = s.canonical_a[k], b = s.canonical_b[k];
     pl.pebble_a[slot] = a;
     pl.pebble_b[slot] = b;
@@ -388,9 +417,12 @@ void color_and_store(World& world) {
   pl.wall_force_y.assign(wall_count, 0.0);
   pl.wall_point_x.assign(wall_count, 0.0);
   pl.wall_point_y.assign(wall_count, 0.0);
+  s.wall_slot.resize(wall_count);
   s.color_fill.assign(pl.wall_color_begin.begin(), pl.wall_color_begin.end() - 1);
+  for (std::size_t k = 0; k < wall_count; ++k)
+    s.wall_slot[k] = s.color_fill[slot_of(s.wall_color[k])]++;
   for (std::size_t k = 0; k < wall_count; ++k) {
-    const std::uint32_t slot = s.color_fill[slot_of(s.wall_color[k])]++;
+    const std::uint32_t slot = s.wall_slot[k];
     const std::uint32_t a = s.canonical_wall_pebble[k];
     const std::uint16_t wall = s.canonical_wall[k];
     pl.wall_pebble[slot] = a;
