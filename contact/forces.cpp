@@ -8,13 +8,11 @@
 
 #include "contact/kinematics.h"
 #include "contact/linear.h"
+#include "engine/parallel.h"
 
 namespace gf {
 
 namespace {
-
-// Loops shorter than this run on one thread (fork and join cost ~10-50 us with passive waiting).
-constexpr std::size_t kParallelMinimum = 8192;
 
 // Raw column pointers for the kernels: the loops below touch nothing else.
 struct ForceView {
@@ -321,7 +319,8 @@ void fast_gathered_forces(World& world) {
   // A sub-step's work is small: below a few thousand items waking the team costs more than it
   // saves (20 sub-steps a step).
   const bool parallel =
-      pl.pair_count() - pl.fast_pair_begin + rc.fast_gather_bodies.size() > kParallelMinimum;
+      static_cast<std::ptrdiff_t>(pl.pair_count() - pl.fast_pair_begin +
+                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
   evaluate_and_gather<Viscous, true>(
       view, pl, world.walls, pl.fast_pair_begin, static_cast<std::ptrdiff_t>(pl.pair_count()),
       pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),

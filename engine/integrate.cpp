@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "engine/parallel.h"
+
 namespace gf {
 
 namespace {
@@ -50,7 +52,7 @@ double advance_bodies(World& world, double dt, const std::uint32_t* list, std::p
   const double* alpha = b.local_damping.data();
   double max_speed2 = 0.0;
   // Short lists (the fast class on a sub-step) run on one thread: waking the team costs more.
-#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > 8192)
+#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
     double force_x = fx[k], force_y = fy[k];
@@ -163,7 +165,7 @@ void place_pebbles(World& world, const std::vector<std::uint32_t>& bodies) {
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
   const auto n = static_cast<std::ptrdiff_t>(bodies.size());
-#pragma omp parallel for schedule(static) if (n > 4096)
+#pragma omp parallel for schedule(static) if (n > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     const std::uint32_t body = bodies[static_cast<std::size_t>(i)];
     const double c = b.cos_angle[body], s = b.sin_angle[body];
@@ -268,7 +270,7 @@ double move_partners(World& world, double h) {
   const double share = 1.0 / rc.substeps;
   double max_speed2 = 0.0;
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
-#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > 4096)
+#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
   for (std::ptrdiff_t j = 0; j < n; ++j) {
     const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
