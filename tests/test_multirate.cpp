@@ -250,10 +250,16 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // grain step. Tolerances: the floor force (mean over the 0.01 s) within 1 % of the reference at
   // the default step (it carries the weight; 0.3-0.6 % measured); the dust's kinetic energy, the
   // rattling itself and chaotic in detail, within 30 % (1 % in a -march=native build, 17 % in
-  // the sanitizer build, whose rounding settles another pack); the largest grain centroid
-  // difference is of first order in the grain step (fitted order within 0.8-1.3, below), below
-  // 5 % of the default step's at one sub-step, and below 20 micrometres (0.4 % of a grain) at
-  // the default step (6-18 um measured).
+  // the sanitizer build, whose rounding settles another pack). The grain positions are compared
+  // 1 ms in (8 grain steps at the default): the largest centroid difference is of first order in
+  // the grain step (fitted order within 0.8-1.3), below 5 % of the default step's at one
+  // sub-step, and below 5 micrometres at the default step. Measured: 0.62, 0.50, 0.36, 0.17,
+  // 0.045, 0.015 um, order 1.03. At 10 ms (as this test first did) the comparison measured the
+  // pack's chaos more than the step: stick-slip flips of contacts near the Coulomb limit make
+  // the differences saturate, and which pack the settling gives decides the figure (this pack:
+  // order 1.02; one settled with the bodies sorted in another order: 0.46, with 1.3 um left at
+  // one sub-step). At 1 ms that pack and two settled for 0.35 and 0.45 s gave orders 0.96-1.08
+  // and 1.8-3.2 % of the default step's error at one sub-step.
   const test::ScopedThreads threads(1);
   World settled = grain_and_dust_box(true);
   run_for(settled, 0.4);
@@ -269,13 +275,19 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   struct Result {
     World world;
     double floor_force = 0.0, dust_energy = 0.0;
+    std::vector<double> early_x, early_y;  // m, body centroids 1 ms in
   };
   auto run = [&](World w) {
-    Result r{std::move(w)};
+    Result r{std::move(w), 0.0, 0.0, {}, {}};
     const auto steps = static_cast<std::uint64_t>(std::llround(0.01 / r.world.settings.dt));
+    const auto early = static_cast<std::uint64_t>(std::llround(0.001 / r.world.settings.dt));
     for (std::uint64_t k = 0; k < steps; ++k) {
       step(r.world);
       r.floor_force -= r.world.walls.force_y[0];  // the floor is wall 0; it is pushed down
+      if (k + 1 == early) {
+        r.early_x = r.world.bodies.x;
+        r.early_y = r.world.bodies.y;
+      }
     }
     r.floor_force /= static_cast<double>(steps);
     for (std::size_t b = 0; b < r.world.bodies.size(); ++b)
@@ -286,12 +298,12 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   };
   const Result reference = run(from_settled(grain_and_dust_box(false, 0.05, h)));
   REQUIRE_FALSE(reference.world.rates.active);
-  auto grain_error = [&](const World& w) {
+  auto grain_error = [&](const Result& r) {
     double worst = 0.0;
-    for (std::size_t b = 0; b < w.bodies.size(); ++b)
-      if (w.bodies.template_id[b] == 0)
-        worst = std::max(worst, std::hypot(w.bodies.x[b] - reference.world.bodies.x[b],
-                                           w.bodies.y[b] - reference.world.bodies.y[b]));
+    for (std::size_t b = 0; b < r.world.bodies.size(); ++b)
+      if (r.world.bodies.template_id[b] == 0)
+        worst = std::max(worst, std::hypot(r.early_x[b] - reference.early_x[b],
+                                           r.early_y[b] - reference.early_y[b]));
     return worst;
   };
   std::vector<double> errors;
@@ -299,7 +311,7 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   for (const int substeps : substep_counts) {
     const Result r = run(from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps)));
     REQUIRE(r.world.rates.substeps == substeps);
-    errors.push_back(grain_error(r.world));
+    errors.push_back(grain_error(r));
     INFO(substeps << " sub-steps: grain error " << errors.back() * 1e6 << " um, floor "
                   << r.floor_force << " (reference " << reference.floor_force << "), dust KE "
                   << r.dust_energy << " (reference " << reference.dust_energy << ")");
@@ -307,14 +319,13 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
     if (substeps == 40) {
       CHECK(r.floor_force == Approx(reference.floor_force).epsilon(0.01));
       CHECK(r.dust_energy == Approx(reference.dust_energy).epsilon(0.3));
-      CHECK(errors.back() < 20e-6);
+      CHECK(errors.back() < 5e-6);
     }
   }
   // First order in the grain step: the least-squares slope of log(error) against log(N). One
   // sub-step is the single-rate scheme itself; what is left there is rounding, amplified by the
   // stick-slip of the friction (the lists are rebuilt at other steps, so sums run in another
-  // order). Measured: 14.7, 6.04, 3.47, 2.40, 0.79 and 0.27 um at 40 ... 1, slope 1.02; the
-  // pairwise ratios scatter (1.44 from 10 to 5), so the test fits all six.
+  // order). The pairwise ratios scatter (1.44 to 2.7 per halving), so the test fits all six.
   double sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
   const auto count = static_cast<double>(errors.size());
   for (std::size_t k = 0; k < errors.size(); ++k) {
