@@ -491,9 +491,11 @@ void prepare_rate_lists(World& world) {
   build_body_lists(pl, pl.fast_pair_begin, pl.pair_count(), pl.fast_wall_begin,
                    pl.wall_pair_count(), slot_of, rc.fast_gather_bodies.size(), rc.fast_start,
                    rc.fast_entries, world.scratch.color_fill);
-  for (auto* v : {&rc.partner_vx, &rc.partner_vy, &rc.partner_omega, &rc.partner_fx, &rc.partner_fy,
-                  &rc.partner_torque})
+  for (auto* v :
+       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
+        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
     v->resize(rc.partner_bodies.size());
+  rc.partner_means_valid = false;
 }
 
 }  // namespace

@@ -235,10 +235,14 @@ double integrate(World& world) {
 
 // The slow partners of the fast set move on the sub-steps but are damped as in a single-rate
 // step: kicks without damping, then at the end of the step one correction by PFC's local
-// damping of the step's total force (slow force, gravity, mean fast force) against the velocity
-// at the step's start. With one sub-step this is exactly the single-rate step; damping each
-// kick on its own would not be, since the slow and the fast forces on a partner carrying dust
-// nearly cancel, and damping both would add a spurious force of 2 alpha times their size.
+// damping of the step's total force (slow force, gravity, mean fast force) against the
+// partner's mean velocity over the step. Damping each kick on its own would not do: the slow
+// and the fast forces on a partner carrying dust nearly cancel, and damping both would add a
+// spurious force of 2 alpha times their size. Nor does the velocity the partner ends its last
+// sub-step with: it carries the swing of the slow kick (about slow force x dt / mass; a grain
+// lying on dust ends every step at +g dt / 2 though it stays put), so its sign did not follow
+// the motion and a grain on two dust disks kept bouncing at 0.5 mm/s under damping 0.7 (the
+// single-rate run comes to rest; tests/test_multirate.cpp).
 void kick_slow_partners(World& world) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
@@ -247,9 +251,9 @@ void kick_slow_partners(World& world) {
   const bool damp_gravity = world.settings.damp_gravity;
   for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
     const std::uint32_t k = rc.partner_bodies[i];
-    rc.partner_vx[i] = b.vx[k];
-    rc.partner_vy[i] = b.vy[k];
-    rc.partner_omega[i] = b.omega[k];
+    rc.partner_x0[i] = b.x[k];
+    rc.partner_y0[i] = b.y[k];
+    rc.partner_angle0[i] = b.angle[k];
     // The damped force: contacts, and gravity if the scene damps it.
     rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
     rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
@@ -302,17 +306,20 @@ void damp_slow_partners(World& world) {
     const std::uint32_t k = rc.partner_bodies[i];
     const double alpha = b.local_damping[k];
     const double fx = rc.partner_fx[i], fy = rc.partner_fy[i];
+    // The mean velocity over the sub-steps, before the correction.
+    const double ux = (b.x[k] - rc.partner_x0[i]) / dt, uy = (b.y[k] - rc.partner_y0[i]) / dt;
+    const double u_omega = (b.angle[k] - rc.partner_angle0[i]) / dt;
     double damping_x, damping_y;  // the damping force (N/m): F (1 - alpha s) - F = -alpha s F
     if (per_component) {
-      damping_x = -alpha * sign(fx * rc.partner_vx[i]) * fx;
-      damping_y = -alpha * sign(fy * rc.partner_vy[i]) * fy;
+      damping_x = -alpha * sign(fx * ux) * fx;
+      damping_y = -alpha * sign(fy * uy) * fy;
     } else {
-      const double s = sign(fx * rc.partner_vx[i] + fy * rc.partner_vy[i]);
+      const double s = sign(fx * ux + fy * uy);
       damping_x = -alpha * s * fx;
       damping_y = -alpha * s * fy;
     }
     const double damping_moment =
-        -alpha * sign(rc.partner_torque[i] * rc.partner_omega[i]) * rc.partner_torque[i];
+        -alpha * sign(rc.partner_torque[i] * u_omega) * rc.partner_torque[i];
     // In the leapfrog the step's velocity acts over the whole step: the position follows.
     const double dvx = damping_x * b.inv_mass[k] * dt, dvy = damping_y * b.inv_mass[k] * dt;
     const double domega = damping_moment * b.inv_inertia[k] * dt;
@@ -323,7 +330,11 @@ void damp_slow_partners(World& world) {
     b.y[k] += dvy * dt;
     b.angle[k] += domega * dt;
     if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
+    rc.partner_mean_vx[i] = (b.x[k] - rc.partner_x0[i]) / dt;
+    rc.partner_mean_vy[i] = (b.y[k] - rc.partner_y0[i]) / dt;
+    rc.partner_mean_omega[i] = (b.angle[k] - rc.partner_angle0[i]) / dt;
   }
+  rc.partner_means_valid = true;
 }
 
 void integrate_fast_bodies(World& world, int substep) {

@@ -23,8 +23,8 @@ double integrate(World& world);
 void kick_slow_partners(World& world);
 
 // Multi-rate, after the sub-steps: PFC local damping of the partners' total force over the step
-// (slow, gravity, mean fast), against their velocity at the step's start, as a single-rate step
-// would damp it.
+// (slow, gravity, mean fast), against their mean velocity over the step; then records that mean
+// (RateClasses::partner_mean_vx) for the measurements.
 void damp_slow_partners(World& world);
 
 // Multi-rate, sub-step `substep` (0-based) of the step: kicks and drifts by dt / substeps the

@@ -16,6 +16,7 @@ struct Energies {
   double translational = 0.0, rotational = 0.0;  // J per m thickness
   double total() const { return translational + rotational; }
 };
+// Multi-rate: the dust's partners count with their mean velocity over the last step.
 Energies kinetic_energy(const World& world);
 
 // Normal force a wall carries (|F . n_wall|, N/m) divided by its length: pressure in Pa.

@@ -121,9 +121,18 @@ struct RateClasses {
   std::vector<std::uint32_t> free_slow_bodies;          // the other slow bodies
   std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
   std::vector<std::uint32_t> fast_start, fast_entries;  // their fast-set contacts
-  // Per partner, over the current step: velocity at its start and the force to damp.
-  std::vector<double> partner_vx, partner_vy, partner_omega;
+  // Per partner, over the current step: the force to damp (N/m, N m/m).
   std::vector<double> partner_fx, partner_fy, partner_torque;
+  // Per partner: its pose at the step's start (m, rad), then, once the step is done, its mean
+  // velocity over the step (m/s, rad/s), the leapfrog's velocity (x_end - x_start) / dt. The
+  // velocity a partner ends its last sub-step with also carries the in-step swing of its slow
+  // kick against its dust (about the slow force x dt / mass, proportional to the step, while the
+  // partner stays put): its local damping (engine/integrate.cpp) and the measurements of motion
+  // (kinetic energy, the settle criterion; engine/measure.cpp) use the mean. Valid while
+  // partner_means_valid.
+  std::vector<double> partner_x0, partner_y0, partner_angle0;
+  std::vector<double> partner_mean_vx, partner_mean_vy, partner_mean_omega;
+  bool partner_means_valid = false;
 };
 
 // integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).

@@ -18,6 +18,7 @@
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
+#include "engine/measure.h"
 #include "engine/step.h"
 #include "engine/timestep.h"
 #include "engine/world.h"
@@ -241,27 +242,26 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
 
 TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as the step shrinks",
           "[multirate]") {
-  // The box settles for 0.4 s (multi-rate): the grains rest on each other and on the walls and
-  // creep by micrometres while the dust still rattles in the pores at up to ~0.1 m/s. From that
-  // state the run goes on for 0.01 s with the same dust sub-step h = 3.15e-6 s (0.25 x the dust
-  // limit) and a grain step of 40 h (the default: 0.5 x the grain limit), 20 h, 10 h, 5 h, 2 h
-  // and h (one sub-step) against one global step h (the single-rate reference). The multi-rate
-  // error comes from holding the grains' own contacts over their step, so it must shrink with the
-  // grain step. Tolerances: the floor force (mean over the 0.01 s) within 1 % of the reference at
-  // the default step (it carries the weight; 0.3-0.6 % measured); the dust's kinetic energy, the
-  // rattling itself and chaotic in detail, within 30 % (1 % in a -march=native build, 17 % in
-  // the sanitizer build, whose rounding settles another pack). The grain positions are compared
-  // 1 ms in (8 grain steps at the default): the largest centroid difference is of first order in
-  // the grain step (fitted order within 0.8-1.3), below 5 % of the default step's at one
-  // sub-step, and below 5 micrometres at the default step. Measured: 0.62, 0.50, 0.36, 0.17,
-  // 0.045, 0.015 um, order 1.03. At 10 ms (as this test first did) the comparison measured the
-  // pack's chaos more than the step: stick-slip flips of contacts near the Coulomb limit make
-  // the differences saturate, and which pack the settling gives decides the figure (this pack:
-  // order 1.02; one settled with the bodies sorted in another order: 0.46, with 1.3 um left at
-  // one sub-step). At 1 ms that pack and two settled for 0.35 and 0.45 s gave orders 0.96-1.08
-  // and 1.8-3.2 % of the default step's error at one sub-step.
+  // The box settles for 0.4 s under the single-rate reference, so that every run starts from a
+  // state of the reference physics: the grains rest on each other and on the walls while the
+  // dust still rattles in the pores. From it the run goes on for 0.01 s with the same dust
+  // sub-step h = 3.2e-6 s (0.25 x the dust limit) and a grain step of 40 h (the default: 0.5 x
+  // the grain limit), 20 h, 10 h, 5 h, 2 h and h (one sub-step) against one global step h. The
+  // multi-rate error comes from holding the grains' own contacts over their step, so it must
+  // shrink with the grain step. Tolerances: the floor force (mean over the 0.01 s) within 1 % of
+  // the reference at the default step (it carries the weight; 0.2 % measured, 0.4-0.5 % from
+  // packs settled for 0.5-0.8 s); the dust's kinetic energy, the rattling itself and chaotic in
+  // detail, within 30 % (0.03 % measured; 17 % in the sanitizer build, whose rounding settles
+  // another pack). The grain positions are compared 1 ms in (8 grain steps at the default): the
+  // largest centroid difference is of first order in the grain step (fitted order within
+  // 0.8-1.3), below 5 % of the default step's at one sub-step, and below 5 micrometres at the
+  // default step. Measured: 0.52, 0.24, 0.11, 0.047, 0.018, 0.011 um, order 1.08. At 10 ms (as
+  // this test first did) the comparison measured the pack's chaos more than the step: stick-slip
+  // flips of contacts near the Coulomb limit make the differences saturate (one pack: order 0.46
+  // with 1.3 um left at one sub-step). A pack settled multi-rate is another matter: its floor
+  // force sits 1-3 % off the single-rate settle's (bench/RESULTS.md, section 5).
   const test::ScopedThreads threads(1);
-  World settled = grain_and_dust_box(true);
+  World settled = grain_and_dust_box(false);
   run_for(settled, 0.4);
   const double h = settled.settings.dt / settled.rates.substeps;
   auto from_settled = [&](World w) {
@@ -382,6 +382,62 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
     CHECK(e_single > 0.5);
     CHECK(e_multi == Approx(e_single).epsilon(0.005));
   }
+}
+
+TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick swings it",
+          "[multirate]") {
+  // A grain lies on two dust disks on the floor. The dust contacts are fast (sub-stepped), the
+  // grain's only slow force is gravity, kicked once per step: within each step its velocity
+  // swings by g dt while its position comes back, so at rest it ends every step at +g dt / 2
+  // (0.6 mm/s at the default step), halving with the step. Its mean velocity over the step,
+  // (x_end - x_start) / dt, is what its local damping and kinetic_energy() use. With the
+  // end-of-step velocity in the damping's sign the grain kept bouncing on the dust at 0.3-0.8
+  // mm/s (0.15 um) after 0.2 s under damping 0.7, at the default and at half the step, where the
+  // single-rate run is at rest to 1e-14 m/s. Tolerances: the end-of-step speed within 0.3-0.7
+  // g dt and halving (20 %) with the step (measured 0.49 and 0.48 g dt); the mean speed below
+  // 1e-3 g dt (measured ~1e-4); the measured kinetic energy of the grain below 1e-4 of what the
+  // end-of-step velocity gives.
+  const test::ScopedThreads threads(1);
+  auto settle = [](double step_scale) {
+    WorldDef def = paper_materials_def(0.7, true);
+    def.walls.push_back(test::wall("floor", "wall", -0.02, 0.0, 0.02, 0.0));
+    def.domain_min = {-0.03, -0.01};
+    def.domain_max = {0.03, 0.03};
+    World w = build_world(def);
+    if (step_scale != 1.0) {  // the same dust sub-step, a smaller grain step
+      w.settings.dt *= step_scale;
+      w.rates.substeps = static_cast<int>(std::lround(w.rates.substeps * step_scale));
+    }
+    add_body(w, 0, 0.0, 2 * kDustRadius + 1.72e-3, 0.0);  // side pebbles on the dust
+    add_body(w, 1, -1.28e-3, kDustRadius, 0.0);
+    add_body(w, 1, 1.28e-3, kDustRadius, 0.0);
+    run_for(w, 0.2);
+    return w;
+  };
+  const World w = settle(1.0);
+  REQUIRE(w.rates.active);
+  REQUIRE(w.rates.partner_bodies.size() == 1);
+  const double g_dt = 9.81 * w.settings.dt;
+  const double end_speed = std::hypot(w.bodies.vx[0], w.bodies.vy[0]);
+  const double end_energy = 0.5 * w.bodies.mass[0] * end_speed * end_speed;
+  const double mean_speed = std::hypot(w.rates.partner_mean_vx[0], w.rates.partner_mean_vy[0]);
+  // The dust's own energy, then the grain's as kinetic_energy() counts it.
+  double dust_energy = 0.0;
+  for (std::size_t b = 1; b < 3; ++b)
+    dust_energy += 0.5 * w.bodies.mass[b] *
+                   (w.bodies.vx[b] * w.bodies.vx[b] + w.bodies.vy[b] * w.bodies.vy[b]);
+  const double measured_grain_energy = kinetic_energy(w).translational - dust_energy;
+  const World half = settle(0.5);
+  const double half_end_speed = std::hypot(half.bodies.vx[0], half.bodies.vy[0]);
+  INFO("end-of-step speed " << end_speed << " m/s (g dt " << g_dt << "), at half the step "
+                            << half_end_speed << "; mean over the step " << mean_speed
+                            << "; grain energy measured " << measured_grain_energy
+                            << " J/m, from the end-of-step velocity " << end_energy);
+  CHECK(end_speed > 0.3 * g_dt);
+  CHECK(end_speed < 0.7 * g_dt);
+  CHECK(half_end_speed == Approx(0.5 * end_speed).epsilon(0.2));
+  CHECK(mean_speed < 1e-3 * g_dt);
+  CHECK(std::abs(measured_grain_energy) < 1e-4 * end_energy);
 }
 
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
