@@ -184,6 +184,18 @@ std::size_t wall_pairs_with_forces(const PairList& pl) {
              : 0;
 }
 
+// The end of a piece: its points, `cells` cells of `cell_size` consecutive points each ("Verts"
+// of one for particles, "Lines" of two for contacts and walls), the file.
+void finish_piece(VtpWriter& w, const std::vector<double>& points, const std::string& cell_tag,
+                  std::size_t cells, int cell_size, const std::string& path) {
+  w.open("Points");
+  w.array("Points", 3, points);
+  w.close("Points");
+  w.consecutive_cells(cell_tag, cells, cell_size);
+  w.close("Piece");
+  w.write(path);
+}
+
 }  // namespace
 
 int vtk_kind_code(const std::string& label) {
@@ -237,12 +249,7 @@ void write_particles_vtp(const World& world, const std::string& path, bool binar
   w.array("kind", 1, kind);
   w.array("contact_count", 1, contact_count);
   w.close("PointData");
-  w.open("Points");
-  w.array("Points", 3, points);
-  w.close("Points");
-  w.consecutive_cells("Verts", n, 1);
-  w.close("Piece");
-  w.write(path);
+  finish_piece(w, points, "Verts", n, 1, path);
 }
 
 void write_contacts_vtp(const World& world, const std::string& path, bool binary) {
@@ -282,12 +289,7 @@ void write_contacts_vtp(const World& world, const std::string& path, bool binary
   w.array("sliding", 1, sliding);
   w.array("is_wall", 1, is_wall);
   w.close("CellData");
-  w.open("Points");
-  w.array("Points", 3, points);
-  w.close("Points");
-  w.consecutive_cells("Lines", lines, 2);
-  w.close("Piece");
-  w.write(path);
+  finish_piece(w, points, "Lines", lines, 2, path);
 }
 
 void write_walls_vtp(const World& world, const std::string& path, bool binary,
@@ -316,12 +318,7 @@ void write_walls_vtp(const World& world, const std::string& path, bool binary,
   w.array("force", 3, force);
   w.array("wall_index", 1, index);
   w.close("CellData");
-  w.open("Points");
-  w.array("Points", 3, points);
-  w.close("Points");
-  w.consecutive_cells("Lines", lines, 2);
-  w.close("Piece");
-  w.write(path);
+  finish_piece(w, points, "Lines", lines, 2, path);
 }
 
 PvdCollection::PvdCollection(std::string path) : path_(std::move(path)) {}
