@@ -417,12 +417,9 @@ void color_and_store(World& world) {
   pl.wall_force_y.assign(wall_count, 0.0);
   pl.wall_point_x.assign(wall_count, 0.0);
   pl.wall_point_y.assign(wall_count, 0.0);
-  s.wall_slot.resize(wall_count);
   s.color_fill.assign(pl.wall_color_begin.begin(), pl.wall_color_begin.end() - 1);
-  for (std::size_t k = 0; k < wall_count; ++k)
-    s.wall_slot[k] = s.color_fill[slot_of(s.wall_color[k])]++;
-  for (std::size_t k = 0; k < wall_count; ++k) {
-    const std::uint32_t slot = s.wall_slot[k];
+  for (std::size_t k = 0; k < wall_count; ++k) {  // few: no thread team
+    const std::uint32_t slot = s.color_fill[slot_of(s.wall_color[k])]++;
     const std::uint32_t a = s.canonical_wall_pebble[k];
     const std::uint16_t wall = s.canonical_wall[k];
     pl.wall_pebble[slot] = a;

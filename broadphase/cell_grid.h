@@ -53,8 +53,8 @@ struct BroadphaseScratch {
   std::vector<std::uint64_t> body_colors;  // colour bitmask per body
   std::vector<std::uint8_t> pair_color, wall_color;
   std::vector<std::uint32_t> color_fill;
-  std::vector<std::uint32_t> pair_slot, wall_slot;  // per canonical contact: its place in the list
-  std::vector<std::uint32_t> body_slot;             // per body: its slot in a gather list
+  std::vector<std::uint32_t> pair_slot;  // per canonical pair: its place in the list
+  std::vector<std::uint32_t> body_slot;  // per body: its slot in a gather list
   std::vector<std::uint8_t> body_flag;
   std::vector<double> canonical_shear, canonical_wall_shear;
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;

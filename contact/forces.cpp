@@ -316,8 +316,8 @@ void fast_gathered_forces(World& world) {
   const RateClasses& rc = world.rates;
   view.dt = world.settings.dt / rc.substeps;
   PairList& pl = world.pairs;
-  // A sub-step's work is small: below a few thousand items waking the team costs more than it
-  // saves (20 sub-steps a step).
+  // A sub-step's work can be small (a few dust disks): below kParallelMinimum items waking the
+  // team costs more than it saves (engine/parallel.h).
   const bool parallel =
       static_cast<std::ptrdiff_t>(pl.pair_count() - pl.fast_pair_begin +
                                   rc.fast_gather_bodies.size()) > kParallelMinimum;

@@ -51,7 +51,7 @@ double advance_bodies(World& world, double dt, const std::uint32_t* list, std::p
   const double* mass = b.mass.data();
   const double* alpha = b.local_damping.data();
   double max_speed2 = 0.0;
-  // Short lists (the fast class on a sub-step) run on one thread: waking the team costs more.
+  // Short lists (a few dust disks on a sub-step) run on one thread (engine/parallel.h).
 #pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
@@ -330,9 +330,9 @@ void damp_slow_partners(World& world) {
     b.y[k] += dvy * dt;
     b.angle[k] += domega * dt;
     if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
-    rc.partner_mean_vx[i] = (b.x[k] - rc.partner_x0[i]) / dt;
-    rc.partner_mean_vy[i] = (b.y[k] - rc.partner_y0[i]) / dt;
-    rc.partner_mean_omega[i] = (b.angle[k] - rc.partner_angle0[i]) / dt;
+    rc.partner_mean_vx[i] = ux + dvx;  // the correction moved it by dv dt
+    rc.partner_mean_vy[i] = uy + dvy;
+    rc.partner_mean_omega[i] = u_omega + domega;
   }
   rc.partner_means_valid = true;
 }

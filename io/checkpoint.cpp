@@ -52,7 +52,7 @@ static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 
 static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-static_assert(sizeof(World) == 3632, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 3600, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
