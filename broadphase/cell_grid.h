@@ -56,6 +56,7 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> pair_slot;  // per canonical pair: its place in the list
   std::vector<std::uint32_t> body_slot;  // per body: its slot in a gather list
   std::vector<std::uint8_t> body_flag;
+  std::vector<double> body_reach;  // m, multi-rate: how far a body of the fast set moves in a step
   std::vector<double> canonical_shear, canonical_wall_shear;
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
   std::vector<std::uint16_t> canonical_wall;

@@ -217,20 +217,22 @@ void colored_forces(World& world) {
   }
 }
 
-// Evaluates pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin, wall_end); each stores
-// its force for the gather.
+// Evaluates pebble pairs [pair_begin, pair_end) (or, given pair_index, pairs pair_index[i] for
+// i in that range) and wall pairs [wall_begin, wall_end); each stores its force for the gather.
 template <bool Viscous>
 void evaluate_contacts(const ForceView& view, PairList& pl, const Walls& walls,
                        std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                       std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end) {
+                       std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                       const std::uint32_t* pair_index = nullptr) {
   double* cfx = pl.contact_force_x.data();
   double* cfy = pl.contact_force_y.data();
   double* cta = pl.contact_torque_a.data();
   double* ctb = pl.contact_torque_b.data();
   double* wt = pl.wall_contact_torque.data();
 #pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t k = pair_begin; k < pair_end; ++k) {
-    const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
+  for (std::ptrdiff_t i = pair_begin; i < pair_end; ++i) {
+    const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
+    const ContactForce f = pebble_pair_force<Viscous>(view, pl, k);
     cfx[k] = f.fx;
     cfy[k] = f.fy;
     cta[k] = f.torque_a;
@@ -276,7 +278,27 @@ inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std
 // wall_end)), then every body of the set sums its own contacts in the order of its list and adds
 // them to its accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its
 // entries are entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the
-// bits are the same at any thread count.
+// bits are the same at any thread count. Orphaned loops: called by every thread of a team, or
+// by one thread outside a parallel region; ends with a barrier.
+template <bool Viscous, bool Listed>
+void evaluate_and_gather_in_team(const ForceView& view, PairList& pl, const Walls& walls,
+                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                                 const std::uint32_t* bodies, std::ptrdiff_t count,
+                                 const std::uint32_t* start, const std::uint32_t* entries,
+                                 const std::uint32_t* pair_index = nullptr) {
+  evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end,
+                             pair_index);
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
+    const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
+    view.fx[b] += sum.fx;
+    view.fy[b] += sum.fy;
+    view.torque[b] += sum.torque;
+  }
+}
+
 template <bool Viscous, bool Listed>
 void evaluate_and_gather(const ForceView& view, PairList& pl, const Walls& walls,
                          std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
@@ -284,17 +306,8 @@ void evaluate_and_gather(const ForceView& view, PairList& pl, const Walls& walls
                          const std::uint32_t* bodies, std::ptrdiff_t count,
                          const std::uint32_t* start, const std::uint32_t* entries, bool parallel) {
 #pragma omp parallel if (parallel)
-  {
-    evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end);
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t i = 0; i < count; ++i) {
-      const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
-      const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
-      view.fx[b] += sum.fx;
-      view.fy[b] += sum.fy;
-      view.torque[b] += sum.torque;
-    }
-  }
+  evaluate_and_gather_in_team<Viscous, Listed>(view, pl, walls, pair_begin, pair_end, wall_begin,
+                                               wall_end, bodies, count, start, entries);
 }
 
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
@@ -308,24 +321,20 @@ void gathered_forces(World& world) {
                                       pl.body_start.data(), pl.body_entries.data(), true);
 }
 
-// One sub-step of the fast set: the contacts that involve a fast body, with dt / substeps for the
-// shear increment, gathered onto the fast bodies and their slow partners.
+// One sub-step of the fast set: the contacts that involve a fast body and can touch within the
+// step (select_fast_contacts), with dt / substeps for the shear increment, gathered onto the fast
+// bodies and their slow partners. Team-callable (the sub-steps run in one team: engine/step.cpp).
 template <bool Viscous>
 void fast_gathered_forces(World& world) {
   ForceView view = make_view(world);
   const RateClasses& rc = world.rates;
   view.dt = world.settings.dt / rc.substeps;
   PairList& pl = world.pairs;
-  // A sub-step's work can be small (a few dust disks): below kParallelMinimum items waking the
-  // team costs more than it saves (engine/parallel.h).
-  const bool parallel =
-      static_cast<std::ptrdiff_t>(pl.pair_count() - pl.fast_pair_begin +
-                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
-  evaluate_and_gather<Viscous, true>(
-      view, pl, world.walls, pl.fast_pair_begin, static_cast<std::ptrdiff_t>(pl.pair_count()),
+  evaluate_and_gather_in_team<Viscous, true>(
+      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()),
       pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
       rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
-      rc.fast_start.data(), rc.fast_entries.data(), parallel);
+      rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
@@ -433,14 +442,18 @@ void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weig
   }
 }
 
-// Counting sort of contact sides by body over pebble pairs [p0, p1) and wall pairs [w0, w1):
-// start[i] .. start[i + 1] lists the entries of body slot_of[body] == i in increasing order.
+// Counting sort of contact sides by body over pebble pairs [p0, p1) (or pair_index[p0 .. p1))
+// and wall pairs [w0, w1): start[i] .. start[i + 1] lists the entries of body slot_of[body] == i
+// in increasing order of the pairs visited.
 void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::size_t w0,
                       std::size_t w1, const std::vector<std::uint32_t>& slot_of, std::size_t slots,
                       std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& entries,
-                      std::vector<std::uint32_t>& cursor) {
+                      std::vector<std::uint32_t>& cursor,
+                      const std::uint32_t* pair_index = nullptr) {
+  auto pair = [&](std::size_t i) { return pair_index ? pair_index[i] : i; };
   start.assign(slots + 1, 0);
-  for (std::size_t k = p0; k < p1; ++k) {
+  for (std::size_t i = p0; i < p1; ++i) {
+    const std::size_t k = pair(i);
     ++start[slot_of[pl.body_a[k]] + 1];
     ++start[slot_of[pl.body_b[k]] + 1];
   }
@@ -451,7 +464,8 @@ void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::s
   entries.resize(start[slots]);
   cursor.assign(start.begin(), start.end() - 1);
   const std::size_t pairs = pl.pair_count();
-  for (std::size_t k = p0; k < p1; ++k) {
+  for (std::size_t i = p0; i < p1; ++i) {
+    const std::size_t k = pair(i);
     entries[cursor[slot_of[pl.body_a[k]]]++] = static_cast<std::uint32_t>(2 * k);
     entries[cursor[slot_of[pl.body_b[k]]]++] = static_cast<std::uint32_t>(2 * k + 1);
   }
@@ -459,7 +473,9 @@ void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::s
     entries[cursor[slot_of[pl.wall_body[k]]]++] = static_cast<std::uint32_t>(2 * pairs + k);
 }
 
-// Multi-rate bookkeeping: body classes, the fast set's gather lists, its slow partners.
+// Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
+// the fast set (the partner candidates); select_fast_contacts picks, every step, the pairs and
+// partners that take part in its sub-steps.
 void prepare_rate_lists(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -472,29 +488,15 @@ void prepare_rate_lists(World& world) {
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     in_set[pl.wall_body[k]] = 1;
   rc.fast_bodies.clear();
-  rc.partner_bodies.clear();
+  rc.partner_candidates.clear();
   rc.free_slow_bodies.clear();
-  rc.fast_gather_bodies.clear();
-  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
-  slot_of.assign(bodies, 0);
   for (std::size_t k = 0; k < bodies; ++k) {
     const auto body = static_cast<std::uint32_t>(k);
-    const bool fast = rc.template_fast[b.template_id[k]] != 0;
-    if (fast)
+    if (rc.template_fast[b.template_id[k]] != 0)
       rc.fast_bodies.push_back(body);
     else
-      (in_set[k] ? rc.partner_bodies : rc.free_slow_bodies).push_back(body);
-    if (!fast && !in_set[k]) continue;
-    slot_of[k] = static_cast<std::uint32_t>(rc.fast_gather_bodies.size());
-    rc.fast_gather_bodies.push_back(body);
+      (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
-  build_body_lists(pl, pl.fast_pair_begin, pl.pair_count(), pl.fast_wall_begin,
-                   pl.wall_pair_count(), slot_of, rc.fast_gather_bodies.size(), rc.fast_start,
-                   rc.fast_entries, world.scratch.color_fill);
-  for (auto* v :
-       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
-        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
-    v->resize(rc.partner_bodies.size());
   rc.partner_means_valid = false;
 }
 
@@ -550,11 +552,79 @@ void compute_contact_forces(World& world) {
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
   add_wall_sums(world, 0, world.pairs.fast_wall_begin, 1.0);
+  if (world.rates.active) select_fast_contacts(world);
+}
+
+void select_fast_contacts(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const Pebbles& p = world.pebbles;
+  const PairList& pl = world.pairs;
+  const double dt = world.settings.dt;
+  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
+  // How far each body of the fast set can move within this step (m). A fast body: the class-wide
+  // margin (a disk at rest can be hit and leave at the speed of the one that hit it). A partner
+  // candidate: twice its travel at its velocity after this step's slow kick, bounded by
+  // |v| + |a| dt, its pebbles' lever included (the margins of the skin check, RateClasses).
+  std::vector<double>& reach = world.scratch.body_reach;
+  reach.resize(b.size());
+  for (const std::uint32_t k : rc.fast_bodies)
+    reach[k] = rc.fast_margin;
+  for (const std::uint32_t k : rc.partner_candidates) {
+    const double lever = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
+    const double speed =
+        std::hypot(b.vx[k], b.vy[k]) +
+        std::hypot(b.fx[k] * b.inv_mass[k] + gx, b.fy[k] * b.inv_mass[k] + gy) * dt;
+    const double spin = std::abs(b.omega[k]) + std::abs(b.torque[k] * b.inv_inertia[k]) * dt;
+    reach[k] = 2.0 * dt * (speed + spin * lever);
+  }
+  // The pairs that can touch: gap below the two reaches. The others are apart now and stay
+  // apart over the step; their stored force is zero and their history empty (they were apart
+  // when last evaluated), so leaving them out of the sub-steps changes nothing.
+  std::vector<std::uint8_t>& active = world.scratch.body_flag;
+  active.assign(b.size(), 0);
+  rc.active_fast_pairs.clear();
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+    const std::uint32_t qa = pl.pebble_a[k], qb = pl.pebble_b[k];
+    const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
+    const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
+    const double reach_ab = p.radius[qa] + p.radius[qb] + reach[ba] + reach[bb];
+    if (dx * dx + dy * dy >= reach_ab * reach_ab) continue;
+    rc.active_fast_pairs.push_back(static_cast<std::uint32_t>(k));
+    active[ba] = active[bb] = 1;
+  }
+  // Wall pairs: few; all of them take part.
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    active[pl.wall_body[k]] = 1;
+  rc.partner_bodies.clear();
+  rc.idle_partner_bodies.clear();
+  for (const std::uint32_t k : rc.partner_candidates)
+    (active[k] ? rc.partner_bodies : rc.idle_partner_bodies).push_back(k);
+  // The gather set: fast bodies and active partners, merged in increasing order.
+  rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
+  std::merge(rc.fast_bodies.begin(), rc.fast_bodies.end(), rc.partner_bodies.begin(),
+             rc.partner_bodies.end(), rc.fast_gather_bodies.begin());
+  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
+  slot_of.resize(b.size());
+  for (std::size_t i = 0; i < rc.fast_gather_bodies.size(); ++i)
+    slot_of[rc.fast_gather_bodies[i]] = static_cast<std::uint32_t>(i);
+  build_body_lists(pl, 0, rc.active_fast_pairs.size(), pl.fast_wall_begin, pl.wall_pair_count(),
+                   slot_of, rc.fast_gather_bodies.size(), rc.fast_start, rc.fast_entries,
+                   world.scratch.color_fill, rc.active_fast_pairs.data());
+  for (auto* v :
+       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
+        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
+    v->resize(rc.partner_bodies.size());
+  rc.partner_means_valid = false;
 }
 
 void compute_fast_contact_forces(World& world) {
-  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  // step() prepared the lists with the slow contacts; a caller outside a team may not have.
+  if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   world.settings.viscous ? fast_gathered_forces<true>(world) : fast_gathered_forces<false>(world);
+  // The gather ended with a barrier; the next writes of these wall forces come after the
+  // integration's barrier.
+#pragma omp single nowait
   add_wall_sums(world, world.pairs.fast_wall_begin, world.pairs.wall_pair_count(),
                 1.0 / world.rates.substeps);  // the walls report the step's mean force
 }

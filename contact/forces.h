@@ -20,9 +20,17 @@ void prepare_force_accumulation(World& world);
 // Multi-rate: the slow set only (contacts among slow bodies); single rate: every contact.
 void compute_contact_forces(World& world);
 
+// Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it): the fast
+// pairs that can touch within the step (gap below the reach of both bodies: RateClasses) and the
+// partners they involve (RateClasses::partner_bodies); the other candidates move with the slow
+// bodies this step (idle_partner_bodies).
+void select_fast_contacts(World& world);
+
 // Multi-rate, once per sub-step: the contacts that involve a fast body, with the sub-step for
 // the shear increment, added to the fast bodies and their slow partners (both then kick by the
 // sub-step), and 1/substeps of it to the walls' sums (the walls report the step's mean force).
+// Called by every thread of a team (the sub-steps' team, engine/step.cpp) or by one thread
+// outside a parallel region.
 void compute_fast_contact_forces(World& world);
 
 }  // namespace gf

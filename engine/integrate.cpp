@@ -30,61 +30,76 @@ inline void turn(double& c, double& s, double d) {
   s = ns * correction;
 }
 
+// The body arrays one integration kernel touches.
+struct BodyArrays {
+  double *x, *y, *angle, *cos_angle, *sin_angle, *vx, *vy, *omega, *fx, *fy, *torque;
+  const double *inv_mass, *inv_inertia, *mass, *alpha;
+  double gx, gy;  // m/s^2
+  explicit BodyArrays(World& world)
+      : x(world.bodies.x.data()),
+        y(world.bodies.y.data()),
+        angle(world.bodies.angle.data()),
+        cos_angle(world.bodies.cos_angle.data()),
+        sin_angle(world.bodies.sin_angle.data()),
+        vx(world.bodies.vx.data()),
+        vy(world.bodies.vy.data()),
+        omega(world.bodies.omega.data()),
+        fx(world.bodies.fx.data()),
+        fy(world.bodies.fy.data()),
+        torque(world.bodies.torque.data()),
+        inv_mass(world.bodies.inv_mass.data()),
+        inv_inertia(world.bodies.inv_inertia.data()),
+        mass(world.bodies.mass.data()),
+        alpha(world.bodies.local_damping.data()),
+        gx(world.settings.gravity.x()),
+        gy(world.settings.gravity.y()) {}
+};
+
+// Body k by dt: damped kick, drift, accumulators zeroed. Returns its squared speed (m^2/s^2).
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+inline double advance_body(const BodyArrays& a, std::ptrdiff_t k, double dt) {
+  double force_x = a.fx[k], force_y = a.fy[k];
+  if constexpr (DampGravity) {
+    force_x += a.mass[k] * a.gx;
+    force_y += a.mass[k] * a.gy;
+  }
+  if constexpr (Mode == DampingMode::per_component) {
+    force_x = local_damping(force_x, a.vx[k], a.alpha[k]);
+    force_y = local_damping(force_y, a.vy[k], a.alpha[k]);
+  } else {
+    const double power = force_x * a.vx[k] + force_y * a.vy[k];
+    const double factor = 1.0 - a.alpha[k] * ((power > 0.0) - (power < 0.0));
+    force_x *= factor;
+    force_y *= factor;
+  }
+  if constexpr (!DampGravity) {
+    force_x += a.mass[k] * a.gx;
+    force_y += a.mass[k] * a.gy;
+  }
+  const double moment = local_damping(a.torque[k], a.omega[k], a.alpha[k]);
+  a.vx[k] += force_x * a.inv_mass[k] * dt;
+  a.vy[k] += force_y * a.inv_mass[k] * dt;
+  a.omega[k] += moment * a.inv_inertia[k] * dt;
+  a.x[k] += a.vx[k] * dt;
+  a.y[k] += a.vy[k] * dt;
+  a.angle[k] += a.omega[k] * dt;
+  if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * dt);
+  a.fx[k] = 0.0;
+  a.fy[k] = 0.0;
+  a.torque[k] = 0.0;
+  return a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k];
+}
+
 // Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt.
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
-  Bodies& b = world.bodies;
-  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
-  double* x = b.x.data();
-  double* y = b.y.data();
-  double* angle = b.angle.data();
-  double* cos_angle = b.cos_angle.data();
-  double* sin_angle = b.sin_angle.data();
-  double* vx = b.vx.data();
-  double* vy = b.vy.data();
-  double* omega = b.omega.data();
-  double* fx = b.fx.data();
-  double* fy = b.fy.data();
-  double* torque = b.torque.data();
-  const double* inv_mass = b.inv_mass.data();
-  const double* inv_inertia = b.inv_inertia.data();
-  const double* mass = b.mass.data();
-  const double* alpha = b.local_damping.data();
+  const BodyArrays arrays(world);
   double max_speed2 = 0.0;
-  // Short lists (a few dust disks on a sub-step) run on one thread (engine/parallel.h).
+  // Short lists run on one thread (engine/parallel.h).
 #pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < n; ++i) {
     const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
-    double force_x = fx[k], force_y = fy[k];
-    if constexpr (DampGravity) {
-      force_x += mass[k] * gx;
-      force_y += mass[k] * gy;
-    }
-    if constexpr (Mode == DampingMode::per_component) {
-      force_x = local_damping(force_x, vx[k], alpha[k]);
-      force_y = local_damping(force_y, vy[k], alpha[k]);
-    } else {
-      const double power = force_x * vx[k] + force_y * vy[k];
-      const double factor = 1.0 - alpha[k] * ((power > 0.0) - (power < 0.0));
-      force_x *= factor;
-      force_y *= factor;
-    }
-    if constexpr (!DampGravity) {
-      force_x += mass[k] * gx;
-      force_y += mass[k] * gy;
-    }
-    const double moment = local_damping(torque[k], omega[k], alpha[k]);
-    vx[k] += force_x * inv_mass[k] * dt;
-    vy[k] += force_y * inv_mass[k] * dt;
-    omega[k] += moment * inv_inertia[k] * dt;
-    x[k] += vx[k] * dt;
-    y[k] += vy[k] * dt;
-    angle[k] += omega[k] * dt;
-    if constexpr (Clumps) turn(cos_angle[k], sin_angle[k], omega[k] * dt);
-    fx[k] = 0.0;
-    fy[k] = 0.0;
-    torque[k] = 0.0;
-    max_speed2 = std::max(max_speed2, vx[k] * vx[k] + vy[k] * vy[k]);
+    max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
   }
   return std::sqrt(max_speed2);
 }
@@ -160,23 +175,6 @@ Kernel select_kernel(const World& world) {
   return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
 }
 
-// Pebble world positions of the listed bodies (sub-steps: fast bodies and their partners).
-void place_pebbles(World& world, const std::vector<std::uint32_t>& bodies) {
-  const Bodies& b = world.bodies;
-  Pebbles& p = world.pebbles;
-  const auto n = static_cast<std::ptrdiff_t>(bodies.size());
-#pragma omp parallel for schedule(static) if (n > kParallelMinimum)
-  for (std::ptrdiff_t i = 0; i < n; ++i) {
-    const std::uint32_t body = bodies[static_cast<std::size_t>(i)];
-    const double c = b.cos_angle[body], s = b.sin_angle[body];
-    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-         ++q) {
-      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
-      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
-    }
-  }
-}
-
 // Only the fast bodies and their partners are seen between the checked positions; the other
 // slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
 // Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
@@ -199,7 +197,7 @@ double fast_halo_excess(const World& world) {
   };
   for (const std::uint32_t body : rc.fast_bodies)
     check(body, rc.fast_margin);
-  for (const std::uint32_t body : rc.partner_bodies) {
+  for (const std::uint32_t body : rc.partner_candidates) {
     // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
     const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
     check(body, 2.0 * dt * (std::hypot(b.vx[body], b.vy[body]) + std::abs(b.omega[body]) * lever));
@@ -213,9 +211,13 @@ double integrate(World& world) {
   RateClasses& rc = world.rates;
   double max_speed;
   if (rc.active) {
-    // The slow bodies outside the fast set; the partners moved on the sub-steps.
-    max_speed = select_kernel<true>(world)(world, world.settings.dt, rc.free_slow_bodies.data(),
-                                           static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size()));
+    // The slow bodies outside the fast set, and the partner candidates whose fast pairs could
+    // not touch within this step; the partners moved on the sub-steps.
+    const Kernel kernel = select_kernel<true>(world);
+    max_speed = std::max(kernel(world, world.settings.dt, rc.free_slow_bodies.data(),
+                                static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size())),
+                         kernel(world, world.settings.dt, rc.idle_partner_bodies.data(),
+                                static_cast<std::ptrdiff_t>(rc.idle_partner_bodies.size())));
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
   } else {
@@ -249,7 +251,13 @@ void kick_slow_partners(World& world) {
   const double dt = world.settings.dt;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
   const bool damp_gravity = world.settings.damp_gravity;
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+  // The sub-steps' speed maxima start here (the loop's barrier publishes the reset).
+#pragma omp single nowait
+  rc.fast_max_speed = rc.partner_max_speed = 0.0;
+  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
     rc.partner_x0[i] = b.x[k];
     rc.partner_y0[i] = b.y[k];
@@ -265,44 +273,16 @@ void kick_slow_partners(World& world) {
   }
 }
 
-namespace {
-
-// A partner on a sub-step: undamped kick by the fast contacts' force, drift.
-double move_partners(World& world, double h) {
-  RateClasses& rc = world.rates;
-  Bodies& b = world.bodies;
-  const double share = 1.0 / rc.substeps;
-  double max_speed2 = 0.0;
-  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
-#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
-  for (std::ptrdiff_t j = 0; j < n; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.partner_bodies[i];
-    rc.partner_fx[i] += share * b.fx[k];
-    rc.partner_fy[i] += share * b.fy[k];
-    rc.partner_torque[i] += share * b.torque[k];
-    b.vx[k] += b.fx[k] * b.inv_mass[k] * h;
-    b.vy[k] += b.fy[k] * b.inv_mass[k] * h;
-    b.omega[k] += b.torque[k] * b.inv_inertia[k] * h;
-    b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
-    b.x[k] += b.vx[k] * h;
-    b.y[k] += b.vy[k] * h;
-    b.angle[k] += b.omega[k] * h;
-    if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], b.omega[k] * h);
-    max_speed2 = std::max(max_speed2, b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
-  }
-  return std::sqrt(max_speed2);
-}
-
-}  // namespace
-
 void damp_slow_partners(World& world) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
   const double dt = world.settings.dt;
   const bool per_component = world.settings.damping_mode == DampingMode::per_component;
   auto sign = [](double v) { return static_cast<double>((v > 0.0) - (v < 0.0)); };
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t j = 0; j < n; ++j) {
+    const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
     const double alpha = b.local_damping[k];
     const double fx = rc.partner_fx[i], fy = rc.partner_fy[i];
@@ -334,34 +314,105 @@ void damp_slow_partners(World& world) {
     rc.partner_mean_vy[i] = uy + dvy;
     rc.partner_mean_omega[i] = u_omega + domega;
   }
+#pragma omp single nowait
   rc.partner_means_valid = true;
 }
 
-void integrate_fast_bodies(World& world, int substep) {
+namespace {
+
+// Places the pebbles of one body at its pose.
+template <bool Clumps>
+inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) {
+  if constexpr (Clumps) {
+    const double c = b.cos_angle[body], s = b.sin_angle[body];
+    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+         ++q) {
+      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
+      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
+    }
+  } else {
+    p.x[body] = b.x[body];
+    p.y[body] = b.y[body];
+  }
+}
+
+// A sub-step of the fast bodies (damped kick, drift) and of their partners (undamped kick by
+// the fast contacts, drift), each followed by its pebbles: the next sub-step's contacts read
+// them. Orphaned loops, no barrier between the two lists (disjoint bodies); the maxima are
+// merged in a critical section (max is exact in any order: the bits do not depend on it).
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+void advance_fast_set(World& world, int substep) {
   RateClasses& rc = world.rates;
-  const double h = world.settings.dt / rc.substeps;
-  const double speed = select_kernel<true>(world)(
-      world, h, rc.fast_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_bodies.size()));
-  const double partner_speed = move_partners(world, h);
-  rc.fast_max_speed = substep == 0 ? speed : std::max(rc.fast_max_speed, speed);
-  rc.partner_max_speed =
-      substep == 0 ? partner_speed : std::max(rc.partner_max_speed, partner_speed);
-  // Their pebbles follow at once: the next sub-step's contacts read them.
-  place_pebbles(world, rc.fast_bodies);
-  place_pebbles(world, rc.partner_bodies);
-  const Pebbles& p = world.pebbles;
+  const BodyArrays a(world);
   const Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  const double h = world.settings.dt / rc.substeps;
+  const double share = 1.0 / rc.substeps;
+  double fast_speed2 = 0.0, partner_speed2 = 0.0;
+  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+  const auto partners = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t i = 0; i < fast; ++i) {
+    const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
+    fast_speed2 = std::max(fast_speed2, advance_body<Mode, DampGravity, Clumps>(a, k, h));
+    place_body_pebbles<Clumps>(b, p, k);
+  }
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t j = 0; j < partners; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const std::uint32_t k = rc.partner_bodies[i];
+    rc.partner_fx[i] += share * a.fx[k];
+    rc.partner_fy[i] += share * a.fy[k];
+    rc.partner_torque[i] += share * a.torque[k];
+    a.vx[k] += a.fx[k] * a.inv_mass[k] * h;
+    a.vy[k] += a.fy[k] * a.inv_mass[k] * h;
+    a.omega[k] += a.torque[k] * a.inv_inertia[k] * h;
+    a.fx[k] = a.fy[k] = a.torque[k] = 0.0;
+    a.x[k] += a.vx[k] * h;
+    a.y[k] += a.vy[k] * h;
+    a.angle[k] += a.omega[k] * h;
+    if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * h);
+    partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
+    place_body_pebbles<Clumps>(b, p, k);
+  }
+#pragma omp critical(gf_fast_speeds)
+  {
+    rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
+    rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
+  }
+#pragma omp barrier
   // Checked at the step's end, where a pebble has usually come furthest within the step.
   if (substep + 1 < rc.substeps) return;
-  bool overrun = false;
-  for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
-    for (const std::uint32_t body : *list)
-      for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-           ++q) {
-        const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-        overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
-      }
-  if (overrun) ++world.conditions.skin_overruns;
+#pragma omp single
+  {
+    bool overrun = false;
+    for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
+      for (const std::uint32_t body : *list)
+        for (std::uint32_t q = b.first_pebble[body];
+             q < b.first_pebble[body] + b.pebble_count[body]; ++q) {
+          const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+          overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
+        }
+    if (overrun) ++world.conditions.skin_overruns;
+  }
+}
+
+}  // namespace
+
+void integrate_fast_bodies(World& world, int substep) {
+  using Kernel = void (*)(World&, int);
+  static constexpr Kernel kernels[2][2][2] = {
+      {{advance_fast_set<DampingMode::per_component, false, false>,
+        advance_fast_set<DampingMode::per_component, false, true>},
+       {advance_fast_set<DampingMode::per_component, true, false>,
+        advance_fast_set<DampingMode::per_component, true, true>}},
+      {{advance_fast_set<DampingMode::vector, false, false>,
+        advance_fast_set<DampingMode::vector, false, true>},
+       {advance_fast_set<DampingMode::vector, true, false>,
+        advance_fast_set<DampingMode::vector, true, true>}}};
+  const WorldSettings& s = world.settings;
+  const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
+  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep);
 }
 
 }  // namespace gf

@@ -7,6 +7,7 @@
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
+#include "engine/parallel.h"
 
 namespace gf {
 
@@ -14,10 +15,16 @@ namespace {
 
 class StageTimer {
  public:
-  StageTimer(StepProfile* profile, Stage stage)
-      : profile_(profile), stage_(stage), start_(profile ? omp_get_wtime() : 0.0) {}
+  StageTimer(StepProfile* profile, Stage stage, bool substep = false)
+      : profile_(profile),
+        stage_(stage),
+        substep_(substep),
+        start_(profile ? omp_get_wtime() : 0.0) {}
   ~StageTimer() {
-    if (profile_) profile_->seconds[static_cast<int>(stage_)] += omp_get_wtime() - start_;
+    if (!profile_) return;
+    const double seconds = omp_get_wtime() - start_;
+    profile_->seconds[static_cast<int>(stage_)] += seconds;
+    if (substep_) profile_->substep_seconds[static_cast<int>(stage_)] += seconds;
   }
   StageTimer(const StageTimer&) = delete;
   StageTimer& operator=(const StageTimer&) = delete;
@@ -25,6 +32,7 @@ class StageTimer {
  private:
   StepProfile* profile_;
   Stage stage_;
+  bool substep_;
   double start_;
 };
 
@@ -53,22 +61,32 @@ StepReport step(World& world, StepProfile* profile) {
     compute_contact_forces(world);  // multi-rate: the contacts among slow bodies
   }
   if (world.rates.active) {
-    // The fast class's sub-steps; the slow bodies they touch move with them, after the kick
-    // of their own slow contacts.
+    // The fast class's sub-steps; the slow bodies they touch move with them, after the kick of
+    // their own slow contacts. One thread team for the whole loop: a sub-step's work is small
+    // (the dust and its partners), and a team per loop cost more in waiting than the loops
+    // themselves. Each stage ends at a barrier, so the first thread's clock times it.
+    const RateClasses& rc = world.rates;
+    const bool team =
+        static_cast<std::ptrdiff_t>(world.pairs.pair_count() - world.pairs.fast_pair_begin +
+                                    rc.fast_gather_bodies.size()) > kParallelMinimum;
+#pragma omp parallel if (team)
     {
-      StageTimer timer(profile, Stage::integrate);
-      kick_slow_partners(world);
-    }
-    for (int k = 0; k < world.rates.substeps; ++k) {
+      StepProfile* mine = omp_get_thread_num() == 0 ? profile : nullptr;
       {
-        StageTimer timer(profile, Stage::forces);
-        compute_fast_contact_forces(world);
+        StageTimer timer(mine, Stage::integrate, true);
+        kick_slow_partners(world);
       }
-      StageTimer timer(profile, Stage::integrate);
-      integrate_fast_bodies(world, k);
+      for (int k = 0; k < rc.substeps; ++k) {
+        {
+          StageTimer timer(mine, Stage::forces, true);
+          compute_fast_contact_forces(world);
+        }
+        StageTimer timer(mine, Stage::integrate, true);
+        integrate_fast_bodies(world, k);
+      }
+      StageTimer timer(mine, Stage::integrate, true);
+      damp_slow_partners(world);
     }
-    StageTimer timer(profile, Stage::integrate);
-    damp_slow_partners(world);
   }
   {
     StageTimer timer(profile, Stage::integrate);

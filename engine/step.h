@@ -19,6 +19,8 @@ inline constexpr const char* stage_name(Stage s) {
 // Wall-clock seconds spent per stage, summed over steps (optional).
 struct StepProfile {
   std::array<double, static_cast<int>(Stage::count)> seconds{};
+  // Multi-rate: the part of `seconds` spent in the fast class's sub-steps.
+  std::array<double, static_cast<int>(Stage::count)> substep_seconds{};
   std::uint64_t steps = 0;
   std::uint64_t rebuilds = 0;
 };

@@ -117,10 +117,17 @@ struct RateClasses {
   // Derived from the bodies and the pair list by prepare_force_accumulation (not state); dense
   // body indices in increasing order.
   std::vector<std::uint32_t> fast_bodies;
-  std::vector<std::uint32_t> partner_bodies;            // slow bodies with contacts in the fast set
-  std::vector<std::uint32_t> free_slow_bodies;          // the other slow bodies
+  std::vector<std::uint32_t> partner_candidates;  // slow bodies with pairs in the fast set
+  std::vector<std::uint32_t> free_slow_bodies;    // the other slow bodies
+  // Derived every step by select_fast_contacts (contact/forces.h), not state. Of the fast set's
+  // pairs, only those whose gap is below the reach of both bodies within the step can touch
+  // (on the settled paper_clump pack 5900 of 14900; 3700 touch): the sub-steps evaluate those,
+  // and move the partners they involve. The other candidates step with the slow bodies.
+  std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
+  std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
+  std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
   std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
-  std::vector<std::uint32_t> fast_start, fast_entries;  // their fast-set contacts
+  std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
   // Per partner, over the current step: the force to damp (N/m, N m/m).
   std::vector<double> partner_fx, partner_fy, partner_torque;
   // Per partner: its pose at the step's start (m, rad), then, once the step is done, its mean

@@ -46,13 +46,14 @@ static_assert(sizeof(CircleMeasurement) == 9 * 8,
               "CircleMeasurement changed: update io/checkpoint.cpp");
 static_assert(sizeof(PressureRow) == 8 + 2 * 24, "PressureRow changed: update io/checkpoint.cpp");
 static_assert(sizeof(DischargeRow) == 5 * 8, "DischargeRow changed: update io/checkpoint.cpp");
-static_assert(sizeof(StepProfile) == 5 * 8, "StepProfile changed: update io/checkpoint.cpp");
+// StepProfile::substep_seconds (bench/ only) is not written: a resumed run's summary reads seconds.
+static_assert(sizeof(StepProfile) == 8 * 8, "StepProfile changed: update io/checkpoint.cpp");
 static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 * 8,
               "StaticState changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-static_assert(sizeof(World) == 3600, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 3696, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

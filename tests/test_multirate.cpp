@@ -180,8 +180,9 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // from the fastest fast body, not from each body's own speed (which missed contacts in a
   // dense grain-and-dust pack: test_stability.cpp). Here a cloud of grains and dust at up to
   // 1.4 and 4.2 m/s collides in a box; before every sub-step's contacts every overlapping pebble
-  // pair must be in the list. Zero tolerance: one missing pair is a contact the engine did not
-  // see.
+  // pair must be among those the sub-steps see: the slow pairs, and the fast pairs selected for
+  // the step as able to touch within it (select_fast_contacts). Zero tolerance: one missing pair
+  // is a contact the engine did not see.
   const test::ScopedThreads threads(1);
   WorldDef def = paper_materials_def(0.05, true);
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
@@ -207,8 +208,14 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     // One step by hand, as step() does it, with the check after every sub-step.
     if (pair_list_stale(w)) rebuild_pair_list(w);
     if (!w.accumulation_ready) prepare_force_accumulation(w);
+    // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
+    compute_contact_forces(w);  // and the fast pairs that can touch within the step
+    // What the sub-steps see: the slow pairs (evaluated at the step's start, their bodies move
+    // at most with the step) and the fast pairs selected for this step.
     std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
-    for (std::size_t c = 0; c < w.pairs.pair_count(); ++c)
+    for (std::size_t c = 0; c < w.pairs.fast_pair_begin; ++c)
+      listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
+    for (const std::uint32_t c : w.rates.active_fast_pairs)
       listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
     auto check_pairs = [&] {
       for (std::uint32_t a = 0; a < p.size(); ++a)
@@ -221,8 +228,6 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
           missing += listed.count({a, b}) == 0;
         }
     };
-    // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
-    compute_contact_forces(w);
     kick_slow_partners(w);
     for (int sub = 0; sub < w.rates.substeps; ++sub) {
       check_pairs();
