@@ -18,18 +18,19 @@
 #include <omp.h>
 #include <sys/resource.h>
 
+#include <fmt/format.h>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fmt/format.h>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numeric>
 
 #include "bench/machine.h"
+#include "bench/rate_error.h"
 #include "engine/measure.h"
 #include "engine/scenario.h"
 #include "io/case.h"
@@ -55,6 +56,9 @@ benchmarks (default: ball flow clump):
   small     the README's default case, settled (quick)
   scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
   machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2) and FMA peak
+  rates     multi-rate against single-rate on the clump pack: the same window of time from the
+            same bits (wall pressures, discharge; --window S, default 0.05; --open: outlet open;
+            --substeps LIST: dust sub-step counts to try at the case's grain step)
   CASE.json a silo case of your own, settled
 
 options:
@@ -68,10 +72,14 @@ options:
 
 const char* strategy_name(ForceStrategy s) {
   switch (s) {
-    case ForceStrategy::colored: return "colored";
-    case ForceStrategy::gather: return "gather";
-    case ForceStrategy::atomic: return "atomic";
-    case ForceStrategy::per_thread: return "per_thread";
+    case ForceStrategy::colored:
+      return "colored";
+    case ForceStrategy::gather:
+      return "gather";
+    case ForceStrategy::atomic:
+      return "atomic";
+    case ForceStrategy::per_thread:
+      return "per_thread";
   }
   return "?";
 }
@@ -87,9 +95,9 @@ std::size_t world_bytes(const World& w) {
   std::size_t total = 0;
   auto add = [&](const auto& v) { total += v.capacity() * sizeof(v[0]); };
   const Bodies& b = w.bodies;
-  for (const auto* v : {&b.x, &b.y, &b.angle, &b.cos_angle, &b.sin_angle, &b.vx, &b.vy, &b.omega,
-                        &b.fx, &b.fy, &b.torque, &b.inv_mass, &b.inv_inertia, &b.local_damping,
-                        &b.mass, &b.inertia})
+  for (const auto* v :
+       {&b.x, &b.y, &b.angle, &b.cos_angle, &b.sin_angle, &b.vx, &b.vy, &b.omega, &b.fx, &b.fy,
+        &b.torque, &b.inv_mass, &b.inv_inertia, &b.local_damping, &b.mass, &b.inertia})
     add(*v);
   add(b.first_pebble);
   add(b.pebble_count);
@@ -97,21 +105,21 @@ std::size_t world_bytes(const World& w) {
   add(b.scale);
   add(b.id);
   const Pebbles& p = w.pebbles;
-  for (const auto* v : {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build,
-                        &p.y_at_build, &p.halo})
+  for (const auto* v :
+       {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build, &p.y_at_build, &p.halo})
     add(*v);
   add(p.body);
   add(p.material);
   add(p.slot);
   const PairList& pl = w.pairs;
-  for (const auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params,
-                        &pl.wall_pebble, &pl.wall_body, &pl.wall_params, &pl.body_start,
-                        &pl.body_entries})
+  for (const auto* v :
+       {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params, &pl.wall_pebble,
+        &pl.wall_body, &pl.wall_params, &pl.body_start, &pl.body_entries})
     add(*v);
-  for (const auto* v : {&pl.shear, &pl.normal_force, &pl.wall_shear, &pl.wall_normal_force,
-                        &pl.wall_force_x, &pl.wall_force_y, &pl.wall_point_x, &pl.wall_point_y,
-                        &pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a,
-                        &pl.contact_torque_b, &pl.wall_contact_torque})
+  for (const auto* v :
+       {&pl.shear, &pl.normal_force, &pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x,
+        &pl.wall_force_y, &pl.wall_point_x, &pl.wall_point_y, &pl.contact_force_x,
+        &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b, &pl.wall_contact_torque})
     add(*v);
   add(w.grid.cell_start);
   add(w.grid.cell_pebbles);
@@ -139,8 +147,8 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
       std::fprintf(stderr, "bench: %s: start state from %s\n", label.c_str(), cache.c_str());
       return w;
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "bench: %s: cached state refused (%s); making it again\n",
-                   label.c_str(), e.what());
+      std::fprintf(stderr, "bench: %s: cached state refused (%s); making it again\n", label.c_str(),
+                   e.what());
     }
   }
   const CaseDef def = load_case(case_path);
@@ -154,7 +162,8 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
     scenario.advance(1000);
   if (flow_seconds > 0) {
     const double stop = world.time + flow_seconds;
-    while (world.time < stop && scenario.phase() == Phase::discharge) scenario.advance(100);
+    while (world.time < stop && scenario.phase() == Phase::discharge)
+      scenario.advance(100);
   } else {
     // Close the outlet again: the benchmark times a pack at rest.
     world.walls.active[layout.outlet_plate] = 1;
@@ -179,7 +188,8 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
 // compared.)
 World lattice_pack(std::size_t count) {
   WorldDef def;
-  def.materials = {{"ball", 1000.0, 3.2e5, 1.6e5, 0.43, 0.05}, {"wall", 0.0, 3.2e6, 1.6e6, 0.62, 0.0}};
+  def.materials = {{"ball", 1000.0, 3.2e5, 1.6e5, 0.43, 0.05},
+                   {"wall", 0.0, 3.2e6, 1.6e6, 0.62, 0.0}};
   def.pairs = {{"ball", "wall", std::nullopt, std::nullopt, 0.62}};
   def.templates = {{"ball", "ball", {{0.0, 0.0, 0.0025}}, "disk"}};
   const double radius = 0.0025;
@@ -197,7 +207,8 @@ World lattice_pack(std::size_t count) {
     w.material = "wall";
     return w;
   };
-  def.walls = {wall("floor", {0.0, 0.0}, {width, 0.0}), wall("left", {0.0, 0.0}, {0.0, height + 0.1}),
+  def.walls = {wall("floor", {0.0, 0.0}, {width, 0.0}),
+               wall("left", {0.0, 0.0}, {0.0, height + 0.1}),
                wall("right", {width, 0.0}, {width, height + 0.1})};
   def.domain_min = {-0.05, -0.05};
   def.domain_max = {width + 0.05, height + 0.2};
@@ -236,7 +247,8 @@ struct Result {
   std::uint64_t steps;
   double steps_per_second, spread_low, spread_high;  // median and the min-max of the repeats
   double ns_per_pebble_step;
-  std::array<double, 3> stage_fraction;  // broadphase, forces, integrate (of the timed total)
+  std::array<double, 3> stage_fraction;    // broadphase, forces, integrate (of the timed total)
+  std::array<double, 3> substep_fraction;  // multi-rate: the part of each in the sub-steps
   double other_fraction;
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
   double bytes_per_body;
@@ -260,9 +272,13 @@ Result time_config(const std::string& name, const World& start, const Config& co
     StepProfile profile;
     const auto t0 = std::chrono::steady_clock::now();
     advance(world, steps, &profile);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     rates.push_back(static_cast<double>(steps) / seconds);
-    for (int s = 0; s < 3; ++s) total_profile.seconds[static_cast<std::size_t>(s)] += profile.seconds[static_cast<std::size_t>(s)];
+    for (std::size_t s = 0; s < 3; ++s) {
+      total_profile.seconds[s] += profile.seconds[s];
+      total_profile.substep_seconds[s] += profile.substep_seconds[s];
+    }
     total_seconds += seconds;
     rebuilds += profile.rebuilds;
     const ContactCounts cc = count_contacts(world);
@@ -284,13 +300,17 @@ Result time_config(const std::string& name, const World& start, const Config& co
   res.ns_per_pebble_step = 1e9 / (res.steps_per_second * static_cast<double>(res.pebbles));
   double staged = 0.0;
   for (int s = 0; s < 3; ++s) {
-    res.stage_fraction[static_cast<std::size_t>(s)] = total_profile.seconds[static_cast<std::size_t>(s)] / total_seconds;
+    res.stage_fraction[static_cast<std::size_t>(s)] =
+        total_profile.seconds[static_cast<std::size_t>(s)] / total_seconds;
+    res.substep_fraction[static_cast<std::size_t>(s)] =
+        total_profile.substep_seconds[static_cast<std::size_t>(s)] / total_seconds;
     staged += res.stage_fraction[static_cast<std::size_t>(s)];
   }
   res.other_fraction = std::max(0.0, 1.0 - staged);
   res.contacts_per_pebble = contacts;
   res.pairs_per_pebble = pairs;
-  res.steps_per_rebuild = rebuilds ? static_cast<double>(steps) * repeat / static_cast<double>(rebuilds) : INFINITY;
+  res.steps_per_rebuild =
+      rebuilds ? static_cast<double>(steps) * repeat / static_cast<double>(rebuilds) : INFINITY;
   res.bytes_per_body = static_cast<double>(bytes) / static_cast<double>(res.bodies);
   res.peak_rss_kib = peak_rss_kib();
   return res;
@@ -316,6 +336,9 @@ int bench_main(const std::vector<std::string>& args) {
   std::vector<int> threads = {1, 2};
   std::vector<ForceStrategy> strategies = {ForceStrategy::gather, ForceStrategy::colored};
   int repeat = 5;
+  double window = 0.05;  // s, bench rates
+  bool open_outlet = false;
+  std::vector<int> substep_counts;
   std::string json_path;
   fs::path packs = fs::path(GRAINFLOW_SOURCE_DIR) / "bench" / "packs";
   try {
@@ -345,14 +368,28 @@ int bench_main(const std::vector<std::string>& args) {
         while (pos <= list.size()) {
           const std::size_t comma = list.find(',', pos);
           const std::string n = list.substr(pos, comma - pos);
-          if (n == "gather") strategies.push_back(ForceStrategy::gather);
-          else if (n == "colored") strategies.push_back(ForceStrategy::colored);
-          else if (n == "atomic") strategies.push_back(ForceStrategy::atomic);
-          else if (n == "per_thread") strategies.push_back(ForceStrategy::per_thread);
-          else throw std::invalid_argument("unknown strategy " + n);
+          if (n == "gather")
+            strategies.push_back(ForceStrategy::gather);
+          else if (n == "colored")
+            strategies.push_back(ForceStrategy::colored);
+          else if (n == "atomic")
+            strategies.push_back(ForceStrategy::atomic);
+          else if (n == "per_thread")
+            strategies.push_back(ForceStrategy::per_thread);
+          else
+            throw std::invalid_argument("unknown strategy " + n);
           if (comma == std::string::npos) break;
           pos = comma + 1;
         }
+      } else if (a == "--window") {
+        window = std::stod(value());
+        if (!(window > 0.0)) throw std::invalid_argument("--window takes a positive time (s)");
+      } else if (a == "--substeps") {
+        substep_counts = parse_int_list(value());
+        for (int n : substep_counts)
+          if (n < 1) throw std::invalid_argument("--substeps takes counts of at least 1");
+      } else if (a == "--open") {
+        open_outlet = true;
       } else if (!a.empty() && a[0] == '-') {
         throw std::invalid_argument("unknown option " + a);
       } else if (a == "scaling") {
@@ -374,8 +411,21 @@ int bench_main(const std::vector<std::string>& args) {
     probe_machine(threads);
     if (names.empty()) return 0;
   }
-  if (names.empty()) names = {"ball", "flow", "clump"};
   const fs::path cases = fs::path(GRAINFLOW_SOURCE_DIR) / "cases";
+  if (const auto it = std::find(names.begin(), names.end(), "rates"); it != names.end()) {
+    names.erase(it);
+    try {
+      omp_set_num_threads(threads.back());
+      const int code =
+          rate_error_main(settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump"),
+                          window, open_outlet, substep_counts);
+      if (code != 0 || names.empty()) return code;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "grainflow bench: %s\n", e.what());
+      return 1;
+    }
+  }
+  if (names.empty()) names = {"ball", "flow", "clump"};
   const std::map<std::string, std::size_t> scale_counts = {{"scale4k", 4000},
                                                            {"scale16k", 16000},
                                                            {"scale64k", 64000},
@@ -421,13 +471,27 @@ int bench_main(const std::vector<std::string>& args) {
       std::vector<Result> mine;
       for (ForceStrategy s : strategies)
         for (int t : threads) {
+          if (start.rates.active && s != ForceStrategy::gather) {
+            std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n",
+                        name.c_str(), strategy_name(s));
+            break;
+          }
           const Result r = time_config(name, start, {t, s}, n_steps, repeat);
-          std::printf("%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f %6.2f %7.1f %8.0f\n",
-                      r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(),
-                      r.steps_per_second, r.spread_low, r.spread_high, r.ns_per_pebble_step,
-                      100 * r.stage_fraction[0], 100 * r.stage_fraction[1],
-                      100 * r.stage_fraction[2], 100 * r.other_fraction, r.contacts_per_pebble,
-                      r.pairs_per_pebble, r.steps_per_rebuild, r.bytes_per_body);
+          std::printf(
+              "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
+              "%6.2f %7.1f %8.0f\n",
+              r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(),
+              r.steps_per_second, r.spread_low, r.spread_high, r.ns_per_pebble_step,
+              100 * r.stage_fraction[0], 100 * r.stage_fraction[1], 100 * r.stage_fraction[2],
+              100 * r.other_fraction, r.contacts_per_pebble, r.pairs_per_pebble,
+              r.steps_per_rebuild, r.bytes_per_body);
+          if (start.rates.active)
+            std::printf(
+                "  %s %d thr: the %d sub-steps take %.0f %% of the step (fast contacts "
+                "%.0f %%, moving the dust and its partners %.0f %%)\n",
+                r.bench.c_str(), r.threads, start.rates.substeps,
+                100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
+                100 * r.substep_fraction[2]);
           std::fflush(stdout);
           mine.push_back(r);
         }
@@ -468,6 +532,8 @@ int bench_main(const std::vector<std::string>& args) {
                      {"forces", r.stage_fraction[1]},
                      {"integrate", r.stage_fraction[2]},
                      {"other", r.other_fraction}}},
+                   {"substep_fraction",
+                    {{"forces", r.substep_fraction[1]}, {"integrate", r.substep_fraction[2]}}},
                    {"contacts_per_pebble", r.contacts_per_pebble},
                    {"pairs_per_pebble", r.pairs_per_pebble},
                    {"steps_per_rebuild", r.steps_per_rebuild},

@@ -1,0 +1,206 @@
+// grainflow bench rates: the error of multi-rate integration on the full clump silo, measured
+// against the single-rate reference from the same start state.
+//
+// Whole runs (fill, settle, discharge) cannot be compared for this: a pack is chaotic, and two
+// fills of the reduced clump silo differ by 13-23 % in their static wall pressures (RESULTS
+// section 5), far above the error sought. So both schemes start from the same bits (the settled
+// paper_clump pack, outlet closed or just opened) and run the same window of simulated time:
+//   single-rate   every body at the dust's sub-step h (the reference)
+//   perturbed     the same, with one grain moved by 1 nm: the spread chaos alone gives the window
+//   multi-rate    the case's scheme (grains at N h, dust at h)
+// and the mean normal pressure on every wall section over the window, the bodies discharged (with
+// the outlet open) and the wall-clock are compared.
+#include "bench/rate_error.h"
+
+#include <omp.h>
+
+#include <fmt/format.h>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "engine/step.h"
+
+namespace gf {
+
+namespace {
+
+struct WindowResult {
+  std::vector<double> pressure;  // Pa (N/m per m of wall), mean normal pressure per wall
+  std::uint64_t steps = 0;
+  std::size_t discharged = 0;    // bodies below the outlet or removed under it
+  double discharged_mass = 0.0;  // kg/m
+  double seconds = 0.0;          // wall-clock
+  std::uint64_t overruns = 0;
+};
+
+std::size_t find_wall(const World& w, const std::string& name) {
+  for (std::size_t k = 0; k < w.walls.size(); ++k)
+    if (w.walls.name[k] == name) return k;
+  throw std::invalid_argument("bench rates: the start state has no wall named " + name);
+}
+
+// Bodies that fell this far below the outlet are removed (as the silo run does), so that the
+// window needs no larger domain; they count as discharged.
+constexpr double kRemoveBelow = 0.1;  // m
+
+WindowResult run_window(World world, double window, bool single_rate, int substeps = 0) {
+  if (substeps > 0) world.rates.substeps = substeps;
+  if (single_rate) {
+    world.settings.dt /= world.rates.substeps;
+    world.rates.active = false;
+    world.rates.partner_means_valid = false;
+  }
+  world.rebuild_needed = true;
+  world.accumulation_ready = false;
+  const double outlet_y = world.walls.y0[find_wall(world, "outlet_plate")];
+  const std::size_t walls = world.walls.size();
+  std::vector<double> normal_impulse(walls, 0.0);  // N s/m
+  WindowResult r;
+  const auto steps = static_cast<std::uint64_t>(std::llround(window / world.settings.dt));
+  std::vector<std::uint8_t> remove;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::uint64_t s = 0; s < steps; ++s) {
+    step(world);
+    for (std::size_t k = 0; k < walls; ++k) {
+      const double tx = world.walls.x1[k] - world.walls.x0[k],
+                   ty = world.walls.y1[k] - world.walls.y0[k];
+      const double length = std::hypot(tx, ty);
+      // The force the wall receives, along its unit normal (-ty, tx) / length.
+      normal_impulse[k] +=
+          (-ty * world.walls.force_x[k] + tx * world.walls.force_y[k]) / length * world.settings.dt;
+    }
+    if (s % 5 == 4) {
+      remove.assign(world.bodies.size(), 0);
+      bool any = false;
+      for (std::size_t b = 0; b < world.bodies.size(); ++b)
+        if (world.bodies.y[b] < outlet_y - kRemoveBelow) {
+          remove[b] = 1;
+          any = true;
+          ++r.discharged;
+          r.discharged_mass += world.bodies.mass[b];
+        }
+      if (any) remove_bodies(world, remove);
+    }
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  for (std::size_t b = 0; b < world.bodies.size(); ++b)
+    if (world.bodies.y[b] < outlet_y) {
+      ++r.discharged;
+      r.discharged_mass += world.bodies.mass[b];
+    }
+  const double elapsed = static_cast<double>(steps) * world.settings.dt;
+  for (std::size_t k = 0; k < walls; ++k) {
+    const double length =
+        std::hypot(world.walls.x1[k] - world.walls.x0[k], world.walls.y1[k] - world.walls.y0[k]);
+    r.pressure.push_back(std::abs(normal_impulse[k]) / elapsed / length);
+  }
+  r.steps = steps;
+  r.overruns = world.conditions.skin_overruns;
+  return r;
+}
+
+double relative(double value, double reference) {
+  return reference != 0.0 ? (value - reference) / reference : 0.0;
+}
+
+}  // namespace
+
+int rate_error_main(const World& settled, double window, bool open_outlet,
+                    std::vector<int> substep_counts) {
+  if (!settled.rates.active) {
+    std::fprintf(stderr, "grainflow bench rates: the start state is not multi-rate\n");
+    return 2;
+  }
+  if (substep_counts.empty()) substep_counts = {settled.rates.substeps};
+  World start = settled;
+  if (open_outlet) deactivate_wall(start, find_wall(start, "outlet_plate"));
+  World perturbed = start;
+  // One grain near the middle of the pack, moved by 1 nm: far below any contact's overlap.
+  std::size_t middle = 0;
+  double best = 1e30;
+  for (std::size_t b = 0; b < perturbed.bodies.size(); ++b) {
+    if (perturbed.rates.template_fast[perturbed.bodies.template_id[b]]) continue;
+    const double d = std::hypot(perturbed.bodies.x[b], perturbed.bodies.y[b] - 0.45);
+    if (d < best) best = d, middle = b;
+  }
+  perturbed.bodies.x[middle] += 1e-9;
+
+  const double h = start.settings.dt / start.rates.substeps;
+  std::printf("grainflow bench rates | %d threads | window %.3g s | outlet %s | %zu bodies\n",
+              omp_get_max_threads(), window, open_outlet ? "open" : "closed", start.bodies.size());
+  std::printf(
+      "  reference: single-rate at %.4g s (the case's dust sub-step, %.3g x the dust's "
+      "limit); multi-rate: grains at %.4g s, the dust at that / N\n",
+      h, h / start.rates.fast_critical_dt, start.settings.dt);
+  std::fflush(stdout);
+  const WindowResult reference = run_window(start, window, true);
+  std::printf("  single-rate: %llu steps in %.1f s\n",
+              static_cast<unsigned long long>(reference.steps), reference.seconds);
+  std::fflush(stdout);
+  const WindowResult noise = run_window(perturbed, window, true);
+  std::printf("  single-rate, perturbed: %llu steps in %.1f s\n",
+              static_cast<unsigned long long>(noise.steps), noise.seconds);
+  std::fflush(stdout);
+  std::vector<WindowResult> multi;
+  for (int n : substep_counts) {
+    multi.push_back(run_window(start, window, false, n));
+    std::printf(
+        "  multi-rate N = %d (dust at %.3g x its limit): %llu steps in %.1f s (%.1fx "
+        "faster; skin overruns %llu)\n",
+        n, start.settings.dt / n / start.rates.fast_critical_dt,
+        static_cast<unsigned long long>(multi.back().steps), multi.back().seconds,
+        reference.seconds / multi.back().seconds,
+        static_cast<unsigned long long>(multi.back().overruns));
+    std::fflush(stdout);
+  }
+
+  std::printf("\nmean normal pressure over the window (Pa), and relative to single-rate (%%)\n");
+  std::printf("%-14s %10s %9s", "wall", "single", "perturbed");
+  for (int n : substep_counts)
+    std::printf("   N = %-3d %7s", n, "");
+  std::printf("\n");
+  for (std::size_t k = 0; k < start.walls.size(); ++k) {
+    if (reference.pressure[k] == 0.0) continue;
+    std::printf("%-14s %10.1f %+8.2f%%", start.walls.name[k].c_str(), reference.pressure[k],
+                100 * relative(noise.pressure[k], reference.pressure[k]));
+    for (const WindowResult& m : multi)
+      std::printf(" %10.1f %+7.2f%%", m.pressure[k],
+                  100 * relative(m.pressure[k], reference.pressure[k]));
+    std::printf("\n");
+  }
+  // The paper's monitor points 1, 3, 5, 7 (mean of the two walls' sections, as the runs report).
+  std::printf(
+      "\nmonitor points 1, 3, 5, 7 (mean of the left and right sections), relative to "
+      "single-rate:\n");
+  auto point_error = [&](const WindowResult& w, int point) {
+    const std::size_t l = find_wall(start, "left_" + std::to_string(point));
+    const std::size_t r = find_wall(start, "right_" + std::to_string(point));
+    return relative(w.pressure[l] + w.pressure[r], reference.pressure[l] + reference.pressure[r]);
+  };
+  auto report = [&](const char* what, const WindowResult& w) {
+    double worst = 0.0;
+    std::printf("  %-26s", what);
+    for (int point : {1, 3, 5, 7}) {
+      const double e = point_error(w, point);
+      worst = std::max(worst, std::abs(e));
+      std::printf(" %+7.3f%%", 100 * e);
+    }
+    std::printf("   largest %.3f %%", 100 * worst);
+    if (open_outlet)
+      std::printf("; discharged %zu bodies, %.4f kg/m (%+.2f %%)", w.discharged, w.discharged_mass,
+                  100 * relative(w.discharged_mass, reference.discharged_mass));
+    std::printf("\n");
+  };
+  if (open_outlet)
+    std::printf("  single-rate discharged %zu bodies, %.4f kg/m\n", reference.discharged,
+                reference.discharged_mass);
+  report("perturbed single-rate", noise);
+  for (std::size_t i = 0; i < multi.size(); ++i)
+    report(fmt::format("multi-rate N = {}", substep_counts[i]).c_str(), multi[i]);
+  return 0;
+}
+
+}  // namespace gf
