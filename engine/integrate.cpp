@@ -205,6 +205,27 @@ double fast_halo_excess(const World& world) {
   return excess;
 }
 
+// True if a fast-set pair that select_fast_contacts left out of this step's sub-steps touches at
+// the step's end: a body moved further within the step than its reach allowed, and the contact
+// went unseen for part of the step (counted as a skin overrun).
+bool left_out_pair_touches(const World& world) {
+  const PairList& pl = world.pairs;
+  const Pebbles& p = world.pebbles;
+  const std::vector<std::uint32_t>& active = world.rates.active_fast_pairs;
+  std::size_t next = 0;  // the active list is increasing
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+    if (next < active.size() && active[next] == k) {
+      ++next;
+      continue;
+    }
+    const std::uint32_t qa = pl.pebble_a[k], qb = pl.pebble_b[k];
+    const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
+    const double contact = p.radius[qa] + p.radius[qb];
+    if (dx * dx + dy * dy < contact * contact) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 double integrate(World& world) {
@@ -231,6 +252,7 @@ double integrate(World& world) {
     rc.fast_margin =
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
     rc.fast_halo_excess = fast_halo_excess(world);
+    if (left_out_pair_touches(world)) ++world.conditions.skin_overruns;
   }
   return max_speed;
 }

@@ -62,13 +62,13 @@ StepReport step(World& world, StepProfile* profile) {
   }
   if (world.rates.active) {
     // The fast class's sub-steps; the slow bodies they touch move with them, after the kick of
-    // their own slow contacts. One thread team for the whole loop: a sub-step's work is small
-    // (the dust and its partners), and a team per loop cost more in waiting than the loops
-    // themselves. Each stage ends at a barrier, so the first thread's clock times it.
+    // their own slow contacts. One thread team for the whole loop, its stages orphaned loops:
+    // 3 barriers a sub-step instead of 5 teams started (bench/RESULTS.md, section 3, session 5:
+    // no change within the noise on its own). Each stage ends at a barrier, so the first
+    // thread's clock times it.
     const RateClasses& rc = world.rates;
-    const bool team =
-        static_cast<std::ptrdiff_t>(world.pairs.pair_count() - world.pairs.fast_pair_begin +
-                                    rc.fast_gather_bodies.size()) > kParallelMinimum;
+    const bool team = static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
+                                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
 #pragma omp parallel if (team)
     {
       StepProfile* mine = omp_get_thread_num() == 0 ? profile : nullptr;

@@ -165,8 +165,9 @@ struct WorldConditions {
   std::uint64_t escaped_bodies = 0;     // pebbles found outside the domain box at a rebuild
   std::uint64_t non_finite = 0;         // NaN/inf positions seen at a rebuild
   std::uint64_t overflow_contacts = 0;  // contacts in the serial overflow colour (last rebuild)
-  // Multi-rate: sub-steps on which a fast pebble had moved more than half the skin since the last
-  // build (a contact could have been missed; the reach margin should prevent it).
+  // Multi-rate: steps at whose end a sub-stepped pebble had moved further than its halo since the
+  // last build, or a fast pair left out of the step's sub-steps touches (a contact could have
+  // been missed; the reach margins should prevent both).
   std::uint64_t skin_overruns = 0;
 };
 

@@ -243,6 +243,8 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
                 << " steps, skin overruns " << w.conditions.skin_overruns);
   CHECK(touching > 10000);
   CHECK(missing == 0);
+  // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
+  CHECK(w.conditions.skin_overruns == 0);
 }
 
 TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as the step shrinks",
