@@ -568,8 +568,7 @@ void select_fast_contacts(World& world) {
   // |v| + |a| dt, its pebbles' lever included (the margins of the skin check, RateClasses).
   std::vector<double>& reach = world.scratch.body_reach;
   reach.resize(b.size());
-  for (const std::uint32_t k : rc.fast_bodies)
-    reach[k] = rc.fast_margin;
+  double partner_speed = 0.0, fast_speed = 0.0;  // m/s, now
   for (const std::uint32_t k : rc.partner_candidates) {
     const double lever = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
     const double speed =
@@ -577,7 +576,17 @@ void select_fast_contacts(World& world) {
         std::hypot(b.fx[k] * b.inv_mass[k] + gx, b.fy[k] * b.inv_mass[k] + gy) * dt;
     const double spin = std::abs(b.omega[k]) + std::abs(b.torque[k] * b.inv_inertia[k]) * dt;
     reach[k] = 2.0 * dt * (speed + spin * lever);
+    partner_speed = std::max(partner_speed, speed);
   }
+  for (const std::uint32_t k : rc.fast_bodies)
+    fast_speed = std::max(fast_speed, std::hypot(b.vx[k], b.vy[k]));
+  // The class margin comes from the last step's sub-steps; on a first step (a fresh or restored
+  // world) it is zero, so the speeds now bound it too (the sanitizer build's convergence pack
+  // had a left-out pair touch on its first step without this).
+  const double fast_reach =
+      std::max(rc.fast_margin, 2.0 * dt * std::max(fast_speed, 2.0 * partner_speed));
+  for (const std::uint32_t k : rc.fast_bodies)
+    reach[k] = fast_reach;
   // The pairs that can touch: gap below the two reaches. The others are apart now and stay
   // apart over the step; their stored force is zero and their history empty (they were apart
   // when last evaluated), so leaving them out of the sub-steps changes nothing.
