@@ -580,9 +580,9 @@ void select_fast_contacts(World& world) {
   }
   for (const std::uint32_t k : rc.fast_bodies)
     fast_speed = std::max(fast_speed, std::hypot(b.vx[k], b.vy[k]));
-  // The class margin comes from the last step's sub-steps; on a first step (a fresh or restored
-  // world) it is zero, so the speeds now bound it too (the sanitizer build's convergence pack
-  // had a left-out pair touch on its first step without this).
+  // The class margin comes from the last step's sub-steps (zero on a first step, in a fresh or
+  // restored world), so the speeds now bound it too: without this the sanitizer build's
+  // convergence pack had one left-out pair touch per run.
   const double fast_reach =
       std::max(rc.fast_margin, 2.0 * dt * std::max(fast_speed, 2.0 * partner_speed));
   for (const std::uint32_t k : rc.fast_bodies)
