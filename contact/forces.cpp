@@ -555,6 +555,13 @@ void compute_contact_forces(World& world) {
   if (world.rates.active) select_fast_contacts(world);
 }
 
+// Leaving out the fast pairs that cannot touch within the step (1.08-1.20x on the clump pack)
+// is switched off: with it, the full paper_clump fill and the sanitizer build's small_clump
+// e2e each lost one body out of the domain, which no run without it did; the cause is not found
+// yet (bench/RESULTS.md, section 2, item 8). Off, every fast pair and every partner candidate
+// takes part in the sub-steps, as before the selection existed.
+constexpr bool kLeaveOutDistantFastPairs = false;
+
 void select_fast_contacts(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -598,7 +605,7 @@ void select_fast_contacts(World& world) {
     const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
     const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
     const double reach_ab = p.radius[qa] + p.radius[qb] + reach[ba] + reach[bb];
-    if (dx * dx + dy * dy >= reach_ab * reach_ab) continue;
+    if (kLeaveOutDistantFastPairs && dx * dx + dy * dy >= reach_ab * reach_ab) continue;
     rc.active_fast_pairs.push_back(static_cast<std::uint32_t>(k));
     active[ba] = active[bb] = 1;
   }
