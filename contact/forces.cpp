@@ -473,6 +473,34 @@ void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::s
     entries[cursor[slot_of[pl.wall_body[k]]]++] = static_cast<std::uint32_t>(2 * pairs + k);
 }
 
+// The partners of the active fast pairs, the gather set they form with the fast bodies and its
+// contact lists. Reads rc.active_fast_pairs and, per body, scratch.body_flag (1: in an active
+// pair or a fast wall pair).
+void build_fast_lists(World& world) {
+  RateClasses& rc = world.rates;
+  const PairList& pl = world.pairs;
+  const std::vector<std::uint8_t>& active = world.scratch.body_flag;
+  rc.partner_bodies.clear();
+  rc.idle_partner_bodies.clear();
+  for (const std::uint32_t k : rc.partner_candidates)
+    (active[k] ? rc.partner_bodies : rc.idle_partner_bodies).push_back(k);
+  // The gather set: fast bodies and active partners, merged in increasing order.
+  rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
+  std::merge(rc.fast_bodies.begin(), rc.fast_bodies.end(), rc.partner_bodies.begin(),
+             rc.partner_bodies.end(), rc.fast_gather_bodies.begin());
+  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
+  slot_of.resize(world.bodies.size());
+  for (std::size_t i = 0; i < rc.fast_gather_bodies.size(); ++i)
+    slot_of[rc.fast_gather_bodies[i]] = static_cast<std::uint32_t>(i);
+  build_body_lists(pl, 0, rc.active_fast_pairs.size(), pl.fast_wall_begin, pl.wall_pair_count(),
+                   slot_of, rc.fast_gather_bodies.size(), rc.fast_start, rc.fast_entries,
+                   world.scratch.color_fill, rc.active_fast_pairs.data());
+  for (auto* v :
+       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
+        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
+    v->resize(rc.partner_bodies.size());
+}
+
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
 // the fast set (the partner candidates); select_fast_contacts picks, every step, the pairs and
 // partners that take part in its sub-steps.
@@ -498,6 +526,13 @@ void prepare_rate_lists(World& world) {
       (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
   rc.partner_means_valid = false;
+  if constexpr (!kLeaveOutDistantFastPairs) {
+    // Every fast pair and every candidate takes part: the lists hold until the next build.
+    rc.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
+    for (std::size_t i = 0; i < rc.active_fast_pairs.size(); ++i)
+      rc.active_fast_pairs[i] = static_cast<std::uint32_t>(pl.fast_pair_begin + i);
+    build_fast_lists(world);  // in_set marks every body of a fast pair
+  }
 }
 
 }  // namespace
@@ -555,15 +590,11 @@ void compute_contact_forces(World& world) {
   if (world.rates.active) select_fast_contacts(world);
 }
 
-// Leaving out the fast pairs that cannot touch within the step (1.08-1.20x on the clump pack)
-// is switched off: with it, the full paper_clump fill and the sanitizer build's small_clump
-// e2e each lost one body out of the domain, which no run without it did; the cause is not found
-// yet (bench/RESULTS.md, section 2, item 8). Off, every fast pair and every partner candidate
-// takes part in the sub-steps, as before the selection existed.
-constexpr bool kLeaveOutDistantFastPairs = false;
-
 void select_fast_contacts(World& world) {
   RateClasses& rc = world.rates;
+  rc.partner_means_valid = false;
+  // Off: prepare_rate_lists made every fast pair active at the list build.
+  if constexpr (!kLeaveOutDistantFastPairs) return;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const PairList& pl = world.pairs;
@@ -605,33 +636,14 @@ void select_fast_contacts(World& world) {
     const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
     const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
     const double reach_ab = p.radius[qa] + p.radius[qb] + reach[ba] + reach[bb];
-    if (kLeaveOutDistantFastPairs && dx * dx + dy * dy >= reach_ab * reach_ab) continue;
+    if (dx * dx + dy * dy >= reach_ab * reach_ab) continue;
     rc.active_fast_pairs.push_back(static_cast<std::uint32_t>(k));
     active[ba] = active[bb] = 1;
   }
   // Wall pairs: few; all of them take part.
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     active[pl.wall_body[k]] = 1;
-  rc.partner_bodies.clear();
-  rc.idle_partner_bodies.clear();
-  for (const std::uint32_t k : rc.partner_candidates)
-    (active[k] ? rc.partner_bodies : rc.idle_partner_bodies).push_back(k);
-  // The gather set: fast bodies and active partners, merged in increasing order.
-  rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
-  std::merge(rc.fast_bodies.begin(), rc.fast_bodies.end(), rc.partner_bodies.begin(),
-             rc.partner_bodies.end(), rc.fast_gather_bodies.begin());
-  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
-  slot_of.resize(b.size());
-  for (std::size_t i = 0; i < rc.fast_gather_bodies.size(); ++i)
-    slot_of[rc.fast_gather_bodies[i]] = static_cast<std::uint32_t>(i);
-  build_body_lists(pl, 0, rc.active_fast_pairs.size(), pl.fast_wall_begin, pl.wall_pair_count(),
-                   slot_of, rc.fast_gather_bodies.size(), rc.fast_start, rc.fast_entries,
-                   world.scratch.color_fill, rc.active_fast_pairs.data());
-  for (auto* v :
-       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
-        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
-    v->resize(rc.partner_bodies.size());
-  rc.partner_means_valid = false;
+  build_fast_lists(world);
 }
 
 void compute_fast_contact_forces(World& world) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "contact/forces.h"
 #include "engine/parallel.h"
 
 namespace gf {
@@ -252,7 +253,8 @@ double integrate(World& world) {
     rc.fast_margin =
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
     rc.fast_halo_excess = fast_halo_excess(world);
-    if (left_out_pair_touches(world)) ++world.conditions.skin_overruns;
+    if constexpr (kLeaveOutDistantFastPairs)
+      if (left_out_pair_touches(world)) ++world.conditions.skin_overruns;
   }
   return max_speed;
 }

@@ -123,8 +123,8 @@ struct RateClasses {
   // pairs, only those whose gap is below the reach of both bodies within the step can touch
   // (on the settled paper_clump pack 5900 of 14900; 3700 touch): the sub-steps evaluate those,
   // and move the partners they involve. The other candidates step with the slow bodies. Leaving
-  // pairs out is switched off for now (kLeaveOutDistantFastPairs, contact/forces.cpp): every
-  // fast pair and candidate takes part.
+  // pairs out is switched off for now (kLeaveOutDistantFastPairs, contact/forces.h): every fast
+  // pair and candidate takes part, and the lists are made once per list build.
   std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
   std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
   std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
