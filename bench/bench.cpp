@@ -64,7 +64,9 @@ benchmarks (default: ball flow clump):
 options:
   --steps N          steps timed per run (default 2000; scaling: 2e7 / bodies, at least 50)
   --threads LIST     thread counts, e.g. 1,2 (default 1,2)
-  --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored)
+  --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored);
+                     gather+select: gather with the multi-rate fast-pair selection
+                     (integration.select_fast_pairs)
   --repeat K         runs per configuration; the median is reported (default 5)
   --json FILE        also write the results as JSON
   --packs DIR        where settled start states are cached (default bench/packs)
@@ -237,6 +239,7 @@ World lattice_pack(std::size_t count) {
 struct Config {
   int threads;
   ForceStrategy strategy;
+  bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
 };
 
 struct Result {
@@ -249,6 +252,10 @@ struct Result {
   double ns_per_pebble_step;
   std::array<double, 3> stage_fraction;    // broadphase, forces, integrate (of the timed total)
   std::array<double, 3> substep_fraction;  // multi-rate: the part of each in the sub-steps
+  // Multi-rate: fast pairs in the sub-steps (the selection's, mean per step) of all fast pairs,
+  // and the steps whose guard fell back to every fast pair.
+  double active_fast_pairs = 0.0, fast_pairs = 0.0;
+  std::uint64_t reach_fallbacks = 0;
   double other_fraction;
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
   double bytes_per_body;
@@ -262,11 +269,14 @@ Result time_config(const std::string& name, const World& start, const Config& co
   StepProfile total_profile;
   double total_seconds = 0.0;
   double contacts = 0.0, pairs = 0.0;
-  std::uint64_t rebuilds = 0;
+  std::uint64_t rebuilds = 0, fallbacks = 0;
+  double active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
   for (int r = 0; r < repeat; ++r) {
     World world = start;  // the same start bits every time
     world.settings.force_strategy = config.strategy;
+    world.settings.select_fast_pairs = config.select_fast_pairs;
+    world.accumulation_ready = false;  // the fast lists follow the setting
     world.rebuild_needed = true;
     step(world);  // the first rebuild with this strategy, not timed
     StepProfile profile;
@@ -281,6 +291,9 @@ Result time_config(const std::string& name, const World& start, const Config& co
     }
     total_seconds += seconds;
     rebuilds += profile.rebuilds;
+    fallbacks += world.rates.reach_fallbacks - start.rates.reach_fallbacks;
+    active_fast_pairs = static_cast<double>(world.rates.active_fast_pairs.size());
+    fast_pairs = static_cast<double>(world.pairs.pair_count() - world.pairs.fast_pair_begin);
     const ContactCounts cc = count_contacts(world);
     contacts = static_cast<double>(cc.total()) / static_cast<double>(world.pebbles.size());
     pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
@@ -290,7 +303,8 @@ Result time_config(const std::string& name, const World& start, const Config& co
   Result res;
   res.bench = name;
   res.threads = config.threads;
-  res.strategy = strategy_name(config.strategy);
+  res.strategy =
+      std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select" : "");
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
@@ -307,6 +321,9 @@ Result time_config(const std::string& name, const World& start, const Config& co
     staged += res.stage_fraction[static_cast<std::size_t>(s)];
   }
   res.other_fraction = std::max(0.0, 1.0 - staged);
+  res.active_fast_pairs = active_fast_pairs;
+  res.fast_pairs = fast_pairs;
+  res.reach_fallbacks = fallbacks;
   res.contacts_per_pebble = contacts;
   res.pairs_per_pebble = pairs;
   res.steps_per_rebuild =
@@ -334,7 +351,7 @@ int bench_main(const std::vector<std::string>& args) {
   std::vector<std::string> names;
   std::uint64_t steps = 0;
   std::vector<int> threads = {1, 2};
-  std::vector<ForceStrategy> strategies = {ForceStrategy::gather, ForceStrategy::colored};
+  std::vector<Config> strategies = {{0, ForceStrategy::gather}, {0, ForceStrategy::colored}};
   int repeat = 5;
   double window = 0.05;  // s, bench rates
   bool open_outlet = false;
@@ -369,13 +386,15 @@ int bench_main(const std::vector<std::string>& args) {
           const std::size_t comma = list.find(',', pos);
           const std::string n = list.substr(pos, comma - pos);
           if (n == "gather")
-            strategies.push_back(ForceStrategy::gather);
+            strategies.push_back({0, ForceStrategy::gather});
+          else if (n == "gather+select")
+            strategies.push_back({0, ForceStrategy::gather, true});
           else if (n == "colored")
-            strategies.push_back(ForceStrategy::colored);
+            strategies.push_back({0, ForceStrategy::colored});
           else if (n == "atomic")
-            strategies.push_back(ForceStrategy::atomic);
+            strategies.push_back({0, ForceStrategy::atomic});
           else if (n == "per_thread")
-            strategies.push_back(ForceStrategy::per_thread);
+            strategies.push_back({0, ForceStrategy::per_thread});
           else
             throw std::invalid_argument("unknown strategy " + n);
           if (comma == std::string::npos) break;
@@ -469,14 +488,20 @@ int bench_main(const std::vector<std::string>& args) {
                        ? std::max<std::uint64_t>(50, 20000000 / start.bodies.size())
                        : 2000);
       std::vector<Result> mine;
-      for (ForceStrategy s : strategies)
+      for (const Config& variant : strategies)
         for (int t : threads) {
-          if (start.rates.active && s != ForceStrategy::gather) {
+          if (start.rates.active && variant.strategy != ForceStrategy::gather) {
             std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n",
-                        name.c_str(), strategy_name(s));
+                        name.c_str(), strategy_name(variant.strategy));
             break;
           }
-          const Result r = time_config(name, start, {t, s}, n_steps, repeat);
+          if (!start.rates.active && variant.select_fast_pairs) {
+            std::printf("  %s: no fast class, so nothing to select; gather+select skipped\n",
+                        name.c_str());
+            break;
+          }
+          const Result r = time_config(
+              name, start, {t, variant.strategy, variant.select_fast_pairs}, n_steps, repeat);
           std::printf(
               "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
               "%6.2f %7.1f %8.0f\n",
@@ -488,10 +513,13 @@ int bench_main(const std::vector<std::string>& args) {
           if (start.rates.active)
             std::printf(
                 "  %s %d thr: the %d sub-steps take %.0f %% of the step (fast contacts "
-                "%.0f %%, moving the dust and its partners %.0f %%)\n",
+                "%.0f %%, moving the dust and its partners %.0f %%); %.0f of %.0f fast pairs "
+                "in them on the last step, %llu of %llu steps fell back to all\n",
                 r.bench.c_str(), r.threads, start.rates.substeps,
                 100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
-                100 * r.substep_fraction[2]);
+                100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,
+                static_cast<unsigned long long>(r.reach_fallbacks),
+                static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
           std::fflush(stdout);
           mine.push_back(r);
         }
@@ -534,6 +562,9 @@ int bench_main(const std::vector<std::string>& args) {
                      {"other", r.other_fraction}}},
                    {"substep_fraction",
                     {{"forces", r.substep_fraction[1]}, {"integrate", r.substep_fraction[2]}}},
+                   {"active_fast_pairs", r.active_fast_pairs},
+                   {"fast_pairs", r.fast_pairs},
+                   {"reach_fallback_steps", r.reach_fallbacks},
                    {"contacts_per_pebble", r.contacts_per_pebble},
                    {"pairs_per_pebble", r.pairs_per_pebble},
                    {"steps_per_rebuild", r.steps_per_rebuild},

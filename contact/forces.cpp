@@ -501,6 +501,24 @@ void build_fast_lists(World& world) {
     v->resize(rc.partner_bodies.size());
 }
 
+}  // namespace
+
+void activate_every_fast_pair(World& world) {
+  RateClasses& rc = world.rates;
+  const PairList& pl = world.pairs;
+  rc.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
+  for (std::size_t i = 0; i < rc.active_fast_pairs.size(); ++i)
+    rc.active_fast_pairs[i] = static_cast<std::uint32_t>(pl.fast_pair_begin + i);
+  std::vector<std::uint8_t>& active = world.scratch.body_flag;
+  active.assign(world.bodies.size(), 0);
+  for (const std::uint32_t k : rc.partner_candidates)
+    active[k] = 1;
+  build_fast_lists(world);
+  rc.all_fast_active = true;
+}
+
+namespace {
+
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
 // the fast set (the partner candidates); select_fast_contacts picks, every step, the pairs and
 // partners that take part in its sub-steps.
@@ -526,13 +544,8 @@ void prepare_rate_lists(World& world) {
       (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
   rc.partner_means_valid = false;
-  if constexpr (!kLeaveOutDistantFastPairs) {
-    // Every fast pair and every candidate takes part: the lists hold until the next build.
-    rc.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
-    for (std::size_t i = 0; i < rc.active_fast_pairs.size(); ++i)
-      rc.active_fast_pairs[i] = static_cast<std::uint32_t>(pl.fast_pair_begin + i);
-    build_fast_lists(world);  // in_set marks every body of a fast pair
-  }
+  // Every fast pair and every candidate takes part: the lists hold until the next build.
+  if (!world.settings.select_fast_pairs) activate_every_fast_pair(world);
 }
 
 }  // namespace
@@ -593,8 +606,10 @@ void compute_contact_forces(World& world) {
 void select_fast_contacts(World& world) {
   RateClasses& rc = world.rates;
   rc.partner_means_valid = false;
+  rc.reach_exceeded = false;
   // Off: prepare_rate_lists made every fast pair active at the list build.
-  if constexpr (!kLeaveOutDistantFastPairs) return;
+  if (!world.settings.select_fast_pairs) return;
+  rc.all_fast_active = false;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const PairList& pl = world.pairs;
@@ -608,7 +623,7 @@ void select_fast_contacts(World& world) {
   reach.resize(b.size());
   double partner_speed = 0.0, fast_speed = 0.0;  // m/s, now
   for (const std::uint32_t k : rc.partner_candidates) {
-    const double lever = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
+    const double lever = world.templates[b.template_id[k]].max_offset * b.scale[k];
     const double speed =
         std::hypot(b.vx[k], b.vy[k]) +
         std::hypot(b.fx[k] * b.inv_mass[k] + gx, b.fy[k] * b.inv_mass[k] + gy) * dt;
@@ -644,6 +659,21 @@ void select_fast_contacts(World& world) {
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     active[pl.wall_body[k]] = 1;
   build_fast_lists(world);
+  // The guard's bounds (integrate_fast_bodies), in the lists' order.
+  for (auto* v : {&rc.fast_x0, &rc.fast_y0, &rc.fast_angle0, &rc.fast_lever})
+    v->resize(rc.fast_bodies.size());
+  rc.fast_reach = fast_reach;
+  for (std::size_t i = 0; i < rc.fast_bodies.size(); ++i) {
+    const std::uint32_t k = rc.fast_bodies[i];
+    rc.fast_lever[i] = world.templates[b.template_id[k]].max_offset * b.scale[k];
+  }
+  rc.partner_reach.resize(rc.partner_bodies.size());
+  rc.partner_lever.resize(rc.partner_bodies.size());
+  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+    const std::uint32_t k = rc.partner_bodies[i];
+    rc.partner_reach[i] = reach[k];
+    rc.partner_lever[i] = world.templates[b.template_id[k]].max_offset * b.scale[k];
+  }
 }
 
 void compute_fast_contact_forces(World& world) {

@@ -20,18 +20,16 @@ void prepare_force_accumulation(World& world);
 // Multi-rate: the slow set only (contacts among slow bodies); single rate: every contact.
 void compute_contact_forces(World& world);
 
-// Leaving out the fast pairs that cannot touch within the step (1.08-1.20x on the clump pack)
-// is switched off: with it, the full paper_clump fill and the sanitizer build's small_clump
-// e2e each lost one body out of the domain, which no run without it did; the cause is not found
-// yet (bench/RESULTS.md, section 2, item 8). Off, every fast pair and every partner candidate
-// takes part in the sub-steps, as before the selection existed.
-inline constexpr bool kLeaveOutDistantFastPairs = false;
-
-// Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it): the fast
-// pairs that can touch within the step (gap below the reach of both bodies: RateClasses) and the
-// partners they involve (RateClasses::partner_bodies); the other candidates move with the slow
-// bodies this step (idle_partner_bodies).
+// Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it), with
+// settings.select_fast_pairs: the fast pairs that can touch within the step (gap below the reach of
+// both bodies: RateClasses) and the partners they involve (RateClasses::partner_bodies); the other
+// candidates move with the slow bodies this step (idle_partner_bodies).
 void select_fast_contacts(World& world);
+
+// Makes every fast pair and every partner candidate take part in the sub-steps (the lists of
+// select_fast_contacts) and sets RateClasses::all_fast_active. The caller moves the candidates
+// that join (engine/integrate.cpp).
+void activate_every_fast_pair(World& world);
 
 // Multi-rate, once per sub-step: the contacts that involve a fast body, with the sub-step for
 // the shear increment, added to the fast bodies and their slow partners (both then kick by the

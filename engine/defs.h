@@ -129,6 +129,10 @@ struct WorldDef {
   // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
   // a quarter of the largest template's are sub-stepped. false forces one global step.
   bool multi_rate = true;
+  // Multi-rate: sub-step only the fast pairs that can touch within the step, with the guard that
+  // takes every fast pair once a body leaves its reach (engine/world.h, RateClasses). Off by
+  // default: on the clump pack it measured no faster (bench/RESULTS.md, section 3, session 6).
+  bool select_fast_pairs = false;
   // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)).
   int substeps = 0;
   // The sub-step's fraction of the fast class's limit. Lower than safety_factor by default: a

@@ -253,8 +253,10 @@ double integrate(World& world) {
     rc.fast_margin =
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
     rc.fast_halo_excess = fast_halo_excess(world);
-    if constexpr (kLeaveOutDistantFastPairs)
-      if (left_out_pair_touches(world)) ++world.conditions.skin_overruns;
+    // A body that left its reach on the last sub-step may have drifted into a left-out pair,
+    // as any contact is first seen after a drift; otherwise none may touch.
+    if (world.settings.select_fast_pairs && !rc.reach_exceeded && left_out_pair_touches(world))
+      ++world.conditions.skin_overruns;
   }
   return max_speed;
 }
@@ -269,32 +271,52 @@ double integrate(World& world) {
 // lying on dust ends every step at +g dt / 2 though it stays put), so its sign did not follow
 // the motion and a grain on two dust disks kept bouncing at 0.5 mm/s under damping 0.7 (the
 // single-rate run comes to rest; tests/test_multirate.cpp).
-void kick_slow_partners(World& world) {
+namespace {
+
+// Partner i of the step: its start pose and damped force kept, then its undamped slow kick.
+inline void start_partner_step(World& world, std::size_t i, double dt, double gx, double gy,
+                               bool damp_gravity) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
+  const std::uint32_t k = rc.partner_bodies[i];
+  rc.partner_x0[i] = b.x[k];
+  rc.partner_y0[i] = b.y[k];
+  rc.partner_angle0[i] = b.angle[k];
+  // The damped force: contacts, and gravity if the scene damps it.
+  rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
+  rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
+  rc.partner_torque[i] = b.torque[k];
+  b.vx[k] += (b.fx[k] * b.inv_mass[k] + gx) * dt;
+  b.vy[k] += (b.fy[k] * b.inv_mass[k] + gy) * dt;
+  b.omega[k] += b.torque[k] * b.inv_inertia[k] * dt;
+  b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
+}
+
+}  // namespace
+
+void kick_slow_partners(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
   const double dt = world.settings.dt;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
   const bool damp_gravity = world.settings.damp_gravity;
   // The sub-steps' speed maxima start here (the loop's barrier publishes the reset).
 #pragma omp single nowait
   rc.fast_max_speed = rc.partner_max_speed = 0.0;
+  if (!rc.all_fast_active) {  // the guard's start poses (RateClasses)
+    const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t i = 0; i < fast; ++i) {
+      const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
+      rc.fast_x0[static_cast<std::size_t>(i)] = b.x[k];
+      rc.fast_y0[static_cast<std::size_t>(i)] = b.y[k];
+      rc.fast_angle0[static_cast<std::size_t>(i)] = b.angle[k];
+    }
+  }
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
 #pragma omp for schedule(static)
-  for (std::ptrdiff_t j = 0; j < n; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.partner_bodies[i];
-    rc.partner_x0[i] = b.x[k];
-    rc.partner_y0[i] = b.y[k];
-    rc.partner_angle0[i] = b.angle[k];
-    // The damped force: contacts, and gravity if the scene damps it.
-    rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
-    rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
-    rc.partner_torque[i] = b.torque[k];
-    b.vx[k] += (b.fx[k] * b.inv_mass[k] + gx) * dt;
-    b.vy[k] += (b.fy[k] * b.inv_mass[k] + gy) * dt;
-    b.omega[k] += b.torque[k] * b.inv_inertia[k] * dt;
-    b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
-  }
+  for (std::ptrdiff_t j = 0; j < n; ++j)
+    start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity);
 }
 
 void damp_slow_partners(World& world) {
@@ -344,6 +366,15 @@ void damp_slow_partners(World& world) {
 
 namespace {
 
+// A partner's drift by h at its velocity (Bodies or BodyArrays).
+template <bool Clumps, class Arrays>
+inline void drift(Arrays& a, std::uint32_t k, double h) {
+  a.x[k] += a.vx[k] * h;
+  a.y[k] += a.vy[k] * h;
+  a.angle[k] += a.omega[k] * h;
+  if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * h);
+}
+
 // Places the pebbles of one body at its pose.
 template <bool Clumps>
 inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) {
@@ -360,6 +391,45 @@ inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) 
   }
 }
 
+// The guard's fall-back, after `done` sub-steps: every fast pair takes part from the next
+// sub-step on. The candidates that join do what they would have done as partners from the
+// step's start: none of their fast pairs touched so far (no body had left its reach), so their
+// sub-steps were the slow kick and `done` force-free drifts, the same operations in the same
+// order as advance_fast_set's. The partners already moving keep their step's data.
+template <bool Clumps>
+void include_every_fast_pair(World& world, int done) {
+  RateClasses& rc = world.rates;
+  Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  const double dt = world.settings.dt, h = dt / rc.substeps;
+  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
+  // The current partners' step data, by body (kept in rc: no allocation once capacities settle).
+  rc.kept_partner_bodies.assign(rc.partner_bodies.begin(), rc.partner_bodies.end());
+  std::vector<double>* fields[] = {&rc.partner_x0, &rc.partner_y0, &rc.partner_angle0,
+                                   &rc.partner_fx, &rc.partner_fy, &rc.partner_torque};
+  for (std::size_t f = 0; f < 6; ++f)
+    rc.kept_partner_data[f].assign(fields[f]->begin(), fields[f]->end());
+  activate_every_fast_pair(world);  // partner_bodies: every candidate, in increasing order
+  double partner_speed2 = 0.0;
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
+    const std::uint32_t k = rc.partner_bodies[i];
+    if (kept < rc.kept_partner_bodies.size() && rc.kept_partner_bodies[kept] == k) {
+      for (std::size_t f = 0; f < 6; ++f)
+        (*fields[f])[i] = rc.kept_partner_data[f][kept];
+      ++kept;
+      continue;
+    }
+    start_partner_step(world, i, dt, gx, gy, world.settings.damp_gravity);
+    for (int sub = 0; sub < done; ++sub)
+      drift<Clumps>(b, k, h);
+    partner_speed2 = std::max(partner_speed2, b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
+    place_body_pebbles<Clumps>(b, p, k);
+  }
+  rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
+  ++rc.reach_fallbacks;
+}
+
 // A sub-step of the fast bodies (damped kick, drift) and of their partners (undamped kick by
 // the fast contacts, drift), each followed by its pebbles: the next sub-step's contacts read
 // them. Orphaned loops, no barrier between the two lists (disjoint bodies); the maxima are
@@ -373,13 +443,27 @@ void advance_fast_set(World& world, int substep) {
   const double h = world.settings.dt / rc.substeps;
   const double share = 1.0 / rc.substeps;
   double fast_speed2 = 0.0, partner_speed2 = 0.0;
+  // Read once here: a fall-back below changes it only after every thread has read it.
+  const bool guarded = !rc.all_fast_active;
+  bool beyond_reach = false;
+  // True if a pebble of the body may be further from its start than the reach it was given.
+  auto moved_beyond = [&](std::uint32_t k, double reach, double lever, double x0, double y0,
+                          double angle0) {
+    const double left = reach - std::abs(a.angle[k] - angle0) * lever;
+    const double dx = a.x[k] - x0, dy = a.y[k] - y0;
+    return left < 0.0 || dx * dx + dy * dy > left * left;
+  };
   const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
   const auto partners = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
 #pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t i = 0; i < fast; ++i) {
-    const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
+  for (std::ptrdiff_t j = 0; j < fast; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const std::uint32_t k = rc.fast_bodies[i];
     fast_speed2 = std::max(fast_speed2, advance_body<Mode, DampGravity, Clumps>(a, k, h));
     place_body_pebbles<Clumps>(b, p, k);
+    if (guarded)
+      beyond_reach |= moved_beyond(k, rc.fast_reach, rc.fast_lever[i], rc.fast_x0[i], rc.fast_y0[i],
+                                   rc.fast_angle0[i]);
   }
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < partners; ++j) {
@@ -392,21 +476,29 @@ void advance_fast_set(World& world, int substep) {
     a.vy[k] += a.fy[k] * a.inv_mass[k] * h;
     a.omega[k] += a.torque[k] * a.inv_inertia[k] * h;
     a.fx[k] = a.fy[k] = a.torque[k] = 0.0;
-    a.x[k] += a.vx[k] * h;
-    a.y[k] += a.vy[k] * h;
-    a.angle[k] += a.omega[k] * h;
-    if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * h);
+    drift<Clumps>(a, k, h);
     partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
     place_body_pebbles<Clumps>(b, p, k);
+    if (guarded)
+      beyond_reach |= moved_beyond(k, rc.partner_reach[i], rc.partner_lever[i], rc.partner_x0[i],
+                                   rc.partner_y0[i], rc.partner_angle0[i]);
   }
 #pragma omp critical(gf_fast_speeds)
   {
     rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
     rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
+    rc.reach_exceeded = rc.reach_exceeded || beyond_reach;
   }
 #pragma omp barrier
-  // Checked at the step's end, where a pebble has usually come furthest within the step.
-  if (substep + 1 < rc.substeps) return;
+  if (substep + 1 < rc.substeps) {
+    // A left-out pair may touch from here on (it did not before this drift): the rest of the
+    // step evaluates every fast pair. Every thread took `guarded` before the single.
+    if (guarded && rc.reach_exceeded) {
+#pragma omp single
+      include_every_fast_pair<Clumps>(world, substep + 1);
+    }
+    return;  // the halo is checked at the step's end, where a pebble has usually come furthest
+  }
 #pragma omp single
   {
     bool overrun = false;

@@ -280,6 +280,7 @@ Template make_template(const TemplateDef& def, std::uint16_t material, double de
     t.offset_y.push_back(offset_y);
     t.radius.push_back(disk.radius);
     t.bounding_radius = std::max(t.bounding_radius, std::hypot(offset_x, offset_y) + disk.radius);
+    t.max_offset = std::max(t.max_offset, std::hypot(offset_x, offset_y));
     t.min_radius = std::min(t.min_radius, disk.radius);
     t.max_radius = std::max(t.max_radius, disk.radius);
   }

@@ -34,10 +34,11 @@ struct Template {
   std::uint16_t material = 0;
   // Pebbles relative to the centroid of the union, in the body frame (m).
   std::vector<double> offset_x, offset_y, radius;
-  double area = 0.0;                          // m^2
-  double mass = 0.0;                          // kg (unit thickness: density * area * 1 m)
-  double inertia = 0.0;                       // kg m^2, about the centroid
-  double bounding_radius = 0.0;               // max over pebbles of |offset| + radius (m)
+  double area = 0.0;             // m^2
+  double mass = 0.0;             // kg (unit thickness: density * area * 1 m)
+  double inertia = 0.0;          // kg m^2, about the centroid
+  double bounding_radius = 0.0;  // max over pebbles of |offset| + radius (m)
+  double max_offset = 0.0;       // max over pebbles of |offset| (m): a pebble's lever on a turn
   double min_radius = 0.0, max_radius = 0.0;  // of its pebbles (m)
   std::size_t pebble_count() const { return radius.size(); }
 };

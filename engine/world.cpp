@@ -206,6 +206,7 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   s.sort_interval = def.sort_interval;
   s.adaptive_skin_steps = def.adaptive_skin_steps;
   s.force_strategy = def.force_strategy;
+  s.select_fast_pairs = def.select_fast_pairs;
 
   world.max_pebble_radius = 0.0;
   world.min_pebble_radius = std::numeric_limits<double>::infinity();

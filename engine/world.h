@@ -16,6 +16,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -122,14 +123,32 @@ struct RateClasses {
   // Derived every step by select_fast_contacts (contact/forces.h), not state. Of the fast set's
   // pairs, only those whose gap is below the reach of both bodies within the step can touch
   // (on the settled paper_clump pack 5900 of 14900; 3700 touch): the sub-steps evaluate those,
-  // and move the partners they involve. The other candidates step with the slow bodies. Leaving
-  // pairs out is switched off for now (kLeaveOutDistantFastPairs, contact/forces.h): every fast
-  // pair and candidate takes part, and the lists are made once per list build.
+  // and move the partners they involve. The other candidates step with the slow bodies.
+  // Without settings.select_fast_pairs (the default) every fast pair and candidate takes part,
+  // and the lists are made once per list build. Selecting measured no faster on the clump pack
+  // once the guard below was added (bench/RESULTS.md, section 3, session 6); without the guard,
+  // dust squeezed out of a pore outran its reach and one body was lost in a full paper_clump fill
+  // and in the sanitizer build's small_clump e2e.
   std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
   std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
   std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
   std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
   std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
+  // The guard of the selection: after every sub-step, each body of the fast set is checked
+  // against the reach the selection gave it (scratch.body_reach). A pebble further from its
+  // start than that (dust squeezed out of a closing pore speeds up within a step) sets
+  // reach_exceeded, and from the next sub-step on every fast pair takes part (all_fast_active):
+  // until then no left-out pair could touch, so the step is the one without the selection.
+  std::vector<double> fast_x0, fast_y0, fast_angle0;  // per fast body: its pose at the step's start
+  // The reach (m) and the lever of a turn (m: its pebbles' largest offset) per fast body and per
+  // partner, in their lists' order, set with the selection.
+  double fast_reach = 0.0;
+  std::vector<double> fast_lever, partner_reach, partner_lever;
+  bool reach_exceeded = false;
+  bool all_fast_active = false;
+  std::uint64_t reach_fallbacks = 0;  // steps that fell back since the world was made (statistic)
+  std::vector<std::uint32_t> kept_partner_bodies;  // the fall-back's scratch
+  std::array<std::vector<double>, 6> kept_partner_data;
   // Per partner, over the current step: the force to damp (N/m, N m/m).
   std::vector<double> partner_fx, partner_fy, partner_torque;
   // Per partner: its pose at the step's start (m, rad), then, once the step is done, its mean
@@ -160,6 +179,7 @@ struct WorldSettings {
   // pebble gets half the skin).
   int adaptive_skin_steps = 10;
   ForceStrategy force_strategy = ForceStrategy::gather;
+  bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.

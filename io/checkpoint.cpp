@@ -53,7 +53,9 @@ static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 
 static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
 static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-static_assert(sizeof(World) == 3696, "World changed: update io/checkpoint.cpp");
+// RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
+// a statistic: neither is written.
+static_assert(sizeof(World) == 4032, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

@@ -184,12 +184,15 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // the step as able to touch within it (select_fast_contacts). Zero tolerance: one missing pair
   // is a contact the engine did not see.
   const test::ScopedThreads threads(1);
+  const bool select = GENERATE(true, false);
   WorldDef def = paper_materials_def(0.05, true);
+  def.select_fast_pairs = select;
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
   def.domain_min = {-0.04, -0.04};
   def.domain_max = {0.04, 0.04};
   World w = build_world(def);
   REQUIRE(w.rates.active);
+  INFO((select ? "selected fast pairs" : "every fast pair"));
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int i = 0; i < 25; ++i)
@@ -211,13 +214,15 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
     compute_contact_forces(w);  // and the fast pairs that can touch within the step
     // What the sub-steps see: the slow pairs (evaluated at the step's start, their bodies move
-    // at most with the step) and the fast pairs selected for this step.
+    // at most with the step) and the fast pairs selected for this step, or every fast pair from
+    // the sub-step after the guard fell back (so the list is read before every sub-step).
     std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
-    for (std::size_t c = 0; c < w.pairs.fast_pair_begin; ++c)
-      listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
-    for (const std::uint32_t c : w.rates.active_fast_pairs)
-      listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
     auto check_pairs = [&] {
+      listed.clear();
+      for (std::size_t c = 0; c < w.pairs.fast_pair_begin; ++c)
+        listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
+      for (const std::uint32_t c : w.rates.active_fast_pairs)
+        listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
       for (std::uint32_t a = 0; a < p.size(); ++a)
         for (std::uint32_t b = a + 1; b < p.size(); ++b) {
           if (p.body[a] == p.body[b]) continue;
@@ -240,11 +245,62 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     ++w.step_count;
   }
   INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds in " << steps
-                << " steps, skin overruns " << w.conditions.skin_overruns);
+                << " steps, skin overruns " << w.conditions.skin_overruns << ", "
+                << w.rates.reach_fallbacks << " steps fell back to every fast pair");
   CHECK(touching > 10000);
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
   CHECK(w.conditions.skin_overruns == 0);
+}
+
+TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selection left out",
+          "[multirate]") {
+  // Everything at rest, so every reach is zero and the selection leaves out every pair that is
+  // apart: a dust disk pressed 0.1 mm into a grain (29 N/m) and a second grain 0.05 mm above
+  // the disk. Within the first step the disk leaves at about 2.8 m/s (0.1 mm x sqrt(k / m))
+  // and covers the gap in about 6 of the 20 sub-steps: the pair it meets was left out. The
+  // guard must see the disk leave its reach and take every fast pair for the rest of the step
+  // (engine/world.h, RateClasses), so the upper grain moves within that step, as it does in the
+  // single-rate run; without the guard it stays put and the disk passes into it unseen.
+  // Gravity and damping off: the single-rate run is the reference, with one global step
+  // equal to the sub-step.
+  const test::ScopedThreads threads(1);
+  const bool select = GENERATE(true, false);
+  auto run = [select](bool multi_rate, std::uint64_t steps, std::optional<double> step_time) {
+    WorldDef def = paper_materials_def(0.0, multi_rate);
+    def.select_fast_pairs = select;
+    def.gravity = {0.0, 0.0};
+    def.time_step = step_time;
+    def.domain_min = {-0.02, -0.02};
+    def.domain_max = {0.02, 0.02};
+    World w = build_world(def);
+    const double dust_y = 2e-3 + kDustRadius - 0.1e-3;  // 0.1 mm into the lower grain
+    add_body(w, 0, 0.0, 0.0, 0.0);                      // the lower grain, flat
+    add_body(w, 1, 0.0, dust_y, 0.0);
+    add_body(w, 0, 0.0, dust_y + kDustRadius + 0.05e-3 + 2e-3, 0.0);  // 0.05 mm above the disk
+    advance(w, steps);
+    return w;
+  };
+  const World multi = run(true, 1, {});
+  REQUIRE(multi.rates.active);
+  INFO("sub-steps " << multi.rates.substeps << ", fall-backs " << multi.rates.reach_fallbacks
+                    << (select ? ", selected fast pairs" : ", every fast pair"));
+  CHECK(multi.rates.reach_fallbacks == (select ? 1u : 0u));
+  CHECK(multi.conditions.skin_overruns == 0);
+  const World single = run(false, static_cast<std::uint64_t>(multi.rates.substeps),
+                           multi.settings.dt / multi.rates.substeps);
+  // The upper grain was pushed within the step. Its speed against the single-rate run's: the
+  // grains touch nothing slow here, so their partner sub-steps are the single-rate steps and the
+  // speeds agree to rounding; 5 % leaves room for the order of the sums, and fails by far
+  // without the guard (the upper grain stays at rest, the disk leaves upward at 2.7 m/s).
+  REQUIRE(single.bodies.vy[2] > 0.0);
+  CHECK(multi.bodies.vy[2] == Approx(single.bodies.vy[2]).epsilon(0.05));
+  CHECK(multi.bodies.vy[1] == Approx(single.bodies.vy[1]).epsilon(0.05));
+  // Momentum: no gravity, no walls, so it stays zero (to rounding of the 29 N/m forces).
+  double momentum = 0.0;
+  for (std::size_t k = 0; k < 3; ++k)
+    momentum += multi.bodies.mass[k] * multi.bodies.vy[k];
+  CHECK(std::abs(momentum) < 1e-12);
 }
 
 TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as the step shrinks",
@@ -448,9 +504,11 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
 }
 
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
-  auto run = [](int thread_count) {
+  const bool select = GENERATE(false, true);
+  auto run = [select](int thread_count) {
     const test::ScopedThreads threads(thread_count);
     World w = grain_and_dust_box(true);
+    w.settings.select_fast_pairs = select;
     run_for(w, 0.03);
     test::BitHash h;
     h.add_all(w.bodies.x);
@@ -462,5 +520,6 @@ TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determini
     h.add_all(w.walls.force_y);
     return h.value();
   };
+  INFO((select ? "selected fast pairs" : "every fast pair"));
   CHECK(run(1) == run(2));
 }
