@@ -154,15 +154,36 @@ void SiloScenario::remove_escaped() {
   const Bodies& b = world_.bodies;
   const Vec2 lo = world_.settings.domain_min, hi = world_.settings.domain_max;
   remove_flag_.assign(b.size(), 0);
+  bool discharged = false;
   for (std::size_t k = 0; k < b.size(); ++k) {
     if (b.x[k] < lo.x() || b.x[k] > hi.x() || b.y[k] < lo.y() || b.y[k] > hi.y()) {
       remove_flag_[k] = 1;
+      // Below the outlet it has left the silo through the open outlet: a grain that leaves it
+      // at 1.1 m/s sideways crosses the domain's side 50 mm out before it falls to the delete
+      // line (small_clump, t = 5.61 s); that is a discharge, not a loss.
+      if (phase_ == Phase::discharge && b.y[k] < layout_.outlet_y) {
+        count_discharged(k);
+        discharged = true;
+        continue;
+      }
       ++results_.lost_count;
       results_.lost_mass += b.mass[k];
     }
   }
   world_.conditions.escaped_bodies = 0;
   remove_bodies(world_, remove_flag_);
+  if (discharged) after_discharges();
+}
+
+void SiloScenario::count_discharged(std::size_t body) {
+  ++results_.discharged_count;
+  results_.discharged_mass += world_.bodies.mass[body];
+}
+
+void SiloScenario::after_discharges() {
+  results_.last_exit_time = world_.time;
+  if (results_.time_to_95_percent < 0.0 && results_.discharged_mass >= 0.95 * initial_mass_)
+    results_.time_to_95_percent = world_.time - results_.discharge_start_time;
 }
 
 void SiloScenario::fill_step_hook() {
@@ -349,14 +370,11 @@ void SiloScenario::discharge_step_hook() {
     if (b.y[k] >= delete_y) continue;
     remove_flag_[k] = 1;
     any = true;
-    ++results_.discharged_count;
-    results_.discharged_mass += b.mass[k];
+    count_discharged(k);
   }
   if (any) {
     remove_bodies(world_, remove_flag_);
-    results_.last_exit_time = world_.time;
-    if (results_.time_to_95_percent < 0.0 && results_.discharged_mass >= 0.95 * initial_mass_)
-      results_.time_to_95_percent = world_.time - results_.discharge_start_time;
+    after_discharges();
   }
 }
 

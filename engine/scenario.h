@@ -133,6 +133,8 @@ class SiloScenario {
   void begin_phase(Phase phase);
   void record_static_state();
   void remove_escaped();
+  void count_discharged(std::size_t body);  // one body leaves through the outlet
+  void after_discharges();                  // the exit times, once a step's bodies are out
   std::uint64_t bodies_in_silo(double* mass) const;
   double next_uniform();
 

@@ -16,6 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "engine/scenario.h"
+#include "io/case.h"
+
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
 #endif
@@ -222,4 +225,38 @@ TEST_CASE("e2e: check prints the derived quantities and bad input exits with 2",
   const std::string message((std::istreambuf_iterator<char>(err)), {});
   CHECK(message.find("integration.time_step") != std::string::npos);
   CHECK(message.find("stable limit") != std::string::npos);
+}
+
+TEST_CASE("silo: a body that leaves the domain below the open outlet is discharged, not lost",
+          "[e2e]") {
+  // A grain can leave the outlet sideways fast enough to cross the domain's side before it
+  // falls to the delete line (small_clump: 1.1 m/s, 50 mm out). Below the outlet it has left
+  // the silo through it; anywhere else, leaving the domain is a loss.
+  std::ifstream in(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "small_ball.json");
+  json c = json::parse(in);
+  c["generation"][0]["count"] = 120;
+  const gf::CaseDef def = gf::parse_case_text(c.dump(), "small_ball (120 disks)");
+  gf::SiloLayout layout;
+  gf::World world = gf::build_case_world(def, &layout);
+  gf::SiloScenario scenario(world, def, layout);
+  while (scenario.phase() != gf::Phase::discharge && scenario.phase() != gf::Phase::done)
+    scenario.advance(500);
+  REQUIRE(scenario.phase() == gf::Phase::discharge);
+  INFO("discharge began at t = " << scenario.results().discharge_start_time << " s, step "
+                                 << world.step_count);
+  const auto discharged = scenario.results().discharged_count;
+  const auto lost = scenario.results().lost_count;
+  const std::size_t bodies = world.bodies.size();
+  REQUIRE(bodies >= 2);
+  // Body 0 beside the domain, 10 mm below the outlet; body 1 above the domain's top.
+  world.bodies.x[0] = world.settings.domain_min.x() - 0.01;
+  world.bodies.y[0] = layout.outlet_y - 0.01;
+  world.bodies.x[1] = 0.0;
+  world.bodies.y[1] = world.settings.domain_max.y() + 0.01;
+  for (std::size_t k : {0, 1})
+    world.bodies.vx[k] = world.bodies.vy[k] = 0.0;
+  scenario.advance(2);  // the teleport shows in the pebbles, then the rebuild finds them out
+  CHECK(scenario.results().discharged_count >= discharged + 1);
+  CHECK(scenario.results().lost_count == lost + 1);
+  CHECK(world.bodies.size() <= bodies - 2);
 }
