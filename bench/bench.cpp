@@ -252,8 +252,8 @@ struct Result {
   double ns_per_pebble_step;
   std::array<double, 3> stage_fraction;    // broadphase, forces, integrate (of the timed total)
   std::array<double, 3> substep_fraction;  // multi-rate: the part of each in the sub-steps
-  // Multi-rate: fast pairs in the sub-steps (the selection's, mean per step) of all fast pairs,
-  // and the steps whose guard fell back to every fast pair.
+  // Multi-rate: fast pairs in the sub-steps on the last timed step, of all fast pairs, and the
+  // steps whose guard fell back to every fast pair.
   double active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::uint64_t reach_fallbacks = 0;
   double other_fraction;

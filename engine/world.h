@@ -135,7 +135,7 @@ struct RateClasses {
   std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
   std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
   // The guard of the selection: after every sub-step, each body of the fast set is checked
-  // against the reach the selection gave it (scratch.body_reach). A pebble further from its
+  // against the reach the selection gave it (fast_reach, partner_reach). A pebble further from its
   // start than that (dust squeezed out of a closing pore speeds up within a step) sets
   // reach_exceeded, and from the next sub-step on every fast pair takes part (all_fast_active):
   // until then no left-out pair could touch, so the step is the one without the selection.
