@@ -58,7 +58,8 @@ benchmarks (default: ball flow clump):
   machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2) and FMA peak
   rates     multi-rate against single-rate on the clump pack: the same window of time from the
             same bits (wall pressures, discharge; --window S, default 0.05; --open: outlet open;
-            --substeps LIST: dust sub-step counts to try at the case's grain step)
+            --substeps LIST: dust sub-step schemes to try at the case's grain step: N for
+            one level, NxM for N coarse sub-steps of M inner ones)
   CASE.json a silo case of your own, settled
 
 options:
@@ -66,7 +67,9 @@ options:
   --threads LIST     thread counts, e.g. 1,2 (default 1,2)
   --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored);
                      gather+select: gather with the multi-rate fast-pair selection
-                     (integration.select_fast_pairs)
+                     (integration.select_fast_pairs; one level of sub-steps);
+                     gather+flat: multi-rate with one level of sub-steps
+                     (integration.inner_substeps 1), against the case's nested ones
   --repeat K         runs per configuration; the median is reported (default 5)
   --json FILE        also write the results as JSON
   --packs DIR        where settled start states are cached (default bench/packs)
@@ -240,6 +243,7 @@ struct Config {
   int threads;
   ForceStrategy strategy;
   bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
+  bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
 };
 
 struct Result {
@@ -256,6 +260,7 @@ struct Result {
   // steps whose guard fell back to every fast pair.
   double active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::uint64_t reach_fallbacks = 0;
+  int substeps = 0, inner_substeps = 1;  // multi-rate: the sub-step counts timed
   double other_fraction;
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
   double bytes_per_body;
@@ -272,10 +277,15 @@ Result time_config(const std::string& name, const World& start, const Config& co
   std::uint64_t rebuilds = 0, fallbacks = 0;
   double active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
+  int substeps = 0, inner_substeps = 1;
   for (int r = 0; r < repeat; ++r) {
     World world = start;  // the same start bits every time
     world.settings.force_strategy = config.strategy;
+    if (world.rates.active && (config.one_level || config.select_fast_pairs))
+      configure_fast_levels(world, 1);  // the selection works on one level
     world.settings.select_fast_pairs = config.select_fast_pairs;
+    substeps = world.rates.substeps;
+    inner_substeps = world.rates.inner_substeps;
     world.accumulation_ready = false;  // the fast lists follow the setting
     world.rebuild_needed = true;
     step(world);  // the first rebuild with this strategy, not timed
@@ -303,8 +313,11 @@ Result time_config(const std::string& name, const World& start, const Config& co
   Result res;
   res.bench = name;
   res.threads = config.threads;
-  res.strategy =
-      std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select" : "");
+  res.substeps = substeps;
+  res.inner_substeps = inner_substeps;
+  res.strategy = std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select"
+                                                                : config.one_level       ? "+flat"
+                                                                                         : "");
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
@@ -355,7 +368,7 @@ int bench_main(const std::vector<std::string>& args) {
   int repeat = 5;
   double window = 0.05;  // s, bench rates
   bool open_outlet = false;
-  std::vector<int> substep_counts;
+  std::vector<SubstepScheme> substep_counts;  // bench rates
   std::string json_path;
   fs::path packs = fs::path(GRAINFLOW_SOURCE_DIR) / "bench" / "packs";
   try {
@@ -389,6 +402,8 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::gather});
           else if (n == "gather+select")
             strategies.push_back({0, ForceStrategy::gather, true});
+          else if (n == "gather+flat")
+            strategies.push_back({0, ForceStrategy::gather, false, true});
           else if (n == "colored")
             strategies.push_back({0, ForceStrategy::colored});
           else if (n == "atomic")
@@ -404,9 +419,26 @@ int bench_main(const std::vector<std::string>& args) {
         window = std::stod(value());
         if (!(window > 0.0)) throw std::invalid_argument("--window takes a positive time (s)");
       } else if (a == "--substeps") {
-        substep_counts = parse_int_list(value());
-        for (int n : substep_counts)
-          if (n < 1) throw std::invalid_argument("--substeps takes counts of at least 1");
+        // N (one level) or N x M (N coarse sub-steps of M inner ones), comma-separated.
+        const std::string list = value();
+        std::size_t pos = 0;
+        while (pos <= list.size()) {
+          const std::size_t comma = list.find(',', pos);
+          const std::string item = list.substr(pos, comma - pos);
+          const std::size_t x = item.find('x');
+          SubstepScheme scheme;
+          try {
+            scheme.substeps = std::stoi(item.substr(0, x));
+            scheme.inner_substeps = x == std::string::npos ? 1 : std::stoi(item.substr(x + 1));
+          } catch (const std::exception&) {
+            throw std::invalid_argument("--substeps takes N or NxM items, got " + item);
+          }
+          if (scheme.substeps < 1 || scheme.inner_substeps < 1)
+            throw std::invalid_argument("--substeps takes counts of at least 1, got " + item);
+          substep_counts.push_back(scheme);
+          if (comma == std::string::npos) break;
+          pos = comma + 1;
+        }
       } else if (a == "--open") {
         open_outlet = true;
       } else if (!a.empty() && a[0] == '-') {
@@ -495,13 +527,14 @@ int bench_main(const std::vector<std::string>& args) {
                         name.c_str(), strategy_name(variant.strategy));
             break;
           }
-          if (!start.rates.active && variant.select_fast_pairs) {
-            std::printf("  %s: no fast class, so nothing to select; gather+select skipped\n",
+          if (!start.rates.active && (variant.select_fast_pairs || variant.one_level)) {
+            std::printf("  %s: no fast class; gather+select and gather+flat skipped\n",
                         name.c_str());
             break;
           }
           const Result r = time_config(
-              name, start, {t, variant.strategy, variant.select_fast_pairs}, n_steps, repeat);
+              name, start, {t, variant.strategy, variant.select_fast_pairs, variant.one_level},
+              n_steps, repeat);
           std::printf(
               "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
               "%6.2f %7.1f %8.0f\n",
@@ -512,10 +545,11 @@ int bench_main(const std::vector<std::string>& args) {
               r.steps_per_rebuild, r.bytes_per_body);
           if (start.rates.active)
             std::printf(
-                "  %s %d thr: the %d sub-steps take %.0f %% of the step (fast contacts "
-                "%.0f %%, moving the dust and its partners %.0f %%); %.0f of %.0f fast pairs "
-                "in them on the last step, %llu of %llu steps fell back to all\n",
-                r.bench.c_str(), r.threads, start.rates.substeps,
+                "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
+                "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
+                "contacts); %.0f of %.0f fast pairs in them on the last step, %llu of %llu "
+                "steps fell back to all\n",
+                r.bench.c_str(), r.threads, r.substeps, r.inner_substeps,
                 100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
                 100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,
                 static_cast<unsigned long long>(r.reach_fallbacks),

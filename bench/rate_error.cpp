@@ -7,7 +7,8 @@
 // paper_clump pack, outlet closed or just opened) and run the same window of simulated time:
 //   single-rate   every body at the dust's sub-step h (the reference)
 //   perturbed     the same, with one grain moved by 1 nm: the spread chaos alone gives the window
-//   multi-rate    the case's scheme (grains at N h, dust at h)
+//   multi-rate    the case's scheme (grains at the case's step; the dust on N sub-steps, or on
+//                 N coarse sub-steps of M inner ones for its stiffest contacts: "N x M")
 // and the mean normal pressure on every wall section over the window, the bodies discharged (with
 // the outlet open) and the wall-clock are compared.
 #include "bench/rate_error.h"
@@ -46,12 +47,16 @@ std::size_t find_wall(const World& w, const std::string& name) {
 // window needs no larger domain; they count as discharged.
 constexpr double kRemoveBelow = 0.1;  // m
 
-WindowResult run_window(World world, double window, bool single_rate, int substeps = 0) {
-  if (substeps > 0) world.rates.substeps = substeps;
+// single_rate: every body at step h; otherwise the scheme's sub-step counts.
+WindowResult run_window(World world, double window, bool single_rate, double h,
+                        SubstepScheme scheme = {}) {
   if (single_rate) {
-    world.settings.dt /= world.rates.substeps;
+    world.settings.dt = h;
     world.rates.active = false;
     world.rates.partner_means_valid = false;
+  } else {
+    world.rates.requested_substeps = scheme.substeps;
+    configure_fast_levels(world, scheme.inner_substeps);
   }
   world.rebuild_needed = true;
   world.accumulation_ready = false;
@@ -109,12 +114,19 @@ double relative(double value, double reference) {
 }  // namespace
 
 int rate_error_main(const World& settled, double window, bool open_outlet,
-                    std::vector<int> substep_counts) {
+                    std::vector<SubstepScheme> schemes) {
   if (!settled.rates.active) {
     std::fprintf(stderr, "grainflow bench rates: the start state is not multi-rate\n");
     return 2;
   }
-  if (substep_counts.empty()) substep_counts = {settled.rates.substeps};
+  if (schemes.empty()) {  // the case's, and one level if it nests
+    schemes.push_back({settled.rates.substeps, settled.rates.inner_substeps});
+    if (settled.rates.inner_substeps > 1) {
+      World one_level = settled;
+      configure_fast_levels(one_level, 1);
+      schemes.push_back({one_level.rates.substeps, 1});
+    }
+  }
   World start = settled;
   if (open_outlet) deactivate_wall(start, find_wall(start, "outlet_plate"));
   World perturbed = start;
@@ -128,29 +140,36 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
   }
   perturbed.bodies.x[middle] += 1e-9;
 
-  const double h = start.settings.dt / start.rates.substeps;
+  // The reference step: the case's finest sub-step.
+  const double h = start.settings.dt / (start.rates.substeps * start.rates.inner_substeps);
   std::printf("grainflow bench rates | %d threads | window %.3g s | outlet %s | %zu bodies\n",
               omp_get_max_threads(), window, open_outlet ? "open" : "closed", start.bodies.size());
   std::printf(
-      "  reference: single-rate at %.4g s (the case's dust sub-step, %.3g x the dust's "
-      "limit); multi-rate: grains at %.4g s, the dust at that / N\n",
+      "  reference: single-rate at %.4g s (the case's finest dust sub-step, %.3g x the dust's "
+      "limit); multi-rate: grains at %.4g s, the dust at that / N (N x M: / N for dust on "
+      "grains, / (N M) for dust against dust and walls)\n",
       h, h / start.rates.fast_critical_dt, start.settings.dt);
   std::fflush(stdout);
-  const WindowResult reference = run_window(start, window, true);
+  const WindowResult reference = run_window(start, window, true, h);
   std::printf("  single-rate: %llu steps in %.1f s\n",
               static_cast<unsigned long long>(reference.steps), reference.seconds);
   std::fflush(stdout);
-  const WindowResult noise = run_window(perturbed, window, true);
+  const WindowResult noise = run_window(perturbed, window, true, h);
   std::printf("  single-rate, perturbed: %llu steps in %.1f s\n",
               static_cast<unsigned long long>(noise.steps), noise.seconds);
   std::fflush(stdout);
   std::vector<WindowResult> multi;
-  for (int n : substep_counts) {
-    multi.push_back(run_window(start, window, false, n));
+  auto label = [](const SubstepScheme& m) {
+    return m.inner_substeps > 1 ? fmt::format("{} x {}", m.substeps, m.inner_substeps)
+                                : fmt::format("{}", m.substeps);
+  };
+  for (const SubstepScheme& m : schemes) {
+    multi.push_back(run_window(start, window, false, h, m));
     std::printf(
-        "  multi-rate N = %d (dust at %.3g x its limit): %llu steps in %.1f s (%.1fx "
-        "faster; skin overruns %llu)\n",
-        n, start.settings.dt / n / start.rates.fast_critical_dt,
+        "  multi-rate N = %s (finest dust sub-step %.3g x its limit): %llu steps in %.1f s "
+        "(%.1fx faster; skin overruns %llu)\n",
+        label(m).c_str(),
+        start.settings.dt / (m.substeps * m.inner_substeps) / start.rates.fast_critical_dt,
         static_cast<unsigned long long>(multi.back().steps), multi.back().seconds,
         reference.seconds / multi.back().seconds,
         static_cast<unsigned long long>(multi.back().overruns));
@@ -159,8 +178,8 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
 
   std::printf("\nmean normal pressure over the window (Pa), and relative to single-rate (%%)\n");
   std::printf("%-14s %10s %9s", "wall", "single", "perturbed");
-  for (int n : substep_counts)
-    std::printf("   N = %-3d %7s", n, "");
+  for (const SubstepScheme& m : schemes)
+    std::printf("   N = %-6s %4s", label(m).c_str(), "");
   std::printf("\n");
   for (std::size_t k = 0; k < start.walls.size(); ++k) {
     if (reference.pressure[k] == 0.0) continue;
@@ -199,7 +218,7 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
                 reference.discharged_mass);
   report("perturbed single-rate", noise);
   for (std::size_t i = 0; i < multi.size(); ++i)
-    report(fmt::format("multi-rate N = {}", substep_counts[i]).c_str(), multi[i]);
+    report(fmt::format("multi-rate N = {}", label(schemes[i])).c_str(), multi[i]);
   return 0;
 }
 

@@ -8,10 +8,16 @@
 
 namespace gf {
 
+// A multi-rate scheme to try: `substeps` fast sub-steps per step, each of inner_substeps inner
+// ones for the stiffest fast contacts (1: one level).
+struct SubstepScheme {
+  int substeps = 0, inner_substeps = 1;
+};
+
 // Runs `window` seconds from `settled` (a multi-rate world) three ways and prints the comparison;
-// open_outlet removes the outlet plate first; substep_counts: the multi-rate sub-step counts to
-// try at the case's grain step (empty: the case's). Returns the process exit code.
+// open_outlet removes the outlet plate first; schemes: the multi-rate schemes to try at the
+// case's grain step (empty: the case's and, if it nests, one level). Returns the exit code.
 int rate_error_main(const World& settled, double window, bool open_outlet,
-                    std::vector<int> substep_counts);
+                    std::vector<SubstepScheme> schemes);
 
 }  // namespace gf

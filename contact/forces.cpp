@@ -217,30 +217,42 @@ void colored_forces(World& world) {
   }
 }
 
+// Where a contact stores its result for the gather.
+struct ResultColumns {
+  double *fx, *fy, *torque_a, *torque_b, *wall_torque;
+  explicit ResultColumns(PairList& pl)
+      : fx(pl.contact_force_x.data()),
+        fy(pl.contact_force_y.data()),
+        torque_a(pl.contact_torque_a.data()),
+        torque_b(pl.contact_torque_b.data()),
+        wall_torque(pl.wall_contact_torque.data()) {}
+  void store(const ContactForce& f, std::size_t k) const {
+    fx[k] = f.fx;
+    fy[k] = f.fy;
+    torque_a[k] = f.torque_a;
+    torque_b[k] = f.torque_b;
+  }
+};
+
 // Evaluates pebble pairs [pair_begin, pair_end) (or, given pair_index, pairs pair_index[i] for
 // i in that range) and wall pairs [wall_begin, wall_end); each stores its force for the gather.
 template <bool Viscous>
 void evaluate_contacts(const ForceView& view, PairList& pl, const Walls& walls,
                        std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
                        std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                       const std::uint32_t* pair_index = nullptr) {
-  double* cfx = pl.contact_force_x.data();
-  double* cfy = pl.contact_force_y.data();
-  double* cta = pl.contact_torque_a.data();
-  double* ctb = pl.contact_torque_b.data();
-  double* wt = pl.wall_contact_torque.data();
+                       const std::uint32_t* pair_index = nullptr,
+                       const std::uint32_t* wall_index = nullptr) {
+  const ResultColumns out(pl);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = pair_begin; i < pair_end; ++i) {
     const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
-    const ContactForce f = pebble_pair_force<Viscous>(view, pl, k);
-    cfx[k] = f.fx;
-    cfy[k] = f.fy;
-    cta[k] = f.torque_a;
-    ctb[k] = f.torque_b;
+    out.store(pebble_pair_force<Viscous>(view, pl, k), k);
   }
 #pragma omp for schedule(static)
-  for (std::ptrdiff_t k = wall_begin; k < wall_end; ++k)
-    wt[k] = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k)).torque_a;
+  for (std::ptrdiff_t i = wall_begin; i < wall_end; ++i) {
+    const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
+    out.wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
+  }
 }
 
 // The sum of one body's contacts, in the order of its list (entries as in PairList).
@@ -286,9 +298,10 @@ void evaluate_and_gather_in_team(const ForceView& view, PairList& pl, const Wall
                                  std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
                                  const std::uint32_t* bodies, std::ptrdiff_t count,
                                  const std::uint32_t* start, const std::uint32_t* entries,
-                                 const std::uint32_t* pair_index = nullptr) {
+                                 const std::uint32_t* pair_index = nullptr,
+                                 const std::uint32_t* wall_index = nullptr) {
   evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end,
-                             pair_index);
+                             pair_index, wall_index);
 #pragma omp for schedule(static)
   for (std::ptrdiff_t i = 0; i < count; ++i) {
     const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
@@ -335,6 +348,45 @@ void fast_gathered_forces(World& world) {
       pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
       rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
       rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
+}
+
+// Nested sub-steps (RateClasses::inner_substeps): one coarse sub-step's fast contacts, those
+// that involve no fine body, with dt / substeps for the shear increment, gathered onto the coarse
+// slots (the fine partners they touch, the coarse fast bodies and partners). Team-callable.
+template <bool Viscous>
+void coarse_gathered_forces(World& world) {
+  ForceView view = make_view(world);
+  const RateClasses& rc = world.rates;
+  view.dt = world.settings.dt / rc.substeps;
+  evaluate_and_gather_in_team<Viscous, true>(
+      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(rc.coarse_pairs.size()), 0,
+      static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()), rc.coarse_slot_body.data(),
+      static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size()), rc.coarse_start.data(),
+      rc.coarse_entries.data(), rc.coarse_pairs.data(), rc.coarse_wall_pairs.data());
+}
+
+// One inner sub-step's contacts (those that involve a fine body), on one thread: few (on the
+// settled paper_clump pack 1100 of 14900 fast pairs), and run while the other threads move the
+// coarse bodies. Stored, then summed per fine slot in the order of its list.
+template <bool Viscous>
+void fine_forces(World& world) {
+  ForceView view = make_view(world);
+  const RateClasses& rc = world.rates;
+  view.dt = world.settings.dt / (rc.substeps * rc.inner_substeps);
+  PairList& pl = world.pairs;
+  const ResultColumns out(pl);
+  for (const std::uint32_t k : rc.fine_pairs)
+    out.store(pebble_pair_force<Viscous>(view, pl, k), k);
+  for (const std::uint32_t k : rc.fine_wall_pairs)
+    out.wall_torque[k] = wall_pair_force<Viscous>(view, world.walls, pl, k).torque_a;
+  for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i) {
+    const BodySum sum =
+        sum_entries(pl, rc.fine_entries.data(), rc.fine_start[i], rc.fine_start[i + 1]);
+    const std::uint32_t body = rc.fine_slot_body[i];
+    view.fx[body] += sum.fx;
+    view.fy[body] += sum.fy;
+    view.torque[body] += sum.torque;
+  }
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
@@ -426,12 +478,14 @@ void per_thread_forces(World& world) {
 
 namespace {
 
-// Per-wall sums of wall pairs [begin, end) times weight, in the fixed order of the list
-// (deterministic, and cheap: few wall contacts).
-void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weight) {
+// Per-wall sums of wall pairs [begin, end) (or index[begin .. end)) times weight, in the fixed
+// order of the list (deterministic, and cheap: few wall contacts).
+void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weight,
+                   const std::uint32_t* index = nullptr) {
   const PairList& pl = world.pairs;
   Walls& walls = world.walls;
-  for (std::size_t k = begin; k < end; ++k) {
+  for (std::size_t i = begin; i < end; ++i) {
+    const std::size_t k = index ? index[i] : i;
     if (pl.wall_normal_force[k] == 0.0 && pl.wall_force_x[k] == 0.0 && pl.wall_force_y[k] == 0.0)
       continue;
     const std::uint16_t w = pl.wall_index[k];
@@ -443,22 +497,23 @@ void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weig
 }
 
 // Counting sort of contact sides by body over pebble pairs [p0, p1) (or pair_index[p0 .. p1))
-// and wall pairs [w0, w1): start[i] .. start[i + 1] lists the entries of body slot_of[body] == i
-// in increasing order of the pairs visited.
+// and wall pairs [w0, w1) (or wall_index[w0 .. w1)): start[i] .. start[i + 1] lists the entries of
+// body slot_of[body] == i in increasing order of the pairs visited.
 void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::size_t w0,
                       std::size_t w1, const std::vector<std::uint32_t>& slot_of, std::size_t slots,
                       std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& entries,
-                      std::vector<std::uint32_t>& cursor,
-                      const std::uint32_t* pair_index = nullptr) {
+                      std::vector<std::uint32_t>& cursor, const std::uint32_t* pair_index = nullptr,
+                      const std::uint32_t* wall_index = nullptr) {
   auto pair = [&](std::size_t i) { return pair_index ? pair_index[i] : i; };
+  auto wall = [&](std::size_t i) { return wall_index ? wall_index[i] : i; };
   start.assign(slots + 1, 0);
   for (std::size_t i = p0; i < p1; ++i) {
     const std::size_t k = pair(i);
     ++start[slot_of[pl.body_a[k]] + 1];
     ++start[slot_of[pl.body_b[k]] + 1];
   }
-  for (std::size_t k = w0; k < w1; ++k)
-    ++start[slot_of[pl.wall_body[k]] + 1];
+  for (std::size_t i = w0; i < w1; ++i)
+    ++start[slot_of[pl.wall_body[wall(i)]] + 1];
   for (std::size_t i = 1; i <= slots; ++i)
     start[i] += start[i - 1];
   entries.resize(start[slots]);
@@ -469,8 +524,10 @@ void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::s
     entries[cursor[slot_of[pl.body_a[k]]]++] = static_cast<std::uint32_t>(2 * k);
     entries[cursor[slot_of[pl.body_b[k]]]++] = static_cast<std::uint32_t>(2 * k + 1);
   }
-  for (std::size_t k = w0; k < w1; ++k)
+  for (std::size_t i = w0; i < w1; ++i) {
+    const std::size_t k = wall(i);
     entries[cursor[slot_of[pl.wall_body[k]]]++] = static_cast<std::uint32_t>(2 * pairs + k);
+  }
 }
 
 // The partners of the active fast pairs, the gather set they form with the fast bodies and its
@@ -519,6 +576,89 @@ void activate_every_fast_pair(World& world) {
 
 namespace {
 
+// Nested sub-steps, at a list build (every fast pair and candidate takes part): the levels. A
+// fast body is fine if one of its pairs or wall pairs is of a kind that needs the inner sub-step
+// (RateClasses::fine_pair_kind); a fast pair is fine if it involves a fine body, and its slow
+// side is then a fine partner; every other fast pair is coarse. A coarse pair never involves a
+// fine body, so the inner sub-steps and the coarse bodies' motion touch disjoint data.
+void build_nested_lists(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const PairList& pl = world.pairs;
+  const std::size_t kinds = rc.template_fast.size();
+  constexpr std::uint8_t kFine = 1, kFinePartner = 2;
+  std::vector<std::uint8_t>& level = rc.body_level;
+  level.assign(b.size(), 0);
+  auto fast = [&](std::uint32_t body) { return rc.template_fast[b.template_id[body]] != 0; };
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+    const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
+    if (!rc.fine_pair_kind[b.template_id[ba] * kinds + b.template_id[bb]]) continue;
+    if (fast(ba)) level[ba] = kFine;
+    if (fast(bb)) level[bb] = kFine;
+  }
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    if (rc.fine_wall_kind[b.template_id[pl.wall_body[k]]]) level[pl.wall_body[k]] = kFine;
+  rc.coarse_pairs.clear();
+  rc.fine_pairs.clear();
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+    const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
+    if (level[ba] != kFine && level[bb] != kFine) {
+      rc.coarse_pairs.push_back(static_cast<std::uint32_t>(k));
+      continue;
+    }
+    rc.fine_pairs.push_back(static_cast<std::uint32_t>(k));
+    if (!fast(ba)) level[ba] = kFinePartner;
+    if (!fast(bb)) level[bb] = kFinePartner;
+  }
+  rc.coarse_wall_pairs.clear();
+  rc.fine_wall_pairs.clear();
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    (level[pl.wall_body[k]] == kFine ? rc.fine_wall_pairs : rc.coarse_wall_pairs)
+        .push_back(static_cast<std::uint32_t>(k));
+  rc.fine_bodies.clear();
+  rc.coarse_fast_bodies.clear();
+  for (const std::uint32_t k : rc.fast_bodies)
+    (level[k] == kFine ? rc.fine_bodies : rc.coarse_fast_bodies).push_back(k);
+  // The slots: a fast body (kNotPartner) or partner i, merged in increasing body order.
+  auto merge_slots = [&](const std::vector<std::uint32_t>& fast_list, bool fine_partners,
+                         std::vector<std::uint32_t>& body, std::vector<std::uint32_t>& partner) {
+    std::size_t f = 0;
+    for (std::size_t i = 0; i <= rc.partner_bodies.size(); ++i) {
+      const bool end = i == rc.partner_bodies.size();
+      const std::uint32_t k = end ? 0 : rc.partner_bodies[i];
+      if (!end && (level[k] == kFinePartner) != fine_partners) continue;
+      for (; f < fast_list.size() && (end || fast_list[f] < k); ++f) {
+        body.push_back(fast_list[f]);
+        partner.push_back(RateClasses::kNotPartner);
+      }
+      if (end) break;
+      body.push_back(k);
+      partner.push_back(static_cast<std::uint32_t>(i));
+    }
+  };
+  rc.coarse_slot_body.clear();
+  rc.coarse_slot_partner.clear();
+  const std::vector<std::uint32_t> none;
+  merge_slots(none, true, rc.coarse_slot_body, rc.coarse_slot_partner);  // the fine partners
+  rc.coarse_kick_only = rc.coarse_slot_body.size();
+  merge_slots(rc.coarse_fast_bodies, false, rc.coarse_slot_body, rc.coarse_slot_partner);
+  rc.fine_slot_body.clear();
+  rc.fine_slot_partner.clear();
+  merge_slots(rc.fine_bodies, true, rc.fine_slot_body, rc.fine_slot_partner);
+  std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
+  slot_of.resize(b.size());
+  for (std::size_t i = 0; i < rc.coarse_slot_body.size(); ++i)
+    slot_of[rc.coarse_slot_body[i]] = static_cast<std::uint32_t>(i);
+  build_body_lists(pl, 0, rc.coarse_pairs.size(), 0, rc.coarse_wall_pairs.size(), slot_of,
+                   rc.coarse_slot_body.size(), rc.coarse_start, rc.coarse_entries,
+                   world.scratch.color_fill, rc.coarse_pairs.data(), rc.coarse_wall_pairs.data());
+  for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i)
+    slot_of[rc.fine_slot_body[i]] = static_cast<std::uint32_t>(i);
+  build_body_lists(pl, 0, rc.fine_pairs.size(), 0, rc.fine_wall_pairs.size(), slot_of,
+                   rc.fine_slot_body.size(), rc.fine_start, rc.fine_entries,
+                   world.scratch.color_fill, rc.fine_pairs.data(), rc.fine_wall_pairs.data());
+}
+
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
 // the fast set (the partner candidates); select_fast_contacts picks, every step, the pairs and
 // partners that take part in its sub-steps.
@@ -546,6 +686,13 @@ void prepare_rate_lists(World& world) {
   rc.partner_means_valid = false;
   // Every fast pair and every candidate takes part: the lists hold until the next build.
   if (!world.settings.select_fast_pairs) activate_every_fast_pair(world);
+  if (rc.inner_substeps > 1) {
+    if (world.settings.select_fast_pairs)
+      throw std::logic_error(
+          "the fast-pair selection works with one level of sub-steps (configure_fast_levels "
+          "refuses the two together; the setting was changed afterwards)");
+    build_nested_lists(world);
+  }
 }
 
 }  // namespace
@@ -674,6 +821,23 @@ void select_fast_contacts(World& world) {
     rc.partner_reach[i] = reach[k];
     rc.partner_lever[i] = world.templates[b.template_id[k]].max_offset * b.scale[k];
   }
+}
+
+void compute_coarse_contact_forces(World& world) {
+  if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
+  world.settings.viscous ? coarse_gathered_forces<true>(world)
+                         : coarse_gathered_forces<false>(world);
+  const RateClasses& rc = world.rates;
+#pragma omp single nowait
+  add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
+                rc.coarse_wall_pairs.data());
+}
+
+void compute_fine_contact_forces(World& world) {
+  world.settings.viscous ? fine_forces<true>(world) : fine_forces<false>(world);
+  const RateClasses& rc = world.rates;
+  add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
+                rc.fine_wall_pairs.data());
 }
 
 void compute_fast_contact_forces(World& world) {

@@ -38,4 +38,14 @@ void activate_every_fast_pair(World& world);
 // outside a parallel region.
 void compute_fast_contact_forces(World& world);
 
+// Nested sub-steps (RateClasses::inner_substeps > 1), once per coarse sub-step: the coarse fast
+// pairs with dt / substeps, added to the coarse slots' bodies, and 1/substeps of them to the
+// walls' sums. Team-callable, as compute_fast_contact_forces.
+void compute_coarse_contact_forces(World& world);
+
+// Nested sub-steps, once per inner sub-step, on one thread: the fine pairs and wall pairs with
+// dt / (substeps x inner_substeps), added to the fine bodies and partners and, with that weight,
+// to the walls' sums.
+void compute_fine_contact_forces(World& world);
+
 }  // namespace gf

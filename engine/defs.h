@@ -133,8 +133,13 @@ struct WorldDef {
   // takes every fast pair once a body leaves its reach (engine/world.h, RateClasses). Off by
   // default: on the clump pack it measured no faster (bench/RESULTS.md, section 3, session 6).
   bool select_fast_pairs = false;
-  // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)).
+  // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)), or,
+  // with nested sub-steps, of the coarse fast contacts' limit.
   int substeps = 0;
+  // Inner sub-steps per fast sub-step for the fast contacts that need them (RateClasses): 0 =
+  // automatic (nested when the fast contacts' limits differ by kFineRatio or more), 1 = one level
+  // (every fast contact at dt / substeps).
+  int inner_substeps = 0;
   // The sub-step's fraction of the fast class's limit. Lower than safety_factor by default: a
   // dust disk in a pore touches several grains and dust at once, and at 0.5 of the one-contact
   // limit the small_clump pack never came to rest (it did at 0.25; bench/RESULTS.md).

@@ -302,7 +302,7 @@ void kick_slow_partners(World& world) {
   const bool damp_gravity = world.settings.damp_gravity;
   // The sub-steps' speed maxima start here (the loop's barrier publishes the reset).
 #pragma omp single nowait
-  rc.fast_max_speed = rc.partner_max_speed = 0.0;
+  rc.fast_max_speed = rc.partner_max_speed = rc.fast_max_travel = 0.0;
   if (!rc.all_fast_active) {  // the guard's start poses (RateClasses)
     const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
 #pragma omp for schedule(static) nowait
@@ -375,6 +375,19 @@ inline void drift(Arrays& a, std::uint32_t k, double h) {
   if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * h);
 }
 
+// Partner i (body k) by h: the undamped kick of its accumulated fast force, share of which joins
+// the step's force to damp (damp_slow_partners); accumulators zeroed.
+inline void kick_partner(const BodyArrays& a, RateClasses& rc, std::size_t i, std::uint32_t k,
+                         double share, double h) {
+  rc.partner_fx[i] += share * a.fx[k];
+  rc.partner_fy[i] += share * a.fy[k];
+  rc.partner_torque[i] += share * a.torque[k];
+  a.vx[k] += a.fx[k] * a.inv_mass[k] * h;
+  a.vy[k] += a.fy[k] * a.inv_mass[k] * h;
+  a.omega[k] += a.torque[k] * a.inv_inertia[k] * h;
+  a.fx[k] = a.fy[k] = a.torque[k] = 0.0;
+}
+
 // Places the pebbles of one body at its pose.
 template <bool Clumps>
 inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) {
@@ -389,6 +402,22 @@ inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) 
     p.x[body] = b.x[body];
     p.y[body] = b.y[body];
   }
+}
+
+// At the step's end: a pebble of the fast set beyond its halo counts one skin overrun.
+void count_fast_set_overrun(World& world) {
+  const RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const Pebbles& p = world.pebbles;
+  bool overrun = false;
+  for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
+    for (const std::uint32_t body : *list)
+      for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+           ++q) {
+        const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+        overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
+      }
+  if (overrun) ++world.conditions.skin_overruns;
 }
 
 // The guard's fall-back, after `done` sub-steps: every fast pair takes part from the next
@@ -469,13 +498,7 @@ void advance_fast_set(World& world, int substep) {
   for (std::ptrdiff_t j = 0; j < partners; ++j) {
     const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
-    rc.partner_fx[i] += share * a.fx[k];
-    rc.partner_fy[i] += share * a.fy[k];
-    rc.partner_torque[i] += share * a.torque[k];
-    a.vx[k] += a.fx[k] * a.inv_mass[k] * h;
-    a.vy[k] += a.fy[k] * a.inv_mass[k] * h;
-    a.omega[k] += a.torque[k] * a.inv_inertia[k] * h;
-    a.fx[k] = a.fy[k] = a.torque[k] = 0.0;
+    kick_partner(a, rc, i, k, share, h);
     drift<Clumps>(a, k, h);
     partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
     place_body_pebbles<Clumps>(b, p, k);
@@ -500,20 +523,89 @@ void advance_fast_set(World& world, int substep) {
     return;  // the halo is checked at the step's end, where a pebble has usually come furthest
   }
 #pragma omp single
+  count_fast_set_overrun(world);
+}
+
+// Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
+// contacts (compute_coarse_contact_forces). The fine partners first take the kick of their
+// coarse contacts; then one thread runs the inner sub-steps (the fine contacts, the fine bodies'
+// damped kick and drift, the fine partners' undamped kick and drift by h / inner_substeps) while
+// the others kick and drift the coarse fast bodies and partners by h. The two sets share no body
+// and no pair (build_nested_lists); the coarse loop is shared out dynamically, so the thread of
+// the inner sub-steps joins it when done. Each body's arithmetic is the same whichever thread
+// does it, and the maxima are exact in any order: the bits do not depend on the threads.
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+void advance_nested_sub_step(World& world, int substep) {
+  RateClasses& rc = world.rates;
+  const BodyArrays a(world);
+  const Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  const int inner = rc.inner_substeps;
+  const double h = world.settings.dt / rc.substeps, h_inner = h / inner;
+  const double share = 1.0 / rc.substeps, inner_share = share / inner;
+  double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
+  const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t j = 0; j < kick_only; ++j) {
+    const auto slot = static_cast<std::size_t>(j);
+    kick_partner(a, rc, rc.coarse_slot_partner[slot], rc.coarse_slot_body[slot], share, h);
+  }
+  // One slot of either level by its own step dt_level and force share.
+  auto advance_slot = [&](std::uint32_t k, std::uint32_t partner, double dt_level,
+                          double level_share) {
+    if (partner == RateClasses::kNotPartner) {
+      const double speed2 = advance_body<Mode, DampGravity, Clumps>(a, k, dt_level);
+      fast_speed2 = std::max(fast_speed2, speed2);
+      travel = std::max(travel, std::sqrt(speed2) * dt_level);
+    } else {
+      kick_partner(a, rc, partner, k, level_share, dt_level);
+      drift<Clumps>(a, k, dt_level);
+      partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
+    }
+    place_body_pebbles<Clumps>(b, p, k);
+  };
+#pragma omp single nowait
+  for (int sub = 0; sub < inner; ++sub) {
+    compute_fine_contact_forces(world);
+    for (std::size_t slot = 0; slot < rc.fine_slot_body.size(); ++slot)
+      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
+  }
+  const auto slots = static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size());
+#pragma omp for schedule(dynamic, 128) nowait
+  for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
+    const auto slot = static_cast<std::size_t>(j);
+    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
+  }
+#pragma omp critical(gf_fast_speeds)
   {
-    bool overrun = false;
-    for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
-      for (const std::uint32_t body : *list)
-        for (std::uint32_t q = b.first_pebble[body];
-             q < b.first_pebble[body] + b.pebble_count[body]; ++q) {
-          const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-          overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
-        }
-    if (overrun) ++world.conditions.skin_overruns;
+    rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
+    rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
+    rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
+  }
+#pragma omp barrier
+  if (substep + 1 == rc.substeps) {
+#pragma omp single
+    count_fast_set_overrun(world);
   }
 }
 
 }  // namespace
+
+void integrate_nested_sub_step(World& world, int substep) {
+  using Kernel = void (*)(World&, int);
+  static constexpr Kernel kernels[2][2][2] = {
+      {{advance_nested_sub_step<DampingMode::per_component, false, false>,
+        advance_nested_sub_step<DampingMode::per_component, false, true>},
+       {advance_nested_sub_step<DampingMode::per_component, true, false>,
+        advance_nested_sub_step<DampingMode::per_component, true, true>}},
+      {{advance_nested_sub_step<DampingMode::vector, false, false>,
+        advance_nested_sub_step<DampingMode::vector, false, true>},
+       {advance_nested_sub_step<DampingMode::vector, true, false>,
+        advance_nested_sub_step<DampingMode::vector, true, true>}}};
+  const WorldSettings& s = world.settings;
+  const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
+  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep);
+}
 
 void integrate_fast_bodies(World& world, int substep) {
   using Kernel = void (*)(World&, int);

@@ -32,6 +32,12 @@ void damp_slow_partners(World& world);
 // force, undamped until damp_slow_partners), and places their pebbles for the next sub-step.
 void integrate_fast_bodies(World& world, int substep);
 
+// Nested sub-steps (RateClasses::inner_substeps > 1), coarse sub-step `substep`: the fine
+// partners' kick by their coarse contacts; the inner sub-steps of the fine level (their contacts
+// included: compute_fine_contact_forces) on one thread; the coarse fast bodies' and partners'
+// kick and drift by dt / substeps on the others; their pebbles placed.
+void integrate_nested_sub_step(World& world, int substep);
+
 // The damping law on one force component (or the force vector's projection), exposed for tests:
 // returns force * (1 - alpha sign(force * velocity)).
 inline double local_damping(double force, double velocity, double alpha) {

@@ -76,13 +76,15 @@ StepReport step(World& world, StepProfile* profile) {
         StageTimer timer(mine, Stage::integrate, true);
         kick_slow_partners(world);
       }
+      const bool nested = rc.inner_substeps > 1;
       for (int k = 0; k < rc.substeps; ++k) {
         {
           StageTimer timer(mine, Stage::forces, true);
-          compute_fast_contact_forces(world);
+          nested ? compute_coarse_contact_forces(world) : compute_fast_contact_forces(world);
         }
+        // Nested: the inner sub-steps' contacts are timed here, with the motion they overlap.
         StageTimer timer(mine, Stage::integrate, true);
-        integrate_fast_bodies(world, k);
+        nested ? integrate_nested_sub_step(world, k) : integrate_fast_bodies(world, k);
       }
       StageTimer timer(mine, Stage::integrate, true);
       damp_slow_partners(world);
@@ -94,9 +96,12 @@ StepReport step(World& world, StepProfile* profile) {
   }
   const RateClasses& rc = world.rates;
   report.travel_per_radius =
-      rc.active ? std::max(rc.slow_max_speed * world.settings.dt / rc.slow_min_radius,
-                           rc.fast_max_speed * world.settings.dt / rc.substeps / rc.fast_min_radius)
-                : report.max_speed * world.settings.dt / world.min_pebble_radius;
+      rc.active
+          ? std::max(rc.slow_max_speed * world.settings.dt / rc.slow_min_radius,
+                     (rc.inner_substeps > 1 ? rc.fast_max_travel
+                                            : rc.fast_max_speed * world.settings.dt / rc.substeps) /
+                         rc.fast_min_radius)
+          : report.max_speed * world.settings.dt / world.min_pebble_radius;
   world.time += world.settings.dt;
   ++world.step_count;
   if (profile) ++profile->steps;

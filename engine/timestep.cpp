@@ -20,7 +20,8 @@ double worst_inverse_mass(const Template& t, double scale) {
 
 namespace {
 
-// Calls visit(dt, limiting) for every template pair and template-wall pair that can meet.
+// Calls visit(dt, a, b, wall, what) for every template pair (a, b) and template-wall pair
+// (a, a, wall true) that can meet.
 template <class Visit>
 void visit_contact_limits(const MaterialTable& materials, const std::vector<Template>& templates,
                           std::span<const std::uint16_t> wall_materials,
@@ -38,13 +39,13 @@ void visit_contact_limits(const MaterialTable& materials, const std::vector<Temp
       const double wb = worst_inverse_mass(templates[b], scale_of(b));
       const PairParams& p =
           materials.pairs[materials.index(templates[a].material, templates[b].material)];
-      visit(limit(std::max(p.normal_stiffness, p.shear_stiffness), wa + wb), a, b,
+      visit(limit(std::max(p.normal_stiffness, p.shear_stiffness), wa + wb), a, b, false,
             fmt::format("{} - {} contact", templates[a].name, templates[b].name));
     }
     for (std::uint16_t wall_material : wall_materials) {
       const PairParams& p =
           materials.wall_pairs[materials.index(templates[a].material, wall_material)];
-      visit(limit(std::max(p.normal_stiffness, p.shear_stiffness), wa), a, a,
+      visit(limit(std::max(p.normal_stiffness, p.shear_stiffness), wa), a, a, true,
             fmt::format("{} - wall ({}) contact", templates[a].name,
                         materials.materials[wall_material].name));
     }
@@ -66,7 +67,7 @@ TimeStepEstimate estimate_critical_time_step(const MaterialTable& materials,
                                              std::span<const double> template_min_scale) {
   TimeStepEstimate estimate;
   visit_contact_limits(materials, templates, wall_materials, template_min_scale,
-                       [&](double dt, std::size_t, std::size_t, const std::string& what) {
+                       [&](double dt, std::size_t, std::size_t, bool, const std::string& what) {
                          consider(estimate, dt, what);
                        });
   return estimate;
@@ -79,21 +80,30 @@ RateEstimate estimate_rate_classes(const MaterialTable& materials,
   // A template's own limit: its contacts with its own kind and with the walls.
   std::vector<double> own(templates.size(), std::numeric_limits<double>::infinity());
   visit_contact_limits(materials, templates, wall_materials, template_min_scale,
-                       [&](double dt, std::size_t a, std::size_t b, const std::string&) {
+                       [&](double dt, std::size_t a, std::size_t b, bool, const std::string&) {
                          if (a == b) own[a] = std::min(own[a], dt);
                        });
   double largest = 0.0;
   for (double dt : own)
     if (std::isfinite(dt)) largest = std::max(largest, dt);
   RateEstimate estimate;
-  estimate.fast_template.assign(templates.size(), 0);
+  const std::size_t n = templates.size();
+  estimate.pair_limit.assign(n * n, std::numeric_limits<double>::infinity());
+  estimate.wall_limit.assign(n, std::numeric_limits<double>::infinity());
+  estimate.fast_template.assign(n, 0);
   for (std::size_t t = 0; t < templates.size(); ++t)
     estimate.fast_template[t] = own[t] * kFastRatio < largest ? 1 : 0;
-  visit_contact_limits(materials, templates, wall_materials, template_min_scale,
-                       [&](double dt, std::size_t a, std::size_t b, const std::string& what) {
-                         const bool fast = estimate.fast_template[a] || estimate.fast_template[b];
-                         consider(fast ? estimate.fast : estimate.slow, dt, what);
-                       });
+  visit_contact_limits(
+      materials, templates, wall_materials, template_min_scale,
+      [&](double dt, std::size_t a, std::size_t b, bool wall, const std::string& what) {
+        const bool fast = estimate.fast_template[a] || estimate.fast_template[b];
+        consider(fast ? estimate.fast : estimate.slow, dt, what);
+        if (wall) {
+          estimate.wall_limit[a] = std::min(estimate.wall_limit[a], dt);
+        } else {
+          estimate.pair_limit[a * n + b] = estimate.pair_limit[b * n + a] = dt;
+        }
+      });
   return estimate;
 }
 

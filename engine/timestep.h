@@ -42,6 +42,10 @@ inline constexpr double kFastRatio = 4.0;
 struct RateEstimate {
   std::vector<std::uint8_t> fast_template;
   TimeStepEstimate slow, fast;
+  // Every contact kind's own limit (s): pair_limit[a * templates + b] (symmetric) for templates a
+  // and b, wall_limit[t] for template t against the stiffest wall material. The fast class's
+  // nested sub-steps (engine/world.h, RateClasses) give each kind the level it needs.
+  std::vector<double> pair_limit, wall_limit;
   bool any_fast() const { return fast.critical < std::numeric_limits<double>::infinity(); }
 };
 RateEstimate estimate_rate_classes(const MaterialTable& materials,

@@ -118,6 +118,74 @@ int find_template(const World& world, const std::string& name) {
   return -1;
 }
 
+void configure_fast_levels(World& world, int inner_request) {
+  RateClasses& rc = world.rates;
+  const double dt = world.settings.dt, f = rc.fast_safety_factor;
+  const std::size_t n = rc.template_fast.size();
+  // The fast contact kinds within kFineRatio of the shortest limit need the inner sub-step; the
+  // shortest of the others sets the coarse level.
+  rc.fine_pair_kind.assign(n * n, 0);
+  rc.fine_wall_kind.assign(n, 0);
+  rc.coarse_critical_dt = std::numeric_limits<double>::infinity();
+  rc.coarse_limit.clear();
+  const double fine_bound = kFineRatio * rc.fast_critical_dt;
+  for (std::size_t a = 0; a < n; ++a) {
+    if (!rc.template_fast[a]) continue;
+    for (std::size_t b = 0; b < n; ++b) {
+      const double limit = rc.pair_kind_limit[a * n + b];
+      if (limit < fine_bound) {
+        rc.fine_pair_kind[a * n + b] = rc.fine_pair_kind[b * n + a] = 1;
+      } else if (limit < rc.coarse_critical_dt) {
+        rc.coarse_critical_dt = limit;
+        rc.coarse_limit = fmt::format("{} - {} contact", world.templates[a].name,
+                                      world.templates[b].name);  // the fast one first
+      }
+    }
+    const double wall = rc.wall_kind_limit[a];
+    if (wall < fine_bound) {
+      rc.fine_wall_kind[a] = 1;
+    } else if (wall < rc.coarse_critical_dt) {
+      rc.coarse_critical_dt = wall;
+      rc.coarse_limit = fmt::format("{} - wall contact", world.templates[a].name);
+    }
+  }
+  if (inner_request > 1 && !std::isfinite(rc.coarse_critical_dt))
+    throw DefinitionError("integration.inner_substeps",
+                          fmt::format("every fast contact kind needs the shortest sub-step (the "
+                                      "{}), so there is no coarse level to nest in; remove the key",
+                                      rc.fast_limit));
+  const bool nested = inner_request != 1 && std::isfinite(rc.coarse_critical_dt);
+  const double level_limit = nested ? rc.coarse_critical_dt : rc.fast_critical_dt;
+  const std::string& level_what = nested ? rc.coarse_limit : rc.fast_limit;
+  rc.substeps = rc.requested_substeps > 0 ? rc.requested_substeps
+                                          : static_cast<int>(std::ceil(dt / (f * level_limit)));
+  if (dt / rc.substeps > level_limit)
+    throw DefinitionError(
+        "integration.substeps",
+        fmt::format("{} sub-steps of {:.4g} s make {:.4g} s, above the stable limit {:.4g} s of "
+                    "the {}; use at least {}",
+                    rc.substeps, dt, dt / rc.substeps, level_limit, level_what,
+                    static_cast<int>(std::ceil(dt / level_limit))));
+  rc.inner_substeps = 1;
+  if (nested) {
+    const double h = dt / rc.substeps;
+    rc.inner_substeps = inner_request > 0
+                            ? inner_request
+                            : static_cast<int>(std::ceil(h / (f * rc.fast_critical_dt)));
+    if (h / rc.inner_substeps > rc.fast_critical_dt)
+      throw DefinitionError(
+          "integration.inner_substeps",
+          fmt::format("{} inner sub-steps of the {:.4g} s sub-step make {:.4g} s, above the "
+                      "stable limit {:.4g} s of the {}; use at least {}",
+                      rc.inner_substeps, h, h / rc.inner_substeps, rc.fast_critical_dt,
+                      rc.fast_limit, static_cast<int>(std::ceil(h / rc.fast_critical_dt))));
+  }
+  if (rc.inner_substeps > 1 && world.settings.select_fast_pairs)
+    throw DefinitionError("integration.select_fast_pairs",
+                          "the pair selection works with one level of sub-steps only: set "
+                          "integration.inner_substeps 1, or select_fast_pairs false");
+}
+
 World build_world(const WorldDef& def, std::span<const double> template_min_scale) {
   World world;
   world.materials = build_material_table(def);
@@ -274,18 +342,12 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
       double& class_min = rc.template_fast[t] ? rc.fast_min_radius : rc.slow_min_radius;
       class_min = std::min(class_min, r);
     }
-    rc.substeps =
-        def.substeps > 0
-            ? def.substeps
-            : static_cast<int>(std::ceil(s.dt / (def.fast_safety_factor * rates.fast.critical)));
-    if (s.dt / rc.substeps > rates.fast.critical)
-      throw DefinitionError(
-          "integration.substeps",
-          fmt::format("{} sub-steps of {:.4g} s make {:.4g} s, above the stable limit {:.4g} s of "
-                      "the {}; use at least {}",
-                      rc.substeps, s.dt, s.dt / rc.substeps, rates.fast.critical,
-                      rates.fast.limiting,
-                      static_cast<int>(std::ceil(s.dt / rates.fast.critical))));
+    rc.fast_safety_factor = def.fast_safety_factor;
+    rc.requested_substeps = def.substeps;
+    rc.pair_kind_limit = rates.pair_limit;
+    rc.wall_kind_limit = rates.wall_limit;
+    if (def.inner_substeps < 0) throw DefinitionError("integration.inner_substeps", "must be >= 0");
+    configure_fast_levels(world, def.inner_substeps);
   }
   return world;
 }

@@ -95,11 +95,30 @@ struct Walls {
 // class uses none of this (active = false).
 struct RateClasses {
   bool active = false;
-  int substeps = 1;                         // fast sub-steps per step
-  double slow_critical_dt = 0.0;            // s, limit of the contacts among slow bodies
-  double fast_critical_dt = 0.0;            // s, limit of the contacts that involve a fast body
-  std::string slow_limit, fast_limit;       // which contacts set them
-  std::vector<std::uint8_t> template_fast;  // per template: 1 if its bodies are fast
+  int substeps = 1;  // fast sub-steps per step (the coarse level)
+  // Nested sub-steps. The fast class's contacts are not all as stiff against its mass: a dust
+  // disk on a grain (paper_clump) has a limit 3.3 times a dust-dust or dust-wall contact's. With
+  // inner_substeps > 1, each of the `substeps` sub-steps (the coarse level, h = dt / substeps)
+  // is split into inner_substeps inner ones. The fast bodies with a contact of a kind that needs
+  // the inner step (fine_pair_kind, fine_wall_kind: within kFineRatio of the class's shortest
+  // limit), the contacts that involve them and the partners those touch move on the inner
+  // sub-steps; the other fast pairs (coarse pairs: dust on grains) are evaluated once per coarse
+  // sub-step, their bodies kick and drift by h, and the fine partners they touch receive their
+  // impulse as one kick, as the partners receive their slow force once per step. A scene whose
+  // fast contacts all need the shortest step keeps one level (inner_substeps 1).
+  int inner_substeps = 1;
+  double fast_safety_factor = 0.25;          // the sub-steps' fraction of their limits
+  int requested_substeps = 0;                // integration.substeps (0: derived)
+  double coarse_critical_dt = 0.0;           // s, the coarse fast contacts' limit (inf: none)
+  std::string coarse_limit;                  // which contact sets it
+  std::vector<double> pair_kind_limit;       // s, per template pair a * templates + b
+  std::vector<double> wall_kind_limit;       // s, per template against the walls
+  std::vector<std::uint8_t> fine_pair_kind;  // per template pair: 1 if it needs the inner step
+  std::vector<std::uint8_t> fine_wall_kind;  // per template
+  double slow_critical_dt = 0.0;             // s, limit of the contacts among slow bodies
+  double fast_critical_dt = 0.0;             // s, limit of the contacts that involve a fast body
+  std::string slow_limit, fast_limit;        // which contacts set them
+  std::vector<std::uint8_t> template_fast;   // per template: 1 if its bodies are fast
   // The fast bodies and their partners move on the sub-steps, so their contacts are evaluated
   // up to one step's travel ahead of the positions the skin check saw. fast_margin (m) is how
   // far a fast body may travel within the next step: twice dt times the larger of the fastest
@@ -161,7 +180,27 @@ struct RateClasses {
   std::vector<double> partner_x0, partner_y0, partner_angle0;
   std::vector<double> partner_mean_vx, partner_mean_vy, partner_mean_omega;
   bool partner_means_valid = false;
+  // Nested sub-steps (inner_substeps > 1), derived at each list build (prepare_force_accumulation;
+  // every fast pair and candidate takes part): the fast pairs and fast wall pairs of each level,
+  // in increasing order; the fast bodies on the inner level (fine_bodies), the others
+  // (coarse_fast_bodies).
+  std::vector<std::uint32_t> coarse_pairs, fine_pairs, coarse_wall_pairs, fine_wall_pairs;
+  std::vector<std::uint32_t> fine_bodies, coarse_fast_bodies;
+  // The gather sets, one slot per body, each slot's contacts at coarse_start / fine_start and its
+  // partner index (in partner_bodies) or kNotPartner for a fast body. Coarse slots
+  // [0, coarse_kick_only) are the fine partners (kicked by their coarse contacts, drifted on the
+  // inner sub-steps), then the coarse fast bodies and partners in increasing body order.
+  static constexpr std::uint32_t kNotPartner = 0xffffffffu;
+  std::vector<std::uint32_t> coarse_slot_body, coarse_slot_partner, coarse_start, coarse_entries;
+  std::size_t coarse_kick_only = 0;
+  std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
+  std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
+  double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
 };
+
+// A fast contact kind whose limit is within this factor of the fast class's shortest limit
+// takes the inner sub-steps (RateClasses::inner_substeps).
+inline constexpr double kFineRatio = 2.0;
 
 // integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).
 inline constexpr double kDefaultSkinPerRadius = 0.8;
@@ -225,6 +264,12 @@ struct World {
   double critical_dt = 0.0;       // s, the stable limit estimated when the world was built
   std::string critical_dt_limit;  // which contact sets it
 };
+
+// Derives the fast class's sub-step counts from its contact kinds' limits, the step and the
+// requests (integration.substeps, integration.inner_substeps: 0 derived, 1 one level); sets the
+// kinds that need the inner sub-step. Called by build_world; the benchmark calls it to compare
+// the two schemes on one start state. Throws DefinitionError for a request above a limit.
+void configure_fast_levels(World& world, int inner_request);
 
 // Builds materials, templates, walls and settings from a definition; no bodies yet. Throws
 // std::invalid_argument naming the offending entry on an inconsistent definition.

@@ -1022,7 +1022,7 @@ class CaseParser {
     const Obj in(v, "integration",
                  {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
                   "sort_interval", "adaptive_skin_steps", "force_strategy", "multi_rate",
-                  "substeps", "fast_safety_factor", "select_fast_pairs"});
+                  "substeps", "inner_substeps", "fast_safety_factor", "select_fast_pairs"});
     WorldDef& w = c_.world;
     w.gravity = in.opt_vec("gravity", Dim::acceleration).value_or(w.gravity);
     w.damping_mode =
@@ -1056,6 +1056,8 @@ class CaseParser {
            "must be in (0, 1] (got " + shown(*in.find("fast_safety_factor")) + ")");
     w.substeps = static_cast<int>(
         std::min<std::int64_t>(in.opt_int("substeps", 1).value_or(w.substeps), 100000));
+    w.inner_substeps = static_cast<int>(
+        std::min<std::int64_t>(in.opt_int("inner_substeps", 0).value_or(w.inner_substeps), 100000));
   }
 
   void domain(const Obj& root) {

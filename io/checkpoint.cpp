@@ -54,8 +54,10 @@ static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkp
 static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
 // RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
-// a statistic: neither is written.
-static_assert(sizeof(World) == 4032, "World changed: update io/checkpoint.cpp");
+// a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
+// fine_wall_kind) comes from the case, their lists (coarse_pairs .. body_level) from each list
+// build, fast_max_travel from each step: none is written.
+static_assert(sizeof(World) == 4576, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -344,7 +346,10 @@ void world_fields(A& ar, W& w) {
   ar(pl.contact_force_x, pl.contact_force_y, pl.contact_torque_a, pl.contact_torque_b,
      pl.wall_contact_torque, pl.body_start, pl.body_entries, pl.pair_color_begin,
      pl.wall_color_begin, pl.color_count, pl.fast_pair_begin, pl.fast_wall_begin);
-  ar.same("sub-steps", w.rates.substeps);
+  // The sub-step counts are derived from the case by the binary (configure_fast_levels) and
+  // are not state: a checkpoint of another count is read, and its count ignored.
+  int written_substeps = w.rates.substeps;
+  ar(written_substeps);
   if (ar.version >= 3) {
     ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
   } else {

@@ -30,7 +30,18 @@ using namespace gf;
 
 constexpr double kDustRadius = 0.25e-3;  // m
 
-WorldDef paper_materials_def(double local_damping, bool multi_rate) {
+// The fast class's schemes: nested sub-steps (the default: dust on grains on the coarse level,
+// dust against dust or walls on the inner one), one level of sub-steps, and one level with the
+// fast-pair selection.
+enum class Scheme { nested, one_level, selected };
+const char* scheme_name(Scheme s) {
+  return s == Scheme::nested      ? "nested sub-steps"
+         : s == Scheme::one_level ? "one level"
+                                  : "selected fast pairs";
+}
+
+WorldDef paper_materials_def(double local_damping, bool multi_rate,
+                             Scheme scheme = Scheme::nested) {
   WorldDef def;
   def.materials = {test::material("grain", 1000, 3.2e5, 1.6e5, 0.3, local_damping),
                    test::material("dust", 2000, 3.2e6, 1.6e6, 0.3, local_damping),
@@ -43,13 +54,16 @@ WorldDef paper_materials_def(double local_damping, bool multi_rate) {
       test::disk_template("dust", "dust", kDustRadius, "dust")};
   def.multi_rate = multi_rate;
   def.skin = 0.5e-3;
+  def.inner_substeps = scheme == Scheme::nested ? 0 : 1;
+  def.select_fast_pairs = scheme == Scheme::selected;
   return def;
 }
 
 // A box 40 mm x 60 mm with 40 grains on a staggered grid and 60 dust disks in the gaps, at rest.
 World grain_and_dust_box(bool multi_rate, double local_damping = 0.05,
-                         std::optional<double> time_step = {}, int substeps = 0) {
-  WorldDef def = paper_materials_def(local_damping, multi_rate);
+                         std::optional<double> time_step = {}, int substeps = 0,
+                         Scheme scheme = Scheme::nested) {
+  WorldDef def = paper_materials_def(local_damping, multi_rate, scheme);
   def.time_step = time_step;
   def.substeps = substeps;
   test::add_box(def, "wall", 0.0, 0.0, 0.04, 0.06);
@@ -94,9 +108,10 @@ double total_mass(const World& w) {
 TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step count from the limits",
           "[multirate]") {
   const test::ScopedThreads threads(1);
-  const World multi = grain_and_dust_box(true);
+  const World multi = grain_and_dust_box(true, 0.05, {}, 0, Scheme::one_level);
   const World single = grain_and_dust_box(false);
   REQUIRE(multi.rates.active);
+  CHECK(multi.rates.inner_substeps == 1);
   CHECK_FALSE(single.rates.active);
   CHECK(multi.rates.template_fast == std::vector<std::uint8_t>{0, 1});
   // By hand (physics notes, section 2): dust m = 2000 pi (0.25e-3)^2 = 3.927e-4 kg/m, w = 3/m
@@ -114,11 +129,28 @@ TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step cou
         static_cast<int>(std::ceil(multi.settings.dt / (0.25 * multi.rates.fast_critical_dt))));
   CHECK(multi.rates.substeps == 40);
   CHECK(multi.settings.dt / multi.rates.substeps <= 0.25 * multi.rates.fast_critical_dt);
+
+  // Nested (the default): the dust-grain contact is 3.3 times slower than the dust-dust one.
+  // By hand: the grain's worst inverse mass 1/m + rho^2/I = 1/0.0188681 + (3e-3)^2/6.25795e-8 =
+  // 196.8 per kg/m, the dust's 3/m = 7639.6; kn in series 3.2e6 x 3.2e5 / 3.52e6 = 2.909e5 N/m;
+  // dt = 2 / sqrt(2.909e5 x 7836.4) = 4.189e-5 s. Coarse sub-steps: ceil(1.26e-4 / (0.25 x
+  // 4.189e-5)) = 13 of 9.69e-6 s; inner: ceil(9.69e-6 / (0.25 x 1.2792e-5)) = 4 of 2.42e-6 s.
+  const World nested = grain_and_dust_box(true);
+  CHECK(nested.rates.coarse_critical_dt == Approx(4.189e-5).epsilon(5e-4));
+  CHECK(nested.rates.coarse_limit == "dust - grain contact");
+  CHECK(nested.rates.substeps == 13);
+  CHECK(nested.rates.inner_substeps == 4);
+  CHECK(nested.settings.dt / nested.rates.substeps <= 0.25 * nested.rates.coarse_critical_dt);
+  CHECK(nested.settings.dt / (nested.rates.substeps * nested.rates.inner_substeps) <=
+        0.25 * nested.rates.fast_critical_dt);
+  // The kinds on the inner level: dust-dust and dust-wall; dust-grain is coarse.
+  CHECK(nested.rates.fine_pair_kind == std::vector<std::uint8_t>{0, 0, 0, 1});
+  CHECK(nested.rates.fine_wall_kind == std::vector<std::uint8_t>{0, 1});
 }
 
 TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, naming it",
           "[multirate]") {
-  WorldDef def = paper_materials_def(0.05, true);
+  WorldDef def = paper_materials_def(0.05, true, Scheme::one_level);
   def.substeps = 8;  // 8 sub-steps of 0.5 x 2.52e-4 s: 1.58e-5 s, above the dust's 1.28e-5 s
   try {
     (void)build_world(def);
@@ -127,6 +159,32 @@ TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, 
     CHECK(e.path == "integration.substeps");
     CHECK_THAT(e.what(), Catch::Contains("dust - dust contact") && Catch::Contains("at least 10"));
   }
+  // Nested: 2 coarse sub-steps of 6.3e-5 s exceed the dust-grain limit 4.19e-5 s.
+  def.inner_substeps = 0;
+  def.substeps = 2;
+  try {
+    (void)build_world(def);
+    FAIL("expected a DefinitionError");
+  } catch (const DefinitionError& e) {
+    CHECK(e.path == "integration.substeps");
+    CHECK_THAT(e.what(), Catch::Contains("dust - grain contact") && Catch::Contains("at least 4"));
+  }
+  // 4 coarse sub-steps of 3.15e-5 s split in 2 make 1.58e-5 s, above the dust-dust limit.
+  def.substeps = 4;
+  def.inner_substeps = 2;
+  try {
+    (void)build_world(def);
+    FAIL("expected a DefinitionError");
+  } catch (const DefinitionError& e) {
+    CHECK(e.path == "integration.inner_substeps");
+    CHECK_THAT(e.what(), Catch::Contains("dust - dust contact") && Catch::Contains("at least 3"));
+  }
+  // The selection works on one level only.
+  def.substeps = 0;
+  def.inner_substeps = 0;
+  def.select_fast_pairs = true;
+  CHECK_THROWS_WITH(build_world(def), Catch::Contains("integration.inner_substeps 1"));
+  def.select_fast_pairs = false;
   def.substeps = 0;
   def.force_strategy = ForceStrategy::colored;
   CHECK_THROWS_WITH(build_world(def), Catch::Contains("gather"));
@@ -140,7 +198,9 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
   // bound of the velocity updates, 4 eps sum over kicks of m |v| (each kick rounds v to eps |v|
   // per component, twice); a contact impulse applied to one side only would be ~1e-6 N s/m.
   const test::ScopedThreads threads(1);
-  WorldDef def = paper_materials_def(0.0, true);
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level);
+  INFO(scheme_name(scheme));
+  WorldDef def = paper_materials_def(0.0, true, scheme);
   def.domain_min = {-0.05, -0.1};
   def.domain_max = {0.05, 0.05};
   World w = build_world(def);
@@ -160,7 +220,9 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
     step(w);
     for (std::size_t b = 0; b < w.bodies.size(); ++b)
       kicked_momentum += w.bodies.mass[b] * std::hypot(w.bodies.vx[b], w.bodies.vy[b]) *
-                         (w.rates.template_fast[w.bodies.template_id[b]] ? w.rates.substeps : 1);
+                         (w.rates.template_fast[w.bodies.template_id[b]]
+                              ? w.rates.substeps * w.rates.inner_substeps  // at most
+                              : 1);
     for (std::size_t c = w.pairs.fast_pair_begin; c < w.pairs.pair_count(); ++c)
       touching_dust_grain += w.pairs.normal_force[c] > 0.0 &&
                              (w.rates.template_fast[w.bodies.template_id[w.pairs.body_a[c]]] !=
@@ -183,16 +245,19 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // pair must be among those the sub-steps see: the slow pairs, and the fast pairs selected for
   // the step as able to touch within it (select_fast_contacts). Zero tolerance: one missing pair
   // is a contact the engine did not see.
+  // Nested sub-steps: checked before every coarse sub-step (the inner ones run inside
+  // integrate_nested_sub_step); their pairs are a subset of the fast pairs listed.
   const test::ScopedThreads threads(1);
-  const bool select = GENERATE(true, false);
-  WorldDef def = paper_materials_def(0.05, true);
-  def.select_fast_pairs = select;
+  const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
+  const bool nested = scheme == Scheme::nested;
+  WorldDef def = paper_materials_def(0.05, true, scheme);
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
   def.domain_min = {-0.04, -0.04};
   def.domain_max = {0.04, 0.04};
   World w = build_world(def);
   REQUIRE(w.rates.active);
-  INFO((select ? "selected fast pairs" : "every fast pair"));
+  CHECK((w.rates.inner_substeps > 1) == nested);
+  INFO(scheme_name(scheme));
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int i = 0; i < 25; ++i)
@@ -236,8 +301,13 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     kick_slow_partners(w);
     for (int sub = 0; sub < w.rates.substeps; ++sub) {
       check_pairs();
-      compute_fast_contact_forces(w);
-      integrate_fast_bodies(w, sub);
+      if (nested) {
+        compute_coarse_contact_forces(w);
+        integrate_nested_sub_step(w, sub);
+      } else {
+        compute_fast_contact_forces(w);
+        integrate_fast_bodies(w, sub);
+      }
     }
     damp_slow_partners(w);
     integrate(w);
@@ -247,7 +317,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds in " << steps
                 << " steps, skin overruns " << w.conditions.skin_overruns << ", "
                 << w.rates.reach_fallbacks << " steps fell back to every fast pair");
-  CHECK(touching > 10000);
+  CHECK(touching > (nested ? 4000u : 10000u));  // 13 checks a step nested, 40 on one level
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
   CHECK(w.conditions.skin_overruns == 0);
@@ -264,11 +334,13 @@ TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selectio
   // single-rate run; without the guard it stays put and the disk passes into it unseen.
   // Gravity and damping off: the single-rate run is the reference, with one global step
   // equal to the sub-step.
+  // Nested, the disk touches grains only: it is coarse, and the step is that of one level of 13
+  // sub-steps.
   const test::ScopedThreads threads(1);
-  const bool select = GENERATE(true, false);
-  auto run = [select](bool multi_rate, std::uint64_t steps, std::optional<double> step_time) {
-    WorldDef def = paper_materials_def(0.0, multi_rate);
-    def.select_fast_pairs = select;
+  const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
+  const bool select = scheme == Scheme::selected;
+  auto run = [scheme](bool multi_rate, std::uint64_t steps, std::optional<double> step_time) {
+    WorldDef def = paper_materials_def(0.0, multi_rate, scheme);
     def.gravity = {0.0, 0.0};
     def.time_step = step_time;
     def.domain_min = {-0.02, -0.02};
@@ -284,7 +356,7 @@ TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selectio
   const World multi = run(true, 1, {});
   REQUIRE(multi.rates.active);
   INFO("sub-steps " << multi.rates.substeps << ", fall-backs " << multi.rates.reach_fallbacks
-                    << (select ? ", selected fast pairs" : ", every fast pair"));
+                    << ", " << scheme_name(scheme));
   CHECK(multi.rates.reach_fallbacks == (select ? 1u : 0u));
   CHECK(multi.conditions.skin_overruns == 0);
   const World single = run(false, static_cast<std::uint64_t>(multi.rates.substeps),
@@ -372,7 +444,8 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   std::vector<double> errors;
   const std::vector<int> substep_counts = {40, 20, 10, 5, 2, 1};
   for (const int substeps : substep_counts) {
-    const Result r = run(from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps)));
+    const Result r = run(
+        from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps, Scheme::one_level)));
     REQUIRE(r.world.rates.substeps == substeps);
     errors.push_back(grain_error(r));
     INFO(substeps << " sub-steps: grain error " << errors.back() * 1e6 << " um, floor "
@@ -384,6 +457,22 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
       CHECK(r.dust_energy == Approx(reference.dust_energy).epsilon(0.3));
       CHECK(errors.back() < 5e-6);
     }
+  }
+  {
+    // Nested sub-steps at the default grain step 40 h: 13 coarse sub-steps of 3.08 h for the
+    // dust on grains, 4 inner ones of 0.77 h for the dust against dust and walls. The same
+    // tolerances as one level at 40 h.
+    const Result r = run(from_settled(grain_and_dust_box(true, 0.05, 40 * h)));
+    REQUIRE(r.world.rates.inner_substeps > 1);
+    const double error = grain_error(r);
+    INFO("nested " << r.world.rates.substeps << " x " << r.world.rates.inner_substeps
+                   << ": grain error " << error * 1e6 << " um, floor " << r.floor_force
+                   << " (reference " << reference.floor_force << "), dust KE " << r.dust_energy
+                   << " (reference " << reference.dust_energy << ")");
+    CHECK(r.world.conditions.skin_overruns == 0);
+    CHECK(r.floor_force == Approx(reference.floor_force).epsilon(0.01));
+    CHECK(r.dust_energy == Approx(reference.dust_energy).epsilon(0.3));
+    CHECK(error < 5e-6);
   }
   // First order in the grain step: the least-squares slope of log(error) against log(N). One
   // sub-step is the single-rate scheme itself; what is left there is rounding, amplified by the
@@ -414,9 +503,19 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
   // test_verification checks that); here only the multi-rate run against the single-rate one:
   // rebound speed / impact speed within 0.5 % of each other. Gravity off, so the speeds before
   // and after the contact are constant and read exactly.
+  //
+  // Nested sub-steps: on the wall the disk is on the inner level (a dust-wall contact), at 0.19 of
+  // that contact's limit, and must give the single-rate restitution within the same 0.5 %. On a
+  // grain it is on the coarse level: the dust-grain contact is resolved at the coarse sub-step,
+  // 0.23 of its own limit (as every grain contact is at 0.25 of its own), so its restitution is
+  // that of a single-rate run at that step (within 0.5 %), and differs from the single-rate run
+  // at the dust's step by that contact's time resolution: measured 0.9072 against 0.9142
+  // (-0.77 %; the one-level scheme 0.9127); 1 % is allowed for it.
   const test::ScopedThreads threads(1);
-  auto bounce = [](bool multi_rate, bool on_grain) {
-    WorldDef def = paper_materials_def(0.05, multi_rate);
+  auto bounce = [](bool multi_rate, bool on_grain, Scheme scheme = Scheme::nested,
+                   std::optional<double> time_step = {}) {
+    WorldDef def = paper_materials_def(0.05, multi_rate, scheme);
+    def.time_step = time_step;
     def.gravity = {0.0, 0.0};
     def.walls.push_back(test::wall("floor", "wall", -0.02, 0.0, 0.02, 0.0));
     def.domain_min = {-0.03, -0.01};
@@ -438,12 +537,25 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
       step(w);
     return w.bodies.vy[dust] / impact_speed;
   };
+  const World nested_world = build_world(paper_materials_def(0.05, true));
+  REQUIRE(nested_world.rates.inner_substeps > 1);
+  const double coarse_step = nested_world.settings.dt / nested_world.rates.substeps;
   for (const bool on_grain : {false, true}) {
-    const double e_single = bounce(false, on_grain), e_multi = bounce(true, on_grain);
+    const double e_single = bounce(false, on_grain);
+    const double e_one_level = bounce(true, on_grain, Scheme::one_level);
+    const double e_nested = bounce(true, on_grain, Scheme::nested);
+    const double e_single_coarse = bounce(false, on_grain, Scheme::nested, coarse_step);
     INFO((on_grain ? "on a grain" : "on the wall")
-         << ": e single " << e_single << " multi " << e_multi);
+         << ": e single " << e_single << ", one level " << e_one_level << ", nested " << e_nested
+         << ", single at the coarse sub-step " << e_single_coarse);
     CHECK(e_single > 0.5);
-    CHECK(e_multi == Approx(e_single).epsilon(0.005));
+    CHECK(e_one_level == Approx(e_single).epsilon(0.005));
+    if (on_grain) {
+      CHECK(e_nested == Approx(e_single_coarse).epsilon(0.005));
+      CHECK(e_nested == Approx(e_single).epsilon(0.01));
+    } else {
+      CHECK(e_nested == Approx(e_single).epsilon(0.005));
+    }
   }
 }
 
@@ -460,9 +572,12 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
   // g dt and halving (20 %) with the step (measured 0.49 and 0.48 g dt); the mean speed below
   // 1e-3 g dt (measured ~1e-4); the measured kinetic energy of the grain below 1e-4 of what the
   // end-of-step velocity gives.
+  // Nested, the two disks touch the floor: they and the grain are on the inner level.
   const test::ScopedThreads threads(1);
-  auto settle = [](double step_scale) {
-    WorldDef def = paper_materials_def(0.7, true);
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level);
+  INFO(scheme_name(scheme));
+  auto settle = [scheme](double step_scale) {
+    WorldDef def = paper_materials_def(0.7, true, scheme);
     def.walls.push_back(test::wall("floor", "wall", -0.02, 0.0, 0.02, 0.0));
     def.domain_min = {-0.03, -0.01};
     def.domain_max = {0.03, 0.03};
@@ -504,11 +619,10 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
 }
 
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
-  const bool select = GENERATE(false, true);
-  auto run = [select](int thread_count) {
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
+  auto run = [scheme](int thread_count) {
     const test::ScopedThreads threads(thread_count);
-    World w = grain_and_dust_box(true);
-    w.settings.select_fast_pairs = select;
+    World w = grain_and_dust_box(true, 0.05, {}, 0, scheme);
     run_for(w, 0.03);
     test::BitHash h;
     h.add_all(w.bodies.x);
@@ -520,6 +634,6 @@ TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determini
     h.add_all(w.walls.force_y);
     return h.value();
   };
-  INFO((select ? "selected fast pairs" : "every fast pair"));
+  INFO(scheme_name(scheme));
   CHECK(run(1) == run(2));
 }
