@@ -220,6 +220,14 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
 // the fast margin (RateClasses), as far as that keeps it narrow: otherwise every check would
 // find it stale. A pebble whose reach (radius + halo) exceeds half a cell is "wide": the half
 // stencil cannot find its pairs, so it searches every cell its reach can touch.
+// A moving sub-stepped pebble (the paper's dust) gets a halo of this many times the others' travel
+// time: a single fast dust disk otherwise sets the rebuild interval of the whole list. On the
+// settled paper_clump pack one disk skating over the free surface at 1.06 m/s made every list
+// rebuild come after 8 steps; with 4x, 33 steps (broadphase 24 % -> 8 % of the step), and 0.5 s
+// into the discharge 8 steps instead of 3.6, for 6 % more fast pairs (bench/RESULTS.md, section
+// 5, session 7). The dust are 9 % of the bodies, so their wider halos cost few pairs.
+constexpr double kFastHaloTravelFactor = 4.0;
+
 void assign_halos(World& world) {
   Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
@@ -246,7 +254,9 @@ void assign_halos(World& world) {
       const double speed = std::sqrt(b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner]) +
                            std::abs(b.omega[owner]) * std::sqrt(p.offset_x[q] * p.offset_x[q] +
                                                                 p.offset_y[q] * p.offset_y[q]);
-      halo = std::clamp(speed * travel_time, halo, std::max(halo, world.grid.cell_size));
+      const bool fast = rc.active && rc.template_fast[b.template_id[owner]] != 0;
+      halo = std::clamp(speed * (fast ? kFastHaloTravelFactor * travel_time : travel_time), halo,
+                        std::max(halo, world.grid.cell_size));
     }
     p.halo[q] = halo;
     if (p.radius[q] + halo > half_cell) {

@@ -578,7 +578,7 @@ namespace {
 
 // Nested sub-steps, at a list build (every fast pair and candidate takes part): the levels. A
 // fast body is fine if one of its pairs or wall pairs is of a kind that needs the inner sub-step
-// (RateClasses::fine_pair_kind); a fast pair is fine if it involves a fine body, and its slow
+// (RateClasses::fine_pair_kind), or if it moves fast (below); a fast pair is fine if it involves a fine body, and its slow
 // side is then a fine partner; every other fast pair is coarse. A coarse pair never involves a
 // fine body, so the inner sub-steps and the coarse bodies' motion touch disjoint data.
 void build_nested_lists(World& world) {
@@ -598,6 +598,15 @@ void build_nested_lists(World& world) {
   }
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     if (rc.fine_wall_kind[b.template_id[pl.wall_body[k]]]) level[pl.wall_body[k]] = kFine;
+  // A fast body moving more than an eighth of its class's smallest radius per coarse sub-step
+  // (3.5 m/s for the paper's dust) takes the inner level too: the step's travel check
+  // (a quarter radius per sub-step) holds while it less than doubles its speed before the next
+  // build. Dust squeezed out of closing pores in the small clump silo reached 7.5-8.7 m/s; on the
+  // coarse sub-step alone that was 37 steps over the check in one e2e run.
+  const double coarse_step = world.settings.dt / rc.substeps;
+  const double fast_speed = 0.125 * rc.fast_min_radius / coarse_step;  // m/s
+  for (const std::uint32_t k : rc.fast_bodies)
+    if (b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed) level[k] = kFine;
   rc.coarse_pairs.clear();
   rc.fine_pairs.clear();
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
