@@ -4,7 +4,8 @@
 Runs one case (default cases/small_clump.json: 1200 three-pebble grains + 120 dust disks) as
   - the single-rate reference: integration.multi_rate false, one global step h;
   - multi-rate with the same dust sub-step h and a grain step of N h for each N of --substeps
-    (integration.time_step = N h, integration.substeps = N);
+    (integration.time_step = N h, integration.substeps = N, integration.inner_substeps 1: one
+    level of sub-steps, every dust contact at h);
   - the default multi-rate configuration with other fill seeds, for the noise floor;
 and reports CPU seconds and the errors of bench/sweep.py (e_static, e_curve, e_T, d_por,
 d_coord; definitions in its docstring) against the reference, as a markdown table and a plot.
@@ -41,6 +42,7 @@ def write_case(base, path, multi, time_step, substeps, seed):
     integ["time_step"] = f"{time_step!r} s"
     if multi:
         integ["substeps"] = substeps
+        integ["inner_substeps"] = 1  # the sweep's N counts sub-steps of h on one level
     case["stages"]["fill"]["seed"] = seed
     case.setdefault("output", {})["snapshot_interval"] = 0
     with open(path, "w") as fh:
