@@ -389,6 +389,20 @@ void fine_forces(World& world) {
   }
 }
 
+// The same with the whole team (orphaned loops, ending at the gather's barrier): the sums per
+// slot and their order are those of fine_forces, so the bits are too.
+template <bool Viscous>
+void fine_gathered_forces(World& world) {
+  ForceView view = make_view(world);
+  const RateClasses& rc = world.rates;
+  view.dt = world.settings.dt / (rc.substeps * rc.inner_substeps);
+  evaluate_and_gather_in_team<Viscous, true>(
+      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(rc.fine_pairs.size()), 0,
+      static_cast<std::ptrdiff_t>(rc.fine_wall_pairs.size()), rc.fine_slot_body.data(),
+      static_cast<std::ptrdiff_t>(rc.fine_slot_body.size()), rc.fine_start.data(),
+      rc.fine_entries.data(), rc.fine_pairs.data(), rc.fine_wall_pairs.data());
+}
+
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
 template <bool Viscous>
 void atomic_forces(World& world) {
@@ -578,9 +592,10 @@ namespace {
 
 // Nested sub-steps, at a list build (every fast pair and candidate takes part): the levels. A
 // fast body is fine if one of its pairs or wall pairs is of a kind that needs the inner sub-step
-// (RateClasses::fine_pair_kind), or if it moves fast (below); a fast pair is fine if it involves a fine body, and its slow
-// side is then a fine partner; every other fast pair is coarse. A coarse pair never involves a
-// fine body, so the inner sub-steps and the coarse bodies' motion touch disjoint data.
+// (RateClasses::fine_pair_kind), or if it moves fast (below); a fast pair is fine if it involves a
+// fine body, and its slow side is then a fine partner; every other fast pair is coarse. A coarse
+// pair never involves a fine body, so the inner sub-steps and the coarse bodies' motion touch
+// disjoint data.
 void build_nested_lists(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -845,6 +860,14 @@ void compute_coarse_contact_forces(World& world) {
 void compute_fine_contact_forces(World& world) {
   world.settings.viscous ? fine_forces<true>(world) : fine_forces<false>(world);
   const RateClasses& rc = world.rates;
+  add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
+                rc.fine_wall_pairs.data());
+}
+
+void compute_fine_contact_forces_in_team(World& world) {
+  world.settings.viscous ? fine_gathered_forces<true>(world) : fine_gathered_forces<false>(world);
+  const RateClasses& rc = world.rates;
+#pragma omp single nowait
   add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
                 rc.fine_wall_pairs.data());
 }

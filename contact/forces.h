@@ -48,4 +48,8 @@ void compute_coarse_contact_forces(World& world);
 // to the walls' sums.
 void compute_fine_contact_forces(World& world);
 
+// The same, called by every thread of a team; ends at a barrier (the walls' sums excepted: one
+// thread adds them without one).
+void compute_fine_contact_forces_in_team(World& world);
+
 }  // namespace gf

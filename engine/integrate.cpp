@@ -564,17 +564,39 @@ void advance_nested_sub_step(World& world, int substep) {
     }
     place_body_pebbles<Clumps>(b, p, k);
   };
-#pragma omp single nowait
-  for (int sub = 0; sub < inner; ++sub) {
-    compute_fine_contact_forces(world);
-    for (std::size_t slot = 0; slot < rc.fine_slot_body.size(); ++slot)
-      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
-  }
+  // A large inner level (the settled paper_clump pack: 408 slots, 1065 pairs) runs with the whole
+  // team, before the coarse motion: 126 against 108-110 steps/s on that pack at 2 threads. A small
+  // one runs on one thread beside the coarse motion: in the e2e test's clump silo the team's
+  // barriers made the run 10.4 s against 6.0. Both give the same bits.
+  const bool team_inner = rc.fine_pairs.size() + rc.fine_slot_body.size() > rc.team_inner_minimum;
   const auto slots = static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size());
+  if (team_inner) {
+    const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
+    for (int sub = 0; sub < inner; ++sub) {
+      compute_fine_contact_forces_in_team(world);
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t j = 0; j < fine; ++j) {
+        const auto slot = static_cast<std::size_t>(j);
+        advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
+      }
+    }
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
+      const auto slot = static_cast<std::size_t>(j);
+      advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
+    }
+  } else {
+#pragma omp single nowait
+    for (int sub = 0; sub < inner; ++sub) {
+      compute_fine_contact_forces(world);
+      for (std::size_t slot = 0; slot < rc.fine_slot_body.size(); ++slot)
+        advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
+    }
 #pragma omp for schedule(dynamic, 128) nowait
-  for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
-    const auto slot = static_cast<std::size_t>(j);
-    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
+    for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
+      const auto slot = static_cast<std::size_t>(j);
+      advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
+    }
   }
 #pragma omp critical(gf_fast_speeds)
   {

@@ -196,6 +196,9 @@ struct RateClasses {
   std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
   std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
+  // Inner levels of more items (fine pairs + fine slots) than this run with the whole team; the
+  // smaller ones on one thread beside the coarse motion (engine/integrate.cpp). Tests set 0.
+  std::size_t team_inner_minimum = 1024;
 };
 
 // A fast contact kind whose limit is within this factor of the fast class's shortest limit

@@ -619,10 +619,13 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
 }
 
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
+  // Nested, the inner level runs on one thread beside the coarse motion (this box's is small) or,
+  // with team_inner_minimum 0, with the whole team first: the same bits either way.
   const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
-  auto run = [scheme](int thread_count) {
+  auto run = [scheme](int thread_count, bool team_inner = false) {
     const test::ScopedThreads threads(thread_count);
     World w = grain_and_dust_box(true, 0.05, {}, 0, scheme);
+    if (team_inner) w.rates.team_inner_minimum = 0;
     run_for(w, 0.03);
     test::BitHash h;
     h.add_all(w.bodies.x);
@@ -635,5 +638,10 @@ TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determini
     return h.value();
   };
   INFO(scheme_name(scheme));
-  CHECK(run(1) == run(2));
+  const std::uint64_t one_thread = run(1);
+  CHECK(one_thread == run(2));
+  if (scheme == Scheme::nested) {
+    CHECK(one_thread == run(1, true));
+    CHECK(one_thread == run(2, true));
+  }
 }
