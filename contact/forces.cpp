@@ -350,24 +350,30 @@ void fast_gathered_forces(World& world) {
       rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
-// Nested sub-steps (RateClasses::inner_substeps): one coarse sub-step's fast contacts, those
-// that involve no fine body, with dt / substeps for the shear increment, gathered onto the coarse
-// slots (the fine partners they touch, the coarse fast bodies and partners). Team-callable.
+// Nested sub-steps (RateClasses::inner_substeps): one level's contacts (pairs and wall_pairs, by
+// index) with dt for the shear increment, gathered onto its slots (slot_body, with their entries
+// at start / entries). Team-callable. The coarse level: the fast pairs that involve no fine body,
+// gathered onto the fine partners they touch and the coarse fast bodies and partners; the inner
+// level: those that involve a fine body, gathered onto the fine bodies and partners.
 template <bool Viscous>
-void coarse_gathered_forces(World& world) {
+void level_gathered_forces(World& world, double dt, const std::vector<std::uint32_t>& pairs,
+                           const std::vector<std::uint32_t>& wall_pairs,
+                           const std::vector<std::uint32_t>& slot_body,
+                           const std::vector<std::uint32_t>& start,
+                           const std::vector<std::uint32_t>& entries) {
   ForceView view = make_view(world);
-  const RateClasses& rc = world.rates;
-  view.dt = world.settings.dt / rc.substeps;
+  view.dt = dt;
   evaluate_and_gather_in_team<Viscous, true>(
-      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(rc.coarse_pairs.size()), 0,
-      static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()), rc.coarse_slot_body.data(),
-      static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size()), rc.coarse_start.data(),
-      rc.coarse_entries.data(), rc.coarse_pairs.data(), rc.coarse_wall_pairs.data());
+      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
+      static_cast<std::ptrdiff_t>(wall_pairs.size()), slot_body.data(),
+      static_cast<std::ptrdiff_t>(slot_body.size()), start.data(), entries.data(), pairs.data(),
+      wall_pairs.data());
 }
 
-// One inner sub-step's contacts (those that involve a fine body), on one thread: few (on the
-// settled paper_clump pack 1100 of 14900 fast pairs), and run while the other threads move the
-// coarse bodies. Stored, then summed per fine slot in the order of its list.
+// One inner sub-step's contacts (those that involve a fine body) on one thread, for an inner
+// level small enough to run beside the coarse motion (engine/integrate.cpp). Stored, then summed
+// per fine slot in the order of its list: the sums and their order are those of the team's
+// level_gathered_forces, so the bits are too.
 template <bool Viscous>
 void fine_forces(World& world) {
   ForceView view = make_view(world);
@@ -387,20 +393,6 @@ void fine_forces(World& world) {
     view.fy[body] += sum.fy;
     view.torque[body] += sum.torque;
   }
-}
-
-// The same with the whole team (orphaned loops, ending at the gather's barrier): the sums per
-// slot and their order are those of fine_forces, so the bits are too.
-template <bool Viscous>
-void fine_gathered_forces(World& world) {
-  ForceView view = make_view(world);
-  const RateClasses& rc = world.rates;
-  view.dt = world.settings.dt / (rc.substeps * rc.inner_substeps);
-  evaluate_and_gather_in_team<Viscous, true>(
-      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(rc.fine_pairs.size()), 0,
-      static_cast<std::ptrdiff_t>(rc.fine_wall_pairs.size()), rc.fine_slot_body.data(),
-      static_cast<std::ptrdiff_t>(rc.fine_slot_body.size()), rc.fine_start.data(),
-      rc.fine_entries.data(), rc.fine_pairs.data(), rc.fine_wall_pairs.data());
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
@@ -669,18 +661,21 @@ void build_nested_lists(World& world) {
   rc.fine_slot_body.clear();
   rc.fine_slot_partner.clear();
   merge_slots(rc.fine_bodies, true, rc.fine_slot_body, rc.fine_slot_partner);
+  // Each level's contact lists over its slots.
   std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
   slot_of.resize(b.size());
-  for (std::size_t i = 0; i < rc.coarse_slot_body.size(); ++i)
-    slot_of[rc.coarse_slot_body[i]] = static_cast<std::uint32_t>(i);
-  build_body_lists(pl, 0, rc.coarse_pairs.size(), 0, rc.coarse_wall_pairs.size(), slot_of,
-                   rc.coarse_slot_body.size(), rc.coarse_start, rc.coarse_entries,
-                   world.scratch.color_fill, rc.coarse_pairs.data(), rc.coarse_wall_pairs.data());
-  for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i)
-    slot_of[rc.fine_slot_body[i]] = static_cast<std::uint32_t>(i);
-  build_body_lists(pl, 0, rc.fine_pairs.size(), 0, rc.fine_wall_pairs.size(), slot_of,
-                   rc.fine_slot_body.size(), rc.fine_start, rc.fine_entries,
-                   world.scratch.color_fill, rc.fine_pairs.data(), rc.fine_wall_pairs.data());
+  auto list_level = [&](const std::vector<std::uint32_t>& slot_body,
+                        const std::vector<std::uint32_t>& pairs,
+                        const std::vector<std::uint32_t>& wall_pairs,
+                        std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& entries) {
+    for (std::size_t i = 0; i < slot_body.size(); ++i)
+      slot_of[slot_body[i]] = static_cast<std::uint32_t>(i);
+    build_body_lists(pl, 0, pairs.size(), 0, wall_pairs.size(), slot_of, slot_body.size(), start,
+                     entries, world.scratch.color_fill, pairs.data(), wall_pairs.data());
+  };
+  list_level(rc.coarse_slot_body, rc.coarse_pairs, rc.coarse_wall_pairs, rc.coarse_start,
+             rc.coarse_entries);
+  list_level(rc.fine_slot_body, rc.fine_pairs, rc.fine_wall_pairs, rc.fine_start, rc.fine_entries);
 }
 
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
@@ -849,9 +844,12 @@ void select_fast_contacts(World& world) {
 
 void compute_coarse_contact_forces(World& world) {
   if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
-  world.settings.viscous ? coarse_gathered_forces<true>(world)
-                         : coarse_gathered_forces<false>(world);
   const RateClasses& rc = world.rates;
+  const double h = world.settings.dt / rc.substeps;
+  (world.settings.viscous ? level_gathered_forces<true>
+                          : level_gathered_forces<false>)(world, h, rc.coarse_pairs,
+                                                          rc.coarse_wall_pairs, rc.coarse_slot_body,
+                                                          rc.coarse_start, rc.coarse_entries);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
                 rc.coarse_wall_pairs.data());
@@ -865,8 +863,12 @@ void compute_fine_contact_forces(World& world) {
 }
 
 void compute_fine_contact_forces_in_team(World& world) {
-  world.settings.viscous ? fine_gathered_forces<true>(world) : fine_gathered_forces<false>(world);
   const RateClasses& rc = world.rates;
+  const double h_inner = world.settings.dt / (rc.substeps * rc.inner_substeps);
+  (world.settings.viscous ? level_gathered_forces<true>
+                          : level_gathered_forces<false>)(world, h_inner, rc.fine_pairs,
+                                                          rc.fine_wall_pairs, rc.fine_slot_body,
+                                                          rc.fine_start, rc.fine_entries);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
                 rc.fine_wall_pairs.data());

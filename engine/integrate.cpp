@@ -528,12 +528,13 @@ void advance_fast_set(World& world, int substep) {
 
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
 // contacts (compute_coarse_contact_forces). The fine partners first take the kick of their
-// coarse contacts; then one thread runs the inner sub-steps (the fine contacts, the fine bodies'
-// damped kick and drift, the fine partners' undamped kick and drift by h / inner_substeps) while
-// the others kick and drift the coarse fast bodies and partners by h. The two sets share no body
-// and no pair (build_nested_lists); the coarse loop is shared out dynamically, so the thread of
-// the inner sub-steps joins it when done. Each body's arithmetic is the same whichever thread
-// does it, and the maxima are exact in any order: the bits do not depend on the threads.
+// coarse contacts; then the inner sub-steps (the fine contacts, the fine bodies' damped kick and
+// drift, the fine partners' undamped kick and drift by h / inner_substeps) and the coarse fast
+// bodies' and partners' kick and drift by h. The two sets share no body and no pair
+// (build_nested_lists): a small inner level runs on one thread while the others move the coarse
+// bodies (shared out dynamically, so that thread joins when done); a large one runs with the
+// whole team first (below). Each body's arithmetic is the same whichever thread does it, and the
+// maxima are exact in any order: the bits do not depend on the threads or on the path.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 void advance_nested_sub_step(World& world, int substep) {
   RateClasses& rc = world.rates;
@@ -611,38 +612,41 @@ void advance_nested_sub_step(World& world, int substep) {
   }
 }
 
-}  // namespace
+// The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).
+template <bool Nested, DampingMode Mode, bool DampGravity, bool Clumps>
+void sub_step(World& world, int substep) {
+  if constexpr (Nested) {
+    advance_nested_sub_step<Mode, DampGravity, Clumps>(world, substep);
+  } else {
+    advance_fast_set<Mode, DampGravity, Clumps>(world, substep);
+  }
+}
 
-void integrate_nested_sub_step(World& world, int substep) {
-  using Kernel = void (*)(World&, int);
-  static constexpr Kernel kernels[2][2][2] = {
-      {{advance_nested_sub_step<DampingMode::per_component, false, false>,
-        advance_nested_sub_step<DampingMode::per_component, false, true>},
-       {advance_nested_sub_step<DampingMode::per_component, true, false>,
-        advance_nested_sub_step<DampingMode::per_component, true, true>}},
-      {{advance_nested_sub_step<DampingMode::vector, false, false>,
-        advance_nested_sub_step<DampingMode::vector, false, true>},
-       {advance_nested_sub_step<DampingMode::vector, true, false>,
-        advance_nested_sub_step<DampingMode::vector, true, true>}}};
+template <bool Nested>
+void run_sub_step(World& world, int substep) {
+  using SubStepKernel = void (*)(World&, int);
+  static constexpr SubStepKernel kernels[2][2][2] = {
+      {{sub_step<Nested, DampingMode::per_component, false, false>,
+        sub_step<Nested, DampingMode::per_component, false, true>},
+       {sub_step<Nested, DampingMode::per_component, true, false>,
+        sub_step<Nested, DampingMode::per_component, true, true>}},
+      {{sub_step<Nested, DampingMode::vector, false, false>,
+        sub_step<Nested, DampingMode::vector, false, true>},
+       {sub_step<Nested, DampingMode::vector, true, false>,
+        sub_step<Nested, DampingMode::vector, true, true>}}};
   const WorldSettings& s = world.settings;
   const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
   kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep);
 }
 
+}  // namespace
+
+void integrate_nested_sub_step(World& world, int substep) {
+  run_sub_step<true>(world, substep);
+}
+
 void integrate_fast_bodies(World& world, int substep) {
-  using Kernel = void (*)(World&, int);
-  static constexpr Kernel kernels[2][2][2] = {
-      {{advance_fast_set<DampingMode::per_component, false, false>,
-        advance_fast_set<DampingMode::per_component, false, true>},
-       {advance_fast_set<DampingMode::per_component, true, false>,
-        advance_fast_set<DampingMode::per_component, true, true>}},
-      {{advance_fast_set<DampingMode::vector, false, false>,
-        advance_fast_set<DampingMode::vector, false, true>},
-       {advance_fast_set<DampingMode::vector, true, false>,
-        advance_fast_set<DampingMode::vector, true, true>}}};
-  const WorldSettings& s = world.settings;
-  const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
-  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep);
+  run_sub_step<false>(world, substep);
 }
 
 }  // namespace gf

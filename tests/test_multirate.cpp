@@ -150,35 +150,28 @@ TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step cou
 
 TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, naming it",
           "[multirate]") {
+  // Building def must fail with a DefinitionError at `path` whose text names `limit` and `least`.
+  auto check_refused = [](const WorldDef& def, const char* path, const char* limit,
+                          const char* least) {
+    try {
+      (void)build_world(def);
+      FAIL("expected a DefinitionError");
+    } catch (const DefinitionError& e) {
+      CHECK(e.path == path);
+      CHECK_THAT(e.what(), Catch::Contains(limit) && Catch::Contains(least));
+    }
+  };
   WorldDef def = paper_materials_def(0.05, true, Scheme::one_level);
   def.substeps = 8;  // 8 sub-steps of 0.5 x 2.52e-4 s: 1.58e-5 s, above the dust's 1.28e-5 s
-  try {
-    (void)build_world(def);
-    FAIL("expected a DefinitionError");
-  } catch (const DefinitionError& e) {
-    CHECK(e.path == "integration.substeps");
-    CHECK_THAT(e.what(), Catch::Contains("dust - dust contact") && Catch::Contains("at least 10"));
-  }
+  check_refused(def, "integration.substeps", "dust - dust contact", "at least 10");
   // Nested: 2 coarse sub-steps of 6.3e-5 s exceed the dust-grain limit 4.19e-5 s.
   def.inner_substeps = 0;
   def.substeps = 2;
-  try {
-    (void)build_world(def);
-    FAIL("expected a DefinitionError");
-  } catch (const DefinitionError& e) {
-    CHECK(e.path == "integration.substeps");
-    CHECK_THAT(e.what(), Catch::Contains("dust - grain contact") && Catch::Contains("at least 4"));
-  }
+  check_refused(def, "integration.substeps", "dust - grain contact", "at least 4");
   // 4 coarse sub-steps of 3.15e-5 s split in 2 make 1.58e-5 s, above the dust-dust limit.
   def.substeps = 4;
   def.inner_substeps = 2;
-  try {
-    (void)build_world(def);
-    FAIL("expected a DefinitionError");
-  } catch (const DefinitionError& e) {
-    CHECK(e.path == "integration.inner_substeps");
-    CHECK_THAT(e.what(), Catch::Contains("dust - dust contact") && Catch::Contains("at least 3"));
-  }
+  check_refused(def, "integration.inner_substeps", "dust - dust contact", "at least 3");
   // The selection works on one level only.
   def.substeps = 0;
   def.inner_substeps = 0;
