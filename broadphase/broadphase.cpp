@@ -170,9 +170,13 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
             test_narrow(g.cell_pebbles[s2]);
         }
       } else {
-        // Full stencil over every cell the pebble's reach can touch; a pair of two wide pebbles
-        // is taken by the lower index.
-        const double range = ar + world.scratch.partner_reach;
+        // Full stencil over every cell the pebble's reach can touch. A pair of two wide pebbles
+        // is taken by the one of larger reach (radius + halo; the lower index on a tie), so the
+        // range is this pebble's reach twice: one fast dust disk's reach (a halo of a whole cell)
+        // no longer widens every wide pebble's stencil. In the paper_clump fill most moving
+        // grains are wide (halo above 0.5 mm). A narrow partner's reach is below half a cell,
+        // which is below this pebble's.
+        const double range = 2.0 * ar;
         const int i0 = g.column_of(ax - range), i1 = g.column_of(ax + range);
         const int j0 = g.row_of(ay - range), j1 = g.row_of(ay + range);
         for (int j = j0; j <= j1; ++j)
@@ -180,7 +184,9 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
             const std::size_t ncell = static_cast<std::size_t>(j) * g.nx + i;
             for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2) {
               const std::uint32_t b = g.cell_pebbles[s2];
-              if (p.body[b] != abody && (wide[b] == 0 || a < b)) test(b);
+              if (p.body[b] == abody) continue;
+              const double br = p.radius[b] + p.halo[b];
+              if (wide[b] == 0 || br < ar || (br == ar && a < b)) test(b);
             }
           }
       }
@@ -238,16 +244,18 @@ void assign_halos(World& world) {
   const std::size_t n = p.size();
   p.halo.resize(n);
   s.wide.assign(n, 0);
-  double widest = 0.0;
   const RateClasses& rc = world.rates;
   const auto count = static_cast<std::ptrdiff_t>(n);
-#pragma omp parallel for schedule(static) reduction(max : widest) if (count > kParallelMinimum)
+#pragma omp parallel for schedule(static) if (count > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < count; ++i) {
     const auto q = static_cast<std::size_t>(i);
     double halo = half_skin;
     const std::uint32_t owner = p.body[q];
-    if (rc.active && rc.template_fast[b.template_id[owner]] != 0)
-      halo = std::max(half_skin, std::min(rc.fast_margin + half_skin, half_cell - p.radius[q]));
+    if (rc.active && rc.template_fast[b.template_id[owner]] != 0) {
+      // A body added since the last step has no margin yet: its first check sets one.
+      const double margin = owner < rc.body_margin.size() ? rc.body_margin[owner] : 0.0;
+      halo = std::max(half_skin, std::min(margin + half_skin, half_cell - p.radius[q]));
+    }
     if (travel_time > 0.0) {
       // Pebble speed bound: centroid speed + |omega| x lever (sqrt: hypot's care for overflow
       // costs several times more, and these are m/s and m).
@@ -259,13 +267,8 @@ void assign_halos(World& world) {
                         std::max(halo, world.grid.cell_size));
     }
     p.halo[q] = halo;
-    if (p.radius[q] + halo > half_cell) {
-      s.wide[q] = 1;
-      widest = std::max(widest, p.radius[q] + halo);
-    }
+    if (p.radius[q] + halo > half_cell) s.wide[q] = 1;
   }
-  // The furthest a partner of a wide pebble can reach: half a cell, or another wide pebble.
-  s.partner_reach = std::max(half_cell, widest);
 }
 
 // Contact history of the previous list as CSR over the lower pebble, touching contacts only.

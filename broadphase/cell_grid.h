@@ -62,7 +62,6 @@ struct BroadphaseScratch {
   std::vector<std::uint16_t> canonical_wall;
   std::vector<double> thread_forces;  // per_thread force strategy
   std::vector<std::uint8_t> wide;     // per pebble: its reach exceeds half a cell (assign_halos)
-  double partner_reach = 0.0;         // m: the largest reach a wide pebble's partner can have
 };
 
 }  // namespace gf

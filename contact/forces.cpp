@@ -703,6 +703,8 @@ void prepare_rate_lists(World& world) {
       (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
   rc.partner_means_valid = false;
+  rc.fast_vx0.resize(rc.fast_bodies.size());
+  rc.fast_vy0.resize(rc.fast_bodies.size());
   // Every fast pair and every candidate takes part: the lists hold until the next build.
   if (!world.settings.select_fast_pairs) activate_every_fast_pair(world);
   if (rc.inner_substeps > 1) {

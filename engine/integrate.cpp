@@ -176,6 +176,63 @@ Kernel select_kernel(const World& world) {
   return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
 }
 
+// RateClasses::body_margin, at the step's end: what can move each fast body within the next
+// step. Serial: a pass over the fast pairs (the settled paper_clump pack: 15000), a few tens of
+// microseconds against a step of several milliseconds.
+void update_travel_margins(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  const PairList& pl = world.pairs;
+  const Walls& walls = world.walls;
+  const double dt = world.settings.dt;
+  std::vector<double>& bound = rc.speed_bound;  // m/s
+  std::vector<double>& margin = rc.body_margin;
+  bound.assign(b.size(), 0.0);
+  margin.resize(b.size(), 0.0);
+  auto lever = [&](std::uint32_t k) {
+    return world.templates[b.template_id[k]].max_offset * b.scale[k];
+  };
+  auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
+  // Its own bound: pebble speed now, plus the velocity change of the last step as the next one's.
+  for (std::size_t i = 0; i < rc.fast_bodies.size(); ++i) {
+    const std::uint32_t k = rc.fast_bodies[i];
+    bound[k] = std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) + std::abs(b.omega[k]) * lever(k) +
+               std::hypot(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
+    margin[k] = bound[k];
+  }
+  // A slow partner hitting a disk at rest can give it twice its own speed (a grain is some 500
+  // times heavier than a paper dust disk).
+  for (const std::uint32_t k : rc.partner_candidates)
+    bound[k] =
+        2.0 * (std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) + std::abs(b.omega[k]) * lever(k));
+  // One pair away, over every listed fast pair (the pairs that can touch before the next build).
+  for (std::size_t c = pl.fast_pair_begin; c < pl.pair_count(); ++c) {
+    const std::uint32_t ka = pl.body_a[c], kb = pl.body_b[c];
+    margin[ka] = std::max(margin[ka], bound[kb]);
+    margin[kb] = std::max(margin[kb], bound[ka]);
+  }
+  for (std::size_t c = pl.fast_wall_begin; c < pl.wall_pair_count(); ++c) {
+    const std::uint32_t w = pl.wall_index[c], k = pl.wall_body[c];
+    if (walls.motion[w] == 0) continue;
+    const double arm =
+        std::max(std::hypot(walls.x0[w] - walls.pivot_x[w], walls.y0[w] - walls.pivot_y[w]),
+                 std::hypot(walls.x1[w] - walls.pivot_x[w], walls.y1[w] - walls.pivot_y[w]));
+    margin[k] = std::max(
+        margin[k], 2.0 * (std::hypot(walls.vx[w], walls.vy[w]) + std::abs(walls.omega[w]) * arm));
+  }
+  // Two pairs away, through fast neighbours: a disk hit within the step hits the next one.
+  for (const std::uint32_t k : rc.fast_bodies)
+    bound[k] = margin[k];
+  for (std::size_t c = pl.fast_pair_begin; c < pl.pair_count(); ++c) {
+    const std::uint32_t ka = pl.body_a[c], kb = pl.body_b[c];
+    if (!is_fast(ka) || !is_fast(kb)) continue;
+    margin[ka] = std::max(margin[ka], bound[kb]);
+    margin[kb] = std::max(margin[kb], bound[ka]);
+  }
+  for (const std::uint32_t k : rc.fast_bodies)
+    margin[k] *= 2.0 * dt;
+}
+
 // Only the fast bodies and their partners are seen between the checked positions; the other
 // slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
 // Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
@@ -197,7 +254,7 @@ double fast_halo_excess(const World& world) {
     }
   };
   for (const std::uint32_t body : rc.fast_bodies)
-    check(body, rc.fast_margin);
+    check(body, rc.body_margin[body]);
   for (const std::uint32_t body : rc.partner_candidates) {
     // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
     const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
@@ -252,6 +309,7 @@ double integrate(World& world) {
   if (rc.active) {
     rc.fast_margin =
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
+    update_travel_margins(world);
     rc.fast_halo_excess = fast_halo_excess(world);
     // A body that left its reach on the last sub-step may have drifted into a left-out pair,
     // as any contact is first seen after a drift; otherwise none may touch.
@@ -303,6 +361,13 @@ void kick_slow_partners(World& world) {
   // The sub-steps' speed maxima start here (the loop's barrier publishes the reset).
 #pragma omp single nowait
   rc.fast_max_speed = rc.partner_max_speed = rc.fast_max_travel = 0.0;
+  const auto fast_count = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t i = 0; i < fast_count; ++i) {  // for update_travel_margins
+    const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
+    rc.fast_vx0[static_cast<std::size_t>(i)] = b.vx[k];
+    rc.fast_vy0[static_cast<std::size_t>(i)] = b.vy[k];
+  }
   if (!rc.all_fast_active) {  // the guard's start poses (RateClasses)
     const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
 #pragma omp for schedule(static) nowait

@@ -432,6 +432,10 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
       pebble_source.push_back(b.first_pebble[old] + q);
     }
   }
+  if (std::vector<double>& margin = world.rates.body_margin; !margin.empty()) {
+    margin.resize(b.size(), 0.0);  // bodies added since the last step have none yet
+    gather_all(new_order, margin);
+  }
   gather_all(new_order, b.x, b.y, b.angle, b.cos_angle, b.sin_angle, b.vx, b.vy, b.omega, b.fx,
              b.fy, b.torque, b.inv_mass, b.inv_inertia, b.local_damping, b.mass, b.inertia);
   gather_all(new_order, b.pebble_count, b.template_id, b.scale, b.id);

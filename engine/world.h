@@ -128,6 +128,17 @@ struct RateClasses {
   // grain is 48 times heavier than a dust disk: a collision barely changes its speed). A body
   // that moves further than that within a step is counted as a skin overrun.
   double fast_margin = 0.0;
+  // Per body (m, read for the fast bodies): how far it may travel within the next step, set at
+  // each step's end by update_travel_margins (engine/integrate.cpp) from what can move it: twice
+  // dt times the largest of its own speed bound (speed, turn times lever, and the change of
+  // velocity over the last step), its fast neighbours' bounds (two pairs away: a disk at rest is
+  // hit within the step), twice its partners' speeds, and the walls' it may touch. Its halo at a
+  // build is this plus half the skin. One margin for the whole class (fast_margin, which the
+  // selection still uses) let one fast disk anywhere widen every disk's check: the paper_clump
+  // fill rebuilt every 4 steps, 1992 of 2000 times on that check.
+  std::vector<double> body_margin;
+  std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
+  std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch
   // m: the largest (distance moved since the last build + margin - halo) over the pebbles of
   // the fast bodies and partners, set by integration; the list is complete while it is < 0.
   double fast_halo_excess = 0.0;

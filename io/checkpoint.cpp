@@ -56,8 +56,9 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
 // a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
 // fine_wall_kind) comes from the case, their lists (coarse_pairs .. body_level) from each list
-// build, fast_max_travel from each step: none is written.
-static_assert(sizeof(World) == 4576, "World changed: update io/checkpoint.cpp");
+// build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
+// body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step.
+static_assert(sizeof(World) == 4576 + 4 * 24, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -350,7 +351,9 @@ void world_fields(A& ar, W& w) {
   // are not state: a checkpoint of another count is read, and its count ignored.
   int written_substeps = w.rates.substeps;
   ar(written_substeps);
-  if (ar.version >= 3) {
+  if (ar.version >= 4) {
+    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed, w.rates.body_margin);
+  } else if (ar.version == 3) {
     ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
   } else {
     ar(w.rates.fast_margin, w.rates.fast_max_speed);  // version 2's reach margin
@@ -364,6 +367,9 @@ void world_fields(A& ar, W& w) {
      w.max_halo_excess, w.max_wall_displacement, w.rebuild_count, w.max_pebble_radius,
      w.min_pebble_radius, w.has_clumps);
   if constexpr (!std::is_const_v<W>) {
+    // Version 3 had one margin for the whole fast class: every body gets it (wider than its own).
+    if (ar.version < 4 && w.rates.active)
+      w.rates.body_margin.assign(w.bodies.size(), w.rates.fast_margin);
     if (ar.version < 3) {
       // Version 2 stored the largest displacement since the build where the halo excess is
       // now, and checked every pebble against half the skin plus the reach margin.
@@ -409,6 +415,8 @@ void check_world(const World& w, const std::string& where) {
        {p.y.size(), p.radius.size(), p.offset_x.size(), p.offset_y.size(), p.body.size(),
         p.material.size(), p.slot.size(), p.x_at_build.size(), p.y_at_build.size(), p.halo.size()})
     if (n != np) fail("pebble columns of different lengths");
+  // Bodies added after the last step have no travel margin yet; none may have one beyond them.
+  if (w.rates.body_margin.size() > nb) fail("more travel margins than bodies");
   std::size_t next = 0;
   for (std::size_t k = 0; k < nb; ++k) {
     if (b.first_pebble[k] != next) fail("bodies' pebbles are not contiguous");
@@ -616,9 +624,9 @@ Checkpoint read_checkpoint(const std::string& path) {
       throw fail("written on a machine of the other byte order");
     throw fail("corrupt header (byte-order mark)");
   }
-  if (version != kCheckpointFormatVersion && version != kOldestReadableFormatVersion)
+  if (version < kOldestReadableFormatVersion || version > kCheckpointFormatVersion)
     throw fail(fmt::format(
-        "format version {}, but this grainflow reads versions {} and {}: it was written by "
+        "format version {}, but this grainflow reads versions {} to {}: it was written by "
         "another version of grainflow",
         version, kOldestReadableFormatVersion, kCheckpointFormatVersion));
   c.format_version = version;

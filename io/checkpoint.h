@@ -44,8 +44,9 @@
 
 namespace gf {
 
-inline constexpr std::uint32_t kCheckpointFormatVersion = 3;
+inline constexpr std::uint32_t kCheckpointFormatVersion = 4;
 // Version 2 lacks the per-pebble halos of the adaptive skin; it is read with uniform halos.
+// Version 3 lacks the per-body travel margins of the fast class; every body gets the class's.
 inline constexpr std::uint32_t kOldestReadableFormatVersion = 2;
 
 struct CheckpointError : std::runtime_error {
