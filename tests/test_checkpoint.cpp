@@ -485,14 +485,52 @@ TEST_CASE("checkpoint: a world state saved and loaded steps on bit for bit", "[c
   fs::remove_all(dir);
 }
 
+// At every chunk boundary of a whole run of the case, the run is checkpointed and restored into
+// a freshly built world and scenario; both advance one chunk and their complete serialized
+// states must be the same bytes. State the checkpoint missed would show up here, including the
+// states that only some boundaries have (bodies just removed, a phase just begun).
+struct BoundaryCounts {
+  std::size_t boundaries = 0, just_removed = 0, phases_seen = 0;
+};
+BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& case_path) {
+  const std::string text = read_file(case_path);
+  const CaseDef def = parse_case_text(text, case_path.string());
+  const CaseIdentity id{case_path.string(), fnv1a64(text)};
+  SiloLayout layout;
+  World world = build_case_world(def, &layout);
+  SiloScenario scenario(world, def, layout);
+  RunDriverState driver;
+  driver.snapshot_times = {0.0, 0.5};
+  driver.next_speed_picture = 2;
+  const std::string a = (dir / "a.bin").string(), b = (dir / "b.bin").string();
+  BoundaryCounts counts;
+  Phase last_phase = scenario.phase();
+  while (scenario.phase() != Phase::done) {
+    write_run_checkpoint(a, id, world, scenario, driver);
+    SiloLayout copy_layout;
+    World copy = build_case_world(def, &copy_layout);
+    SiloScenario copy_scenario(copy, def, copy_layout);
+    RunDriverState copy_driver;
+    restore_run_checkpoint(read_checkpoint(a), copy, copy_scenario, copy_driver);
+    ++counts.boundaries;
+    if (world.pairs_refresh_needed) ++counts.just_removed;
+    INFO("boundary " << counts.boundaries << ", step " << world.step_count << ", "
+                     << phase_name(scenario.phase()));
+    const Event e = scenario.advance(200);
+    REQUIRE(copy_scenario.advance(200) == e);
+    write_run_checkpoint(a, id, world, scenario, driver);
+    write_run_checkpoint(b, id, copy, copy_scenario, copy_driver);
+    const bool same_state = read_file(a) == read_file(b);
+    REQUIRE(same_state);
+    if (scenario.phase() != last_phase) ++counts.phases_seen;
+    last_phase = scenario.phase();
+  }
+  return counts;
+}
+
 TEST_CASE(
-    "checkpoint: restored at every chunk boundary of a run, the state steps on exactly as "
-    "the original's",
+    "checkpoint: restored at every chunk boundary, the state steps on exactly as the original's",
     "[checkpoint]") {
-  // In-process and exhaustive: at every boundary the run is checkpointed and restored into a
-  // freshly built world and scenario; both advance one chunk and their complete serialized
-  // states must be the same bytes. State the checkpoint missed would show up here, including
-  // the states that only some boundaries have (bodies just removed, a phase just begun).
   // Both bitwise force strategies: they keep different parts of the pair list up to date.
   const std::string strategy = GENERATE(as<std::string>{}, "gather", "colored");
   INFO("force strategy " << strategy);
@@ -504,40 +542,43 @@ TEST_CASE(
     c["integration"]["force_strategy"] = strategy;
     write_file(case_path, c.dump(2));
   }
-  const std::string text = read_file(case_path);
-  const CaseDef def = parse_case_text(text, case_path.string());
-  const CaseIdentity id{case_path.string(), fnv1a64(text)};
-  SiloLayout layout;
-  World world = build_case_world(def, &layout);
-  SiloScenario scenario(world, def, layout);
-  RunDriverState driver;
-  driver.snapshot_times = {0.0, 0.5};
-  driver.next_speed_picture = 2;
-  const std::string a = (dir / "a.bin").string(), b = (dir / "b.bin").string();
-  std::size_t boundaries = 0, just_removed = 0, phases_seen = 0;
-  Phase last_phase = scenario.phase();
-  while (scenario.phase() != Phase::done) {
-    write_run_checkpoint(a, id, world, scenario, driver);
-    SiloLayout copy_layout;
-    World copy = build_case_world(def, &copy_layout);
-    SiloScenario copy_scenario(copy, def, copy_layout);
-    RunDriverState copy_driver;
-    restore_run_checkpoint(read_checkpoint(a), copy, copy_scenario, copy_driver);
-    ++boundaries;
-    if (world.pairs_refresh_needed) ++just_removed;
-    INFO("boundary " << boundaries << ", step " << world.step_count << ", "
-                     << phase_name(scenario.phase()));
-    const Event e = scenario.advance(200);
-    REQUIRE(copy_scenario.advance(200) == e);
-    write_run_checkpoint(a, id, world, scenario, driver);
-    write_run_checkpoint(b, id, copy, copy_scenario, copy_driver);
-    const bool same_state = read_file(a) == read_file(b);
-    REQUIRE(same_state);
-    if (scenario.phase() != last_phase) ++phases_seen;
-    last_phase = scenario.phase();
+  const BoundaryCounts counts = check_every_chunk_boundary(dir, case_path);
+  CHECK(counts.phases_seen == 3);  // settle, discharge, done
+  CHECK(counts.boundaries > 30);   // many chunks of 200 steps (44-45 at the 0.5 x critical default)
+  CHECK(counts.just_removed > 0);  // boundaries right after bodies left through the outlet
+  fs::remove_all(dir);
+}
+
+TEST_CASE(
+    "checkpoint: a multi-rate clump-and-dust run restored at every chunk boundary steps on "
+    "exactly",
+    "[checkpoint][multirate]") {
+  // The fast class's state between steps (the bodies' travel margins, the class's speeds and
+  // halo excess) decides when the list is rebuilt: a margin the checkpoint missed would change
+  // a rebuild's step and show up in the bytes. small_clump reduced to a silo 60 mm wide.
+  const OneThread one_thread;
+  const fs::path dir = work_dir("every_chunk_multirate");
+  json c = json::parse(read_file(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "small_clump.json"));
+  c["generation"][0]["count"] = sanitized() ? 60 : 150;
+  c["generation"][1]["count"] = sanitized() ? 20 : 40;
+  c["silo"]["half_width"] = "30 mm";
+  c["silo"]["cylinder_height"] = "100 mm";
+  c["silo"]["extra_wall_height"] = "60 mm";
+  c["silo"]["outlet_width"] = "30 mm";
+  c["stages"]["fill"]["inlet_width"] = "30 mm";
+  c["stages"]["fill"]["inlet_height"] = "30 mm";
+  c["output"]["circles"] = json::parse(R"([{"centre": [0, 0.03], "radius": 0.015}])");
+  const fs::path case_path = dir / "case.json";
+  write_file(case_path, c.dump(2));
+  {
+    SiloLayout layout;
+    const World probe = build_case_world(parse_case_text(c.dump(2), case_path.string()), &layout);
+    REQUIRE(probe.rates.active);
+    REQUIRE(probe.rates.inner_substeps > 1);
   }
-  CHECK(phases_seen == 3);  // settle, discharge, done
-  CHECK(boundaries > 30);  // many chunks of 200 steps (44-45 at the 0.5 x critical default)
-  CHECK(just_removed > 0);  // boundaries right after bodies left through the outlet
+  const BoundaryCounts counts = check_every_chunk_boundary(dir, case_path);
+  CHECK(counts.phases_seen == 3);
+  CHECK(counts.boundaries > 20);
+  CHECK(counts.just_removed > 0);
   fs::remove_all(dir);
 }

@@ -228,6 +228,53 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
   CHECK(std::abs(total_momentum(w, 1) - py0 - mass * -9.81 * t) < tolerance);
 }
 
+TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach it, not the class",
+          "[multirate]") {
+  // RateClasses::body_margin after one step, in free space (no gravity, no contact touching),
+  // worked out by hand: twice dt times the largest of the disk's own speed (every speed here is
+  // constant, so the last step's velocity change is 0), its fast neighbours' bounds up to two
+  // listed pairs away and twice a listed partner grain's speed. Pairs are listed within half the
+  // skin per side (adaptive skin off), so the 0.2 mm gaps are listed and a 0.9 mm one is not.
+  // Before, every disk got the class's margin, set by the fastest one (5 m/s here): the
+  // paper_clump fill rebuilt every 4 steps on it. Tolerance: a few roundings of exact inputs.
+  const test::ScopedThreads threads(1);
+  WorldDef def = paper_materials_def(0.05, true);
+  def.gravity = {0.0, 0.0};
+  def.adaptive_skin_steps = 0;
+  def.domain_min = {-0.05, -0.05};
+  def.domain_max = {0.05, 0.05};
+  World w = build_world(def);
+  REQUIRE(w.rates.active);
+  const double gap = 0.2e-3, d = 2.0 * kDustRadius;  // m
+  // A grain moving along its long axis' normal at 0.5 m/s, a disk at rest 0.2 mm off its end.
+  const std::uint32_t grain = add_body(w, 0, 0.03, 0.0, 0.0, 0.0, 0.5);
+  const std::uint32_t beside_grain =
+      add_body(w, 1, 0.03 + 1.28e-3 + 1.72e-3 + gap + kDustRadius, 0.0, 0.0);
+  const std::uint32_t alone = add_body(w, 1, -0.03, 0.0, 0.0);
+  const std::uint32_t fast = add_body(w, 1, -0.03, 0.03, 0.0, 5.0, 0.0);
+  // A chain of three disks 0.2 mm apart; the last moves across the chain at 1 m/s.
+  const std::uint32_t chain_end = add_body(w, 1, 0.0, 0.03, 0.0);
+  const std::uint32_t chain_middle = add_body(w, 1, d + gap, 0.03, 0.0);
+  const std::uint32_t chain_mover = add_body(w, 1, 2.0 * (d + gap), 0.03, 0.0, 0.0, 1.0);
+  step(w);
+  const double dt = w.settings.dt;
+  const std::vector<double>& margin = w.rates.body_margin;
+  REQUIRE(margin.size() == w.bodies.size());
+  CHECK(w.bodies.vy[grain] == 0.5);  // nothing touched
+  CHECK(margin[alone] == 0.0);
+  CHECK(margin[fast] == Approx(2.0 * dt * 5.0).epsilon(1e-12));
+  CHECK(margin[beside_grain] == Approx(2.0 * dt * 2.0 * 0.5).epsilon(1e-12));
+  CHECK(margin[chain_mover] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
+  CHECK(margin[chain_middle] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
+  CHECK(margin[chain_end] == Approx(2.0 * dt * 1.0).epsilon(1e-12));  // two pairs away
+  // The class-wide margin the selection still uses: what every disk had before.
+  CHECK(w.rates.fast_margin == Approx(2.0 * dt * 5.0).epsilon(1e-12));
+  // The next build gives the resting disk only half the skin as halo.
+  w.rebuild_needed = true;
+  step(w);
+  CHECK(w.pebbles.halo[w.bodies.first_pebble[alone]] == 0.5 * def.skin);
+}
+
 TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step", "[multirate]") {
   // Dust moves on the sub-steps, up to a step's travel beyond the positions the skin check saw;
   // the fast margin covers that (engine/world.h, RateClasses). A dust disk at rest can be hit
