@@ -177,8 +177,8 @@ Kernel select_kernel(const World& world) {
 }
 
 // RateClasses::body_margin, at the step's end: what can move each fast body within the next
-// step. Serial: a pass over the fast pairs (the settled paper_clump pack: 15000), a few tens of
-// microseconds against a step of several milliseconds.
+// step. The passes over the fast pairs (15000 on the settled paper_clump pack) are serial: each
+// writes both sides of a pair.
 void update_travel_margins(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -193,18 +193,26 @@ void update_travel_margins(World& world) {
     return world.templates[b.template_id[k]].max_offset * b.scale[k];
   };
   auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
-  // Its own bound: pebble speed now, plus the velocity change of the last step as the next one's.
-  for (std::size_t i = 0; i < rc.fast_bodies.size(); ++i) {
-    const std::uint32_t k = rc.fast_bodies[i];
-    bound[k] = std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) + std::abs(b.omega[k]) * lever(k) +
-               std::hypot(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
-    margin[k] = bound[k];
+  // A fast body's own bound: pebble speed now, plus the velocity change of the last step as the
+  // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a grain is
+  // some 500 times heavier than a paper dust disk). One range for the team; each body its own.
+  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_candidates.size());
+#pragma omp parallel for schedule(static) if (count > kParallelMinimum)
+  for (std::ptrdiff_t j = 0; j < count; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    if (j < fast) {
+      const std::uint32_t k = rc.fast_bodies[i];
+      bound[k] = std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
+                 std::abs(b.omega[k]) * lever(k) +
+                 std::hypot(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
+      margin[k] = bound[k];
+    } else {
+      const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
+      bound[k] = 2.0 * (std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
+                        std::abs(b.omega[k]) * lever(k));
+    }
   }
-  // A slow partner hitting a disk at rest can give it twice its own speed (a grain is some 500
-  // times heavier than a paper dust disk).
-  for (const std::uint32_t k : rc.partner_candidates)
-    bound[k] =
-        2.0 * (std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) + std::abs(b.omega[k]) * lever(k));
   // One pair away, over every listed fast pair (the pairs that can touch before the next build).
   for (std::size_t c = pl.fast_pair_begin; c < pl.pair_count(); ++c) {
     const std::uint32_t ka = pl.body_a[c], kb = pl.body_b[c];
@@ -245,20 +253,34 @@ double fast_halo_excess(const World& world) {
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const double dt = world.settings.dt;
-  double excess = -std::numeric_limits<double>::infinity();
-  auto check = [&](std::uint32_t body, double margin) {
+  auto body_excess = [&](std::uint32_t body, double margin) {
+    double excess = -std::numeric_limits<double>::infinity();
     for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
          ++q) {
       const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
       excess = std::max(excess, std::sqrt(dx * dx + dy * dy) + margin - p.halo[q]);
     }
+    return excess;
   };
-  for (const std::uint32_t body : rc.fast_bodies)
-    check(body, rc.body_margin[body]);
-  for (const std::uint32_t body : rc.partner_candidates) {
-    // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
-    const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
-    check(body, 2.0 * dt * (std::hypot(b.vx[body], b.vy[body]) + std::abs(b.omega[body]) * lever));
+  // The fast bodies, then the partner candidates, as one range shared by the team (the maximum
+  // is exact in any order). Serial, it was 1.5 % of the discharging clump silo's samples while
+  // the other thread waited.
+  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_candidates.size());
+  double excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(max : excess) if (count > kParallelMinimum)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    if (i < fast) {
+      const std::uint32_t body = rc.fast_bodies[static_cast<std::size_t>(i)];
+      excess = std::max(excess, body_excess(body, rc.body_margin[body]));
+    } else {
+      // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
+      const std::uint32_t body = rc.partner_candidates[static_cast<std::size_t>(i - fast)];
+      const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
+      excess = std::max(excess, body_excess(body, 2.0 * dt *
+                                                      (std::hypot(b.vx[body], b.vy[body]) +
+                                                       std::abs(b.omega[body]) * lever)));
+    }
   }
   return excess;
 }
