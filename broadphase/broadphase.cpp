@@ -513,6 +513,7 @@ void rebuild_pair_list(World& world) {
     search_chunk(world, chunk_cell[c], chunk_cell[c + 1], s.thread_pairs[c],
                  s.thread_wall_pairs[c]);
 
+  mark_fast_movers(world);  // at the speeds of this build, kept until the next
   collect_history(world);
   // Concatenate the chunks in chunk order, each with the history looked up, in parallel: every
   // chunk writes its own slice.

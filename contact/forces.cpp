@@ -605,15 +605,9 @@ void build_nested_lists(World& world) {
   }
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     if (rc.fine_wall_kind[b.template_id[pl.wall_body[k]]]) level[pl.wall_body[k]] = kFine;
-  // A fast body moving more than an eighth of its class's smallest radius per coarse sub-step
-  // (3.5 m/s for the paper's dust) takes the inner level too: the step's travel check
-  // (a quarter radius per sub-step) holds while it less than doubles its speed before the next
-  // build. Dust squeezed out of closing pores in the small clump silo reached 7.5-8.7 m/s; on the
-  // coarse sub-step alone that was 37 steps over the check in one e2e run.
-  const double coarse_step = world.settings.dt / rc.substeps;
-  const double fast_speed = 0.125 * rc.fast_min_radius / coarse_step;  // m/s
+  // The fast movers of the last list build (mark_fast_movers) take the inner level too.
   for (const std::uint32_t k : rc.fast_bodies)
-    if (b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed) level[k] = kFine;
+    if (k < rc.fine_by_speed.size() && rc.fine_by_speed[k] != 0) level[k] = kFine;
   rc.coarse_pairs.clear();
   rc.fine_pairs.clear();
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {

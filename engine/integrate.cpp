@@ -194,8 +194,8 @@ void update_travel_margins(World& world) {
   };
   auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
   // A fast body's own bound: pebble speed now, plus the velocity change of the last step as the
-  // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a grain is
-  // some 500 times heavier than a paper dust disk). One range for the team; each body its own.
+  // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a paper
+  // grain is 48 times heavier than a dust disk). One range for the team; each body its own.
   const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
   const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_candidates.size());
 #pragma omp parallel for schedule(static) if (count > kParallelMinimum)
@@ -247,7 +247,8 @@ void update_travel_margins(World& world) {
 // N = 20: skin overruns 59 with one step's travel, 16 with two, at the same CPU time). The
 // fastest dust disk's margin applied to every pebble made the paper_clump fill rebuild on every
 // step (6.6 m/s: 0.83 mm against half a 1 mm skin); a dust disk's own speed alone missed
-// contacts (a disk at rest is hit within the step).
+// contacts (a disk at rest is hit within the step). Each fast body's margin is therefore its
+// own and its neighbours' (update_travel_margins).
 double fast_halo_excess(const World& world) {
   const RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;

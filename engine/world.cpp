@@ -436,6 +436,10 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
     margin.resize(b.size(), 0.0);  // bodies added since the last step have none yet
     gather_all(new_order, margin);
   }
+  if (std::vector<std::uint8_t>& marked = world.rates.fine_by_speed; !marked.empty()) {
+    marked.resize(b.size(), 0);  // nor a mark, until the build their insertion asks for
+    gather_all(new_order, marked);
+  }
   gather_all(new_order, b.x, b.y, b.angle, b.cos_angle, b.sin_angle, b.vx, b.vy, b.omega, b.fx,
              b.fy, b.torque, b.inv_mass, b.inv_inertia, b.local_damping, b.mass, b.inertia);
   gather_all(new_order, b.pebble_count, b.template_id, b.scale, b.id);
@@ -457,6 +461,24 @@ void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag) {
     if (!remove_flag[k]) kept.push_back(k);
   if (kept.size() == world.bodies.size()) return;
   reorder_bodies(world, kept);
+}
+
+void mark_fast_movers(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  rc.fine_by_speed.assign(b.size(), 0);
+  if (!rc.active || rc.inner_substeps <= 1) return;
+  // A fast body moving more than an eighth of its class's smallest radius per coarse sub-step
+  // (3.5 m/s for the paper's dust) takes the inner level: the step's travel check (a quarter
+  // radius per sub-step) holds while it less than doubles its speed before the next build. Dust
+  // squeezed out of closing pores in the small clump silo reached 7.5-8.7 m/s; on the coarse
+  // sub-step alone that was 37 steps over the check in one e2e run.
+  const double coarse_step = world.settings.dt / rc.substeps;
+  const double fast_speed = 0.125 * rc.fast_min_radius / coarse_step;  // m/s
+  for (std::size_t k = 0; k < b.size(); ++k)
+    if (rc.template_fast[b.template_id[k]] != 0 &&
+        b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed)
+      rc.fine_by_speed[k] = 1;
 }
 
 void sort_bodies_spatially(World& world) {

@@ -207,6 +207,11 @@ struct RateClasses {
   std::size_t coarse_kick_only = 0;
   std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
   std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
+  // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
+  // per coarse sub-step at the last list build (mark_fast_movers), so on the inner level until
+  // the next. State: a restore or a refresh after removals must not re-derive it from the
+  // speeds of that moment (the checkpoint writes it).
+  std::vector<std::uint8_t> fine_by_speed;
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
   // Inner levels of more items (fine pairs + fine slots) than this run with the whole team; the
   // smaller ones on one thread beside the coarse motion (engine/integrate.cpp). Tests set 0.
@@ -306,6 +311,10 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order);
 
 // Spatial order: bodies sorted by the cell of their centroid (row-major, cell = pair-list cell).
 void sort_bodies_spatially(World& world);
+
+// Nested sub-steps: at a list build, records the fast bodies that move fast enough to take the
+// inner level (RateClasses::fine_by_speed). Called by rebuild_pair_list.
+void mark_fast_movers(World& world);
 
 // Refreshes pebble world positions from their bodies.
 void update_pebble_positions(World& world);

@@ -58,7 +58,8 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // fine_wall_kind) comes from the case, their lists (coarse_pairs .. body_level) from each list
 // build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
 // body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step.
-static_assert(sizeof(World) == 4576 + 4 * 24, "World changed: update io/checkpoint.cpp");
+// fine_by_speed (the inner level's members by speed at the last build) is written.
+static_assert(sizeof(World) == 4688, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -352,7 +353,8 @@ void world_fields(A& ar, W& w) {
   int written_substeps = w.rates.substeps;
   ar(written_substeps);
   if (ar.version >= 4) {
-    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed, w.rates.body_margin);
+    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed, w.rates.body_margin,
+       w.rates.fine_by_speed);
   } else if (ar.version == 3) {
     ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
   } else {
@@ -368,8 +370,10 @@ void world_fields(A& ar, W& w) {
      w.min_pebble_radius, w.has_clumps);
   if constexpr (!std::is_const_v<W>) {
     // Version 3 had one margin for the whole fast class: every body gets it (wider than its own).
-    if (ar.version < 4 && w.rates.active)
+    if (ar.version < 4 && w.rates.active) {
       w.rates.body_margin.assign(w.bodies.size(), w.rates.fast_margin);
+      mark_fast_movers(w);  // as version 3's reader did at every restore: the speeds now
+    }
     if (ar.version < 3) {
       // Version 2 stored the largest displacement since the build where the halo excess is
       // now, and checked every pebble against half the skin plus the reach margin.
@@ -417,6 +421,7 @@ void check_world(const World& w, const std::string& where) {
     if (n != np) fail("pebble columns of different lengths");
   // Bodies added after the last step have no travel margin yet; none may have one beyond them.
   if (w.rates.body_margin.size() > nb) fail("more travel margins than bodies");
+  if (w.rates.fine_by_speed.size() > nb) fail("more fast-mover marks than bodies");
   std::size_t next = 0;
   for (std::size_t k = 0; k < nb; ++k) {
     if (b.first_pebble[k] != next) fail("bodies' pebbles are not contiguous");

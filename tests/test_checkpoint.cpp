@@ -492,7 +492,8 @@ TEST_CASE("checkpoint: a world state saved and loaded steps on bit for bit", "[c
 struct BoundaryCounts {
   std::size_t boundaries = 0, just_removed = 0, phases_seen = 0;
 };
-BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& case_path) {
+BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& case_path,
+                                          std::uint64_t chunk_steps = 200) {
   const std::string text = read_file(case_path);
   const CaseDef def = parse_case_text(text, case_path.string());
   const CaseIdentity id{case_path.string(), fnv1a64(text)};
@@ -516,8 +517,8 @@ BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& c
     if (world.pairs_refresh_needed) ++counts.just_removed;
     INFO("boundary " << counts.boundaries << ", step " << world.step_count << ", "
                      << phase_name(scenario.phase()));
-    const Event e = scenario.advance(200);
-    REQUIRE(copy_scenario.advance(200) == e);
+    const Event e = scenario.advance(chunk_steps);
+    REQUIRE(copy_scenario.advance(chunk_steps) == e);
     write_run_checkpoint(a, id, world, scenario, driver);
     write_run_checkpoint(b, id, copy, copy_scenario, copy_driver);
     const bool same_state = read_file(a) == read_file(b);
@@ -552,10 +553,13 @@ TEST_CASE(
 TEST_CASE(
     "checkpoint: a multi-rate clump-and-dust run restored at every chunk boundary steps on "
     "exactly",
-    "[checkpoint][multirate]") {
+    "[checkpoint]") {
   // The fast class's state between steps (the bodies' travel margins, the class's speeds and
   // halo excess) decides when the list is rebuilt: a margin the checkpoint missed would change
-  // a rebuild's step and show up in the bytes. small_clump reduced to a silo 60 mm wide.
+  // a rebuild's step and show up in the bytes, and so would the inner level's members chosen by
+  // speed at a list build (re-derived from the speeds at the restore before session 8). The
+  // small_clump case reduced to a silo 60 mm wide, in chunks of 50 steps: with 80 bodies (the
+  // sanitizer build's), 200-step chunks ended right after a removal at no boundary.
   const OneThread one_thread;
   const fs::path dir = work_dir("every_chunk_multirate");
   json c = json::parse(read_file(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "small_clump.json"));
@@ -576,9 +580,9 @@ TEST_CASE(
     REQUIRE(probe.rates.active);
     REQUIRE(probe.rates.inner_substeps > 1);
   }
-  const BoundaryCounts counts = check_every_chunk_boundary(dir, case_path);
+  const BoundaryCounts counts = check_every_chunk_boundary(dir, case_path, 50);
   CHECK(counts.phases_seen == 3);
-  CHECK(counts.boundaries > 20);
+  CHECK(counts.boundaries > 80);
   CHECK(counts.just_removed > 0);
   fs::remove_all(dir);
 }
