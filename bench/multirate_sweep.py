@@ -7,6 +7,9 @@ Runs one case (default cases/small_clump.json: 1200 three-pebble grains + 120 du
     (integration.time_step = N h, integration.substeps = N, integration.inner_substeps 1: one
     level of sub-steps, every dust contact at h);
   - the default multi-rate configuration with other fill seeds, for the noise floor;
+  - with --nested (the default), the case's own multi-rate scheme: its grain step and the
+    sub-step levels the engine derives (nested: dust on grains on a coarse level, dust against
+    dust and walls on the inner one), with the same seeds;
 and reports CPU seconds and the errors of bench/sweep.py (e_static, e_curve, e_T, d_por,
 d_coord; definitions in its docstring) against the reference, as a markdown table and a plot.
 h defaults to fast_safety_factor (0.25) x the dust's stable limit, read from `grainflow check`.
@@ -27,7 +30,7 @@ import sweep  # noqa: E402  (RunData, compare, child_cpu, machine_info)
 def fast_limit(exe, case_path):
     text = subprocess.run([exe, "check", case_path], capture_output=True, text=True,
                           check=True).stdout
-    m = re.search(r"its limit ([0-9.eE+-]+) s \(dust - dust contact\)", text)
+    m = re.search(r"limit ([0-9.eE+-]+) s \(dust - dust contact\)", text)
     if not m:
         raise SystemExit("multirate_sweep: `grainflow check` printed no fast-class limit: is the "
                          "case multi-rate?\n" + text)
@@ -35,12 +38,14 @@ def fast_limit(exe, case_path):
 
 
 def write_case(base, path, multi, time_step, substeps, seed):
+    """substeps None: the case's own step and sub-step levels (multi-rate on)."""
     case = copy.deepcopy(base)
     integ = case.setdefault("integration", {})
-    integ.pop("safety_factor", None)
     integ["multi_rate"] = multi
-    integ["time_step"] = f"{time_step!r} s"
-    if multi:
+    if substeps is not None:
+        integ.pop("safety_factor", None)
+        integ["time_step"] = f"{time_step!r} s"
+    if multi and substeps is not None:
         integ["substeps"] = substeps
         integ["inner_substeps"] = 1  # the sweep's N counts sub-steps of h on one level
     case["stages"]["fill"]["seed"] = seed
@@ -69,6 +74,8 @@ def main(argv=None):
     ap.add_argument("--default-substeps", type=int, default=20,
                     help="the configuration the seeds are run with")
     ap.add_argument("--seeds", default="2,3", help="extra fill seeds for the noise floor")
+    ap.add_argument("--nested", action=argparse.BooleanOptionalAction, default=True,
+                    help="also run the case's own scheme (nested sub-steps), with the seeds")
     ap.add_argument("--work", default="/tmp/multirate_sweep")
     ap.add_argument("--table", default=None)
     ap.add_argument("--plot", default=None)
@@ -89,22 +96,26 @@ def main(argv=None):
     jobs += [(f"multi-rate N = {n}", True, n, seed) for n in counts]
     jobs += [(f"multi-rate N = {args.default_substeps}, seed {s}", True, args.default_substeps, s)
              for s in seeds]
+    if args.nested:
+        jobs += [("case's scheme (nested)" + (f", seed {s}" if s != seed else ""), True, None, s)
+                 for s in [seed] + seeds]
     rows, ref = [], None
     for name, multi, n, s in jobs:
         tag = re.sub(r"[^a-z0-9]+", "_", name.lower()).strip("_")
         case_path = os.path.join(args.work, "cases", tag + ".json")
-        write_case(base, case_path, multi, n * h, n, s)
+        write_case(base, case_path, multi, n * h if n else None, n, s)
         data, cpu, wall, err = run(args.exe, case_path, os.path.join(args.work, tag))
         print(f"{name}: cpu {cpu:.1f} s, wall {wall:.1f} s {' '.join(err)}", flush=True)
         if ref is None:
             ref = data
-        rows.append(dict(name=name, n=n, dt=n * h, cpu=cpu, wall=wall, data=data, error=err,
-                         seed=s))
+        dt = n * h if n else (data.summary["time_step"] if data else float("nan"))
+        rows.append(dict(name=name, n=n, dt=dt, cpu=cpu, wall=wall, data=data, error=err, seed=s))
     lines = [f"# Multi-rate against single-rate: {os.path.basename(args.case)}", "",
              "Machine: nproc {nproc}, {cpu_model}, {date}; ".format(**sweep.machine_info()) +
              f"command: `{' '.join(sys.argv)}`.",
-             f"Dust sub-step h = {h:.4g} s (0.25 x the dust-dust limit) in every run; grain step "
-             "N h. CPU s of the child (one thread). Errors against the single-rate reference "
+             f"Dust sub-step h = {h:.4g} s (0.25 x the dust-dust limit) in the N rows; grain step "
+             "N h. The nested rows keep the case's grain step and the engine's derived sub-step "
+             "levels. CPU s of the child (one thread). Errors against the single-rate reference "
              "(bench/sweep.py's definitions); the seed rows are the default configuration with "
              "other fills: differences at their level are not resolved by this case.", "",
              "| run | grain step (s) | steps | CPU s | speed-up | e_static | e_curve | e_T | "
@@ -140,8 +151,8 @@ def main(argv=None):
             if r["data"] is None:
                 continue
             e = sweep.compare(r["data"], ref, metric_args)
-            ax.plot(r["cpu"], e["e_curve"], "o" if "seed" not in r["name"] else "x", color="C0"
-                    if "seed" not in r["name"] else "0.5")
+            colour = "C2" if "nested" in r["name"] else ("0.5" if "seed" in r["name"] else "C0")
+            ax.plot(r["cpu"], e["e_curve"], "o" if "seed" not in r["name"] else "x", color=colour)
             ax.annotate(r["name"].replace("multi-rate ", ""), (r["cpu"], e["e_curve"]),
                         fontsize=7)
         ax.axvline(rows[0]["cpu"], color="C3", ls="--", label="single-rate reference")
