@@ -512,9 +512,13 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       ++next_speed_picture;
     }
     if (event == Event::phase_changed) {
-      progress.message(fmt::format("  {} began at t = {:.3f} s ({} bodies, {:.0f} s wall-clock)",
-                                   phase_name(scenario.phase()), world.time, world.bodies.size(),
-                                   now));
+      // The checks so far, so that a log says in which stage warnings arose (session 8 found
+      // paper_clump's in the fill, not at the outlet where they had been put).
+      progress.message(fmt::format(
+          "  {} began at t = {:.3f} s ({} bodies, {:.0f} s wall-clock; so far {} kinematic "
+          "warnings, {} skin overruns)",
+          phase_name(scenario.phase()), world.time, world.bodies.size(), now, r.kinematic_warnings,
+          world.conditions.skin_overruns));
       if (scenario.phase() == Phase::discharge) {
         const StaticState& st = r.static_state;
         progress.message(fmt::format(
