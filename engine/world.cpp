@@ -466,8 +466,11 @@ void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag) {
 void mark_fast_movers(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
+  if (!rc.active || rc.inner_substeps <= 1) {  // one level: nothing to mark, nothing to carry
+    rc.fine_by_speed.clear();
+    return;
+  }
   rc.fine_by_speed.assign(b.size(), 0);
-  if (!rc.active || rc.inner_substeps <= 1) return;
   // A fast body moving more than an eighth of its class's smallest radius per coarse sub-step
   // (3.5 m/s for the paper's dust) takes the inner level: the step's travel check (a quarter
   // radius per sub-step) holds while it less than doubles its speed before the next build. Dust
