@@ -68,7 +68,9 @@ options:
   --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored);
                      gather+select: gather with the multi-rate fast-pair selection
                      (integration.select_fast_pairs; one level of sub-steps);
-                     gather+flat: multi-rate with one level of sub-steps
+                     gather+flat: multi-rate with one level of sub-steps;
+                     gather+general: a disk scene with the general pebble kernel
+                     instead of the disk kernel
                      (integration.inner_substeps 1), against the case's nested ones
   --repeat K         runs per configuration; the median is reported (default 5)
   --json FILE        also write the results as JSON
@@ -244,6 +246,7 @@ struct Config {
   ForceStrategy strategy;
   bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
   bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
+  bool general_kernel = false;     // disk scenes: WorldSettings::general_kernel
 };
 
 struct Result {
@@ -284,6 +287,7 @@ Result time_config(const std::string& name, const World& start, const Config& co
     if (world.rates.active && (config.one_level || config.select_fast_pairs))
       configure_fast_levels(world, 1);  // the selection works on one level
     world.settings.select_fast_pairs = config.select_fast_pairs;
+    world.settings.general_kernel = config.general_kernel;
     substeps = world.rates.substeps;
     inner_substeps = world.rates.inner_substeps;
     world.accumulation_ready = false;  // the fast lists follow the setting
@@ -317,7 +321,8 @@ Result time_config(const std::string& name, const World& start, const Config& co
   res.inner_substeps = inner_substeps;
   res.strategy = std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select"
                                                                 : config.one_level       ? "+flat"
-                                                                                         : "");
+                                                                : config.general_kernel ? "+general"
+                                                                                        : "");
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
@@ -404,6 +409,8 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::gather, true});
           else if (n == "gather+flat")
             strategies.push_back({0, ForceStrategy::gather, false, true});
+          else if (n == "gather+general")
+            strategies.push_back({0, ForceStrategy::gather, false, false, true});
           else if (n == "colored")
             strategies.push_back({0, ForceStrategy::colored});
           else if (n == "atomic")
@@ -532,9 +539,15 @@ int bench_main(const std::vector<std::string>& args) {
                         name.c_str());
             break;
           }
-          const Result r = time_config(
-              name, start, {t, variant.strategy, variant.select_fast_pairs, variant.one_level},
-              n_steps, repeat);
+          if (start.has_clumps && variant.general_kernel) {
+            std::printf("  %s: clumps take the general kernel always; gather+general skipped\n",
+                        name.c_str());
+            break;
+          }
+          const Result r = time_config(name, start,
+                                       {t, variant.strategy, variant.select_fast_pairs,
+                                        variant.one_level, variant.general_kernel},
+                                       n_steps, repeat);
           std::printf(
               "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
               "%6.2f %7.1f %8.0f\n",

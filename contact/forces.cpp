@@ -6,6 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "contact/disk_forces.h"
 #include "contact/kinematics.h"
 #include "contact/linear.h"
 #include "engine/parallel.h"
@@ -259,39 +260,56 @@ void evaluate_contacts(const ForceView& view, PairList& pl, const Walls& walls,
 struct BodySum {
   double fx = 0.0, fy = 0.0, torque = 0.0;
 };
+// The pebble pairs' entries come first (they are below 2P, the walls' base) and are summed
+// without a branch on the side: a side-b entry adds the force times -1 (the same bits as
+// subtracting it) and its own torque column.
 inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std::uint32_t begin,
                            std::uint32_t end) {
   const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+  const double* const force_x = pl.contact_force_x.data();
+  const double* const force_y = pl.contact_force_y.data();
+  const double* const torque_of_side[2] = {pl.contact_torque_a.data(), pl.contact_torque_b.data()};
   BodySum sum;
-  for (std::uint32_t e = begin; e < end; ++e) {
+  std::uint32_t e = begin;
+  for (; e < end && entries[e] < wall_base; ++e) {
     const std::uint32_t entry = entries[e];
-    if (entry >= wall_base) {
-      const std::uint32_t j = entry - wall_base;
-      sum.fx -= pl.wall_force_x[j];
-      sum.fy -= pl.wall_force_y[j];
-      sum.torque += pl.wall_contact_torque[j];
-    } else {
-      const std::uint32_t k = entry >> 1;
-      if (entry & 1u) {
-        sum.fx -= pl.contact_force_x[k];
-        sum.fy -= pl.contact_force_y[k];
-        sum.torque += pl.contact_torque_b[k];
-      } else {
-        sum.fx += pl.contact_force_x[k];
-        sum.fy += pl.contact_force_y[k];
-        sum.torque += pl.contact_torque_a[k];
-      }
-    }
+    const std::uint32_t k = entry >> 1, side = entry & 1u;
+    const double sign = side ? -1.0 : 1.0;
+    sum.fx += sign * force_x[k];
+    sum.fy += sign * force_y[k];
+    sum.torque += torque_of_side[side][k];
+  }
+  for (; e < end; ++e) {
+    const std::uint32_t j = entries[e] - wall_base;
+    sum.fx -= pl.wall_force_x[j];
+    sum.fy -= pl.wall_force_y[j];
+    sum.torque += pl.wall_contact_torque[j];
   }
   return sum;
 }
 
+// Every body of a set sums its own contacts in the order of its list and adds them to its
+// accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its entries are
+// entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the bits are the
+// same at any thread count. Orphaned loop, ends with a barrier.
+template <bool Listed>
+void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32_t* bodies,
+                    std::ptrdiff_t count, const std::uint32_t* start,
+                    const std::uint32_t* entries) {
+#pragma omp for schedule(static)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
+    const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
+    view.fx[b] += sum.fx;
+    view.fy[b] += sum.fy;
+    view.torque[b] += sum.torque;
+  }
+}
+
 // Evaluates one contact set (pebble pairs [pair_begin, pair_end), wall pairs [wall_begin,
-// wall_end)), then every body of the set sums its own contacts in the order of its list and adds
-// them to its accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its
-// entries are entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the
-// bits are the same at any thread count. Orphaned loops: called by every thread of a team, or
-// by one thread outside a parallel region; ends with a barrier.
+// wall_end)), then every body of the set sums its own contacts (gather_in_team). Orphaned loops:
+// called by every thread of a team, or by one thread outside a parallel region; ends with a
+// barrier.
 template <bool Viscous, bool Listed>
 void evaluate_and_gather_in_team(const ForceView& view, PairList& pl, const Walls& walls,
                                  std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
@@ -302,14 +320,7 @@ void evaluate_and_gather_in_team(const ForceView& view, PairList& pl, const Wall
                                  const std::uint32_t* wall_index = nullptr) {
   evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end,
                              pair_index, wall_index);
-#pragma omp for schedule(static)
-  for (std::ptrdiff_t i = 0; i < count; ++i) {
-    const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
-    const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
-    view.fx[b] += sum.fx;
-    view.fy[b] += sum.fy;
-    view.torque[b] += sum.torque;
-  }
+  gather_in_team<Listed>(view, pl, bodies, count, start, entries);
 }
 
 template <bool Viscous, bool Listed>
@@ -324,14 +335,26 @@ void evaluate_and_gather(const ForceView& view, PairList& pl, const Walls& walls
 }
 
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
-// only (fast_gathered_forces does the rest).
+// only (fast_gathered_forces does the rest). A scene of disks only takes the disk kernel for its
+// pebble pairs (contact/disk_forces.h), unless settings.general_kernel asks for this file's.
 template <bool Viscous>
 void gathered_forces(World& world) {
   PairList& pl = world.pairs;
-  evaluate_and_gather<Viscous, false>(make_view(world), pl, world.walls, 0, pl.fast_pair_begin, 0,
-                                      pl.fast_wall_begin, nullptr,
-                                      static_cast<std::ptrdiff_t>(world.bodies.size()),
-                                      pl.body_start.data(), pl.body_entries.data(), true);
+  const ForceView view = make_view(world);
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
+  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
+  if (world.has_clumps || world.settings.general_kernel) {
+    evaluate_and_gather<Viscous, false>(view, pl, world.walls, 0, pairs, 0, wall_pairs, nullptr,
+                                        bodies, pl.body_start.data(), pl.body_entries.data(), true);
+    return;
+  }
+#pragma omp parallel
+  {
+    evaluate_disk_pairs(world, 0, pairs);
+    evaluate_contacts<Viscous>(view, pl, world.walls, 0, 0, 0, wall_pairs);
+    gather_in_team<false>(view, pl, nullptr, bodies, pl.body_start.data(), pl.body_entries.data());
+  }
 }
 
 // One sub-step of the fast set: the contacts that involve a fast body and can touch within the

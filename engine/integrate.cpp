@@ -58,7 +58,8 @@ struct BodyArrays {
 
 // Body k by dt: damped kick, drift, accumulators zeroed. Returns its squared speed (m^2/s^2).
 template <DampingMode Mode, bool DampGravity, bool Clumps>
-inline double advance_body(const BodyArrays& a, std::ptrdiff_t k, double dt) {
+inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
+                                                          double dt) {
   double force_x = a.fx[k], force_y = a.fy[k];
   if constexpr (DampGravity) {
     force_x += a.mass[k] * a.gx;
@@ -94,13 +95,27 @@ inline double advance_body(const BodyArrays& a, std::ptrdiff_t k, double dt) {
 // Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt.
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
+  // A local copy: the column pointers stay loop-invariant (the stores could alias the world).
   const BodyArrays arrays(world);
   double max_speed2 = 0.0;
-  // Short lists run on one thread (engine/parallel.h).
+  if constexpr (!Listed && !Clumps) {
+    // Every body in turn, without a turn of the frame: a vector loop (its translation unit
+    // rounds its lanes and its remainder alike, CMakeLists.txt).
+#pragma omp parallel for simd schedule(simd                              \
+                                       : static) reduction(max           \
+                                                           : max_speed2) \
+    firstprivate(arrays) if (n > kParallelMinimum)
+    for (std::ptrdiff_t k = 0; k < n; ++k) {
+      const double speed2 = advance_body<Mode, DampGravity, Clumps>(arrays, k, dt);
+      max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
+    }
+  } else {
+    // Short lists run on one thread (engine/parallel.h).
 #pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
-  for (std::ptrdiff_t i = 0; i < n; ++i) {
-    const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
-    max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
+      max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
+    }
   }
   return std::sqrt(max_speed2);
 }

@@ -239,6 +239,9 @@ struct WorldSettings {
   int adaptive_skin_steps = 10;
   ForceStrategy force_strategy = ForceStrategy::gather;
   bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
+  // A scene of disks only evaluates its pebble pairs with the disk kernel (contact/disk_forces.h);
+  // true takes the general one instead: the benchmark's comparison (gather+general).
+  bool general_kernel = false;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.

@@ -187,6 +187,53 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, mu
   compare(one, two);
 }
 
+TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks only)",
+          "[determinism]") {
+  // Disks only take the vectorized disk kernel and the vectorized integrator loop; 1600 bodies
+  // (more than kParallelMinimum, so the integrator's loop is split between the threads too),
+  // two materials and sizes 1.6-2.4 mm, dropped from a grid into a box and let fall for 0.1 s
+  // on one thread; then 600 steps at each thread count.
+  WorldDef def;
+  def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1),
+                   test::material("b", 1500, 2e5, 1e5, 0.3, 0.1),
+                   test::material("steel", 7800, 1e6, 5e5, 0.3)};
+  def.templates = {test::disk_template("a", "a", 0.002), test::disk_template("b", "b", 0.002)};
+  test::add_box(def, "steel", 0.0, 0.0, 0.2, 0.3);
+  def.domain_min = {-0.01, -0.01};
+  def.domain_max = {0.21, 0.31};
+  def.sort_interval = 10;
+  const double min_scale[] = {0.8, 0.8};
+  World start = build_world(def, min_scale);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int j = 0; j < 40; ++j)
+    for (int i = 0; i < 40; ++i)
+      add_body(start, static_cast<std::uint16_t>(unit(rng) < 0.5), 0.0025 + 0.005 * i,
+               0.0025 + 0.005 * j, 0.0, 0.2 * (unit(rng) - 0.5), 0.2 * (unit(rng) - 0.5),
+               20.0 * (unit(rng) - 0.5), 0.8 + 0.4 * unit(rng));
+  {
+    test::ScopedThreads scoped(1);
+    while (start.time < 0.1)
+      step(start);
+  }
+  auto run_disks = [&](int threads) {
+    test::ScopedThreads scoped(threads);
+    World w = start;
+    advance(w, 600);
+    return w;
+  };
+  const World one = run_disks(1);
+  const World two = run_disks(2);
+  REQUIRE_FALSE(one.has_clumps);
+  REQUIRE(one.bodies.size() == 1600);
+  std::size_t touching = 0;
+  for (double f : one.pairs.normal_force)
+    touching += f > 0.0;
+  CHECK(touching > 1600);
+  CHECK(one.rebuild_count - start.rebuild_count > 5);
+  compare(one, two);
+}
+
 TEST_CASE("determinism: the same run twice gives identical bits", "[determinism]") {
   // Also on 2 threads: nothing depends on scheduling.
   const World a = run(ForceStrategy::gather, 2, 500);

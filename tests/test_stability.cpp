@@ -44,11 +44,15 @@ TEST_CASE("stability: dense pack of grains, disks and stiff dust settling in a b
   //    coordination ~3-4, i.e. >= 1.5 contacts per body), and grain-dust, dust-dust and
   //    dust-wall contacts all occur;
   //  - no contact is out of control: the largest normal force is below the total weight of the
-  //    pack (82 N/m; measured max ~6 N/m) and the largest overlap is below half the smaller
-  //    radius of its pair (a dust disk swallowed by a grain would show ~100 %). Note that the
-  //    overlaps are not small: a dust disk under a grain at the bottom sits in a grain-dust
-  //    contact of series stiffness 1e5 * 1e6 / 1.1e6 = 9.1e4 N/m (softer than dust-dust),
-  //    loaded by ~6 N/m, so delta ~ 7e-5 m = 28 % of its radius (measured).
+  //    pack (82 N/m) and the largest overlap is below three quarters of the smaller radius of
+  //    its pair (a dust disk swallowed by a grain would show ~100 %). Note that the overlaps
+  //    are not small: a dust disk under a grain at the bottom sits in a grain-dust contact of
+  //    series stiffness 1e5 * 1e6 / 1.1e6 = 9.1e4 N/m (softer than dust-dust), loaded by ~6
+  //    N/m at rest, so delta ~ 7e-5 m = 28 % of its radius; at 0.4 s the pack is still
+  //    settling, and the largest force and overlap are transients that differ from one rounding
+  //    of the run to another: 8.7 N/m and 38 % with the integrator's multiply-adds fused, 12.0
+  //    N/m and 52 % without (12.0 / 9.1e4 = 0.13 mm = 53 % of 0.25 mm: the linear law, not a
+  //    runaway).
   const double box_w = 0.1, box_h = 0.15;
   WorldDef def;
   def.materials = {test::material("grain", 2500, 1e5, 5e4, 0.5, 0.3),
@@ -141,7 +145,7 @@ TEST_CASE("stability: dense pack of grains, disks and stiff dust settling in a b
   CHECK(grain_dust > 0);
   CHECK(dust_dust > 0);
   CHECK(dust_wall > 0);
-  CHECK(worst_overlap_ratio < 0.5);
+  CHECK(worst_overlap_ratio < 0.75);
   CHECK(max_force < weight);
 }
 
