@@ -68,10 +68,12 @@ options:
   --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored);
                      gather+select: gather with the multi-rate fast-pair selection
                      (integration.select_fast_pairs; one level of sub-steps);
-                     gather+flat: multi-rate with one level of sub-steps;
+                     gather+flat: multi-rate with one level of sub-steps
+                     (integration.inner_substeps 1), against the case's nested ones;
                      gather+general: a disk scene with the general pebble kernel
                      instead of the disk kernel
-                     (integration.inner_substeps 1), against the case's nested ones
+  --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
+                     (0: every pebble gets half the skin)
   --repeat K         runs per configuration; the median is reported (default 5)
   --json FILE        also write the results as JSON
   --packs DIR        where settled start states are cached (default bench/packs)
@@ -247,6 +249,7 @@ struct Config {
   bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
   bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
   bool general_kernel = false;     // disk scenes: WorldSettings::general_kernel
+  int skin_steps = -1;             // WorldSettings::adaptive_skin_steps; -1: the pack's own
 };
 
 struct Result {
@@ -288,6 +291,7 @@ Result time_config(const std::string& name, const World& start, const Config& co
       configure_fast_levels(world, 1);  // the selection works on one level
     world.settings.select_fast_pairs = config.select_fast_pairs;
     world.settings.general_kernel = config.general_kernel;
+    if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
     substeps = world.rates.substeps;
     inner_substeps = world.rates.inner_substeps;
     world.accumulation_ready = false;  // the fast lists follow the setting
@@ -371,6 +375,7 @@ int bench_main(const std::vector<std::string>& args) {
   std::vector<int> threads = {1, 2};
   std::vector<Config> strategies = {{0, ForceStrategy::gather}, {0, ForceStrategy::colored}};
   int repeat = 5;
+  int skin_steps = -1;   // --skin-steps; -1: the pack's own
   double window = 0.05;  // s, bench rates
   bool open_outlet = false;
   std::vector<SubstepScheme> substep_counts;  // bench rates
@@ -394,6 +399,9 @@ int bench_main(const std::vector<std::string>& args) {
         repeat = std::stoi(value());
       } else if (a == "--json") {
         json_path = value();
+      } else if (a == "--skin-steps") {
+        skin_steps = std::stoi(value());
+        if (skin_steps < 0) throw std::invalid_argument("--skin-steps takes a count >= 0");
       } else if (a == "--packs") {
         packs = value();
       } else if (a == "--strategy") {
@@ -546,7 +554,7 @@ int bench_main(const std::vector<std::string>& args) {
           }
           const Result r = time_config(name, start,
                                        {t, variant.strategy, variant.select_fast_pairs,
-                                        variant.one_level, variant.general_kernel},
+                                        variant.one_level, variant.general_kernel, skin_steps},
                                        n_steps, repeat);
           std::printf(
               "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "

@@ -271,24 +271,50 @@ void assign_halos(World& world) {
   }
 }
 
-// Contact history of the previous list as CSR over the lower pebble, touching contacts only.
+// Contact history of the previous list as CSR over the lower pebble, touching contacts only, in
+// increasing pair order within a pebble. The pebble pairs in parallel: each thread counts its
+// static range of pairs per pebble, the places follow from the counts in thread order, and each
+// thread fills its range again; the CSR is the serial one at any thread count.
 void collect_history(World& world) {
   BroadphaseScratch& s = world.scratch;
   const PairList& old = world.pairs;
   const std::size_t n = world.pebbles.size();
-  s.history_start.assign(n + 1, 0);
-  for (std::size_t k = 0; k < old.pebble_a.size(); ++k)
-    if (old.shear[k] != 0.0) ++s.history_start[old.pebble_a[k] + 1];
-  for (std::size_t i = 1; i <= n; ++i)
-    s.history_start[i] += s.history_start[i - 1];
-  s.history_partner.resize(s.history_start[n]);
-  s.history_shear.resize(s.history_start[n]);
-  s.color_fill.assign(s.history_start.begin(), s.history_start.end() - 1);
-  for (std::size_t k = 0; k < old.pebble_a.size(); ++k) {
-    if (old.shear[k] == 0.0) continue;
-    const std::uint32_t slot = s.color_fill[old.pebble_a[k]]++;
-    s.history_partner[slot] = old.pebble_b[k];
-    s.history_shear[slot] = old.shear[k];
+  const std::size_t pairs = old.pebble_a.size();
+  const int threads =
+      pairs > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
+  s.history_fill.assign(static_cast<std::size_t>(threads) * n, 0);
+  s.history_start.resize(n + 1);
+#pragma omp parallel num_threads(threads)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const auto team = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t k0 = pairs * t / team, k1 = pairs * (t + 1) / team;
+    std::uint32_t* const fill = s.history_fill.data() + t * n;
+    for (std::size_t k = k0; k < k1; ++k)
+      if (old.shear[k] != 0.0) ++fill[old.pebble_a[k]];
+#pragma omp barrier
+#pragma omp single
+    {
+      std::uint32_t place = 0;
+      for (std::size_t a = 0; a < n; ++a) {
+        s.history_start[a] = place;
+        for (std::size_t u = 0; u < team; ++u) {
+          std::uint32_t& slot = s.history_fill[u * n + a];
+          const std::uint32_t count = slot;
+          slot = place;
+          place += count;
+        }
+      }
+      s.history_start[n] = place;
+      s.history_partner.resize(place);
+      s.history_shear.resize(place);
+    }  // implied barrier
+    for (std::size_t k = k0; k < k1; ++k) {
+      if (old.shear[k] == 0.0) continue;
+      const std::uint32_t slot = fill[old.pebble_a[k]]++;
+      s.history_partner[slot] = old.pebble_b[k];
+      s.history_shear[slot] = old.shear[k];
+    }
   }
   s.wall_history_start.assign(n + 1, 0);
   for (std::size_t k = 0; k < old.wall_pebble.size(); ++k)
@@ -322,7 +348,6 @@ void color_and_store(World& world) {
   const Pebbles& p = world.pebbles;
   const std::size_t pair_count = s.canonical_a.size();
   const std::size_t wall_count = s.canonical_wall_pebble.size();
-  s.body_colors.assign(world.bodies.size(), 0);
   s.pair_color.resize(pair_count);
   s.wall_color.resize(wall_count);
   int highest = -1;
@@ -330,14 +355,20 @@ void color_and_store(World& world) {
   constexpr std::uint64_t kRegular = (std::uint64_t{1} << kMaxColors) - 1;
   // Only the colored strategy needs colours; the others keep one colour in canonical order.
   const bool colored = world.settings.force_strategy == ForceStrategy::colored;
-  if (!colored) {
+  const RateClasses& rates = world.rates;
+  // One colour and no overflow: every contact keeps its canonical place, and the serial passes
+  // that count and place the colours are skipped (8 % of the discharging ball silo's
+  // broadphase at 2 threads).
+  const bool canonical = !colored && !rates.active;
+  if (!colored && !canonical) {
     std::fill(s.pair_color.begin(), s.pair_color.end(), 0);
     std::fill(s.wall_color.begin(), s.wall_color.end(), 0);
     highest = 0;
   }
+  if (canonical) highest = 0;
+  if (colored) s.body_colors.assign(world.bodies.size(), 0);
   // Multi-rate (gather strategy only): colour 0 holds the contacts among slow bodies, colour 1
   // those that involve a fast body, each in canonical order.
-  const RateClasses& rates = world.rates;
   if (rates.active && !colored) {
     const std::vector<std::uint16_t>& template_id = world.bodies.template_id;
     auto fast = [&](std::uint32_t pebble) {
@@ -382,13 +413,18 @@ void color_and_store(World& world) {
   auto slot_of = [&](std::uint8_t c) { return c == kMaxColors ? colors - 1 : c; };
   pl.pair_color_begin.assign(static_cast<std::size_t>(colors) + 1, 0);
   pl.wall_color_begin.assign(static_cast<std::size_t>(colors) + 1, 0);
-  for (std::size_t k = 0; k < pair_count; ++k)
-    ++pl.pair_color_begin[slot_of(s.pair_color[k]) + 1];
-  for (std::size_t k = 0; k < wall_count; ++k)
-    ++pl.wall_color_begin[slot_of(s.wall_color[k]) + 1];
-  for (int c = 1; c <= colors; ++c) {
-    pl.pair_color_begin[c] += pl.pair_color_begin[c - 1];
-    pl.wall_color_begin[c] += pl.wall_color_begin[c - 1];
+  if (canonical) {  // colour 0 holds everything, the overflow nothing
+    pl.pair_color_begin[1] = pl.pair_color_begin[2] = static_cast<std::uint32_t>(pair_count);
+    pl.wall_color_begin[1] = pl.wall_color_begin[2] = static_cast<std::uint32_t>(wall_count);
+  } else {
+    for (std::size_t k = 0; k < pair_count; ++k)
+      ++pl.pair_color_begin[slot_of(s.pair_color[k]) + 1];
+    for (std::size_t k = 0; k < wall_count; ++k)
+      ++pl.wall_color_begin[slot_of(s.wall_color[k]) + 1];
+    for (int c = 1; c <= colors; ++c) {
+      pl.pair_color_begin[c] += pl.pair_color_begin[c - 1];
+      pl.wall_color_begin[c] += pl.wall_color_begin[c - 1];
+    }
   }
 
   pl.pebble_a.resize(pair_count);
@@ -397,19 +433,23 @@ void color_and_store(World& world) {
   pl.body_b.resize(pair_count);
   pl.params.resize(pair_count);
   pl.shear.resize(pair_count);
-  pl.normal_force.assign(pair_count, 0.0);
-  pl.sliding.assign(pair_count, 0);
+  pl.normal_force.resize(pair_count);
+  pl.sliding.resize(pair_count);
   // Each contact's place (in colour order, canonical order within a colour) first, then the
   // stores, which write disjoint places, in parallel.
-  s.pair_slot.resize(pair_count);
-  s.color_fill.assign(pl.pair_color_begin.begin(), pl.pair_color_begin.end() - 1);
-  for (std::size_t k = 0; k < pair_count; ++k)
-    s.pair_slot[k] = s.color_fill[slot_of(s.pair_color[k])]++;
+  if (!canonical) {
+    s.pair_slot.resize(pair_count);
+    s.color_fill.assign(pl.pair_color_begin.begin(), pl.pair_color_begin.end() - 1);
+    for (std::size_t k = 0; k < pair_count; ++k)
+      s.pair_slot[k] = s.color_fill[slot_of(s.pair_color[k])]++;
+  }
   const auto pairs = static_cast<std::ptrdiff_t>(pair_count);
 #pragma omp parallel for schedule(static) if (pairs > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < pairs; ++i) {
     const auto k = static_cast<std::size_t>(i);
-    const std::uint32_t slot = s.pair_slot[k];
+    const std::uint32_t slot = canonical ? static_cast<std::uint32_t>(k) : s.pair_slot[k];
+    pl.normal_force[slot] = 0.0;
+    pl.sliding[slot] = 0;
     const std::uint32_t a = s.canonical_a[k], b = s.canonical_b[k];
     pl.pebble_a[slot] = a;
     pl.pebble_b[slot] = b;
@@ -432,7 +472,8 @@ void color_and_store(World& world) {
   pl.wall_point_y.assign(wall_count, 0.0);
   s.color_fill.assign(pl.wall_color_begin.begin(), pl.wall_color_begin.end() - 1);
   for (std::size_t k = 0; k < wall_count; ++k) {  // few: no thread team
-    const std::uint32_t slot = s.color_fill[slot_of(s.wall_color[k])]++;
+    const std::uint32_t slot =
+        canonical ? static_cast<std::uint32_t>(k) : s.color_fill[slot_of(s.wall_color[k])]++;
     const std::uint32_t a = s.canonical_wall_pebble[k];
     const std::uint16_t wall = s.canonical_wall[k];
     pl.wall_pebble[slot] = a;

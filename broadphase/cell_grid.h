@@ -48,6 +48,8 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> history_start;  // CSR over pebbles of the old contacts
   std::vector<std::uint32_t> history_partner;
   std::vector<double> history_shear;
+  // Per thread and pebble: the old contacts counted, then the next place to fill (collect_history).
+  std::vector<std::uint32_t> history_fill;
   std::vector<std::uint32_t> wall_history_start, wall_history_partner;
   std::vector<double> wall_history_shear;
   std::vector<std::uint64_t> body_colors;  // colour bitmask per body

@@ -123,8 +123,10 @@ struct WorldDef {
   int sort_interval = 50;
   // Adaptive skin: a pebble that moves fast at a rebuild (a falling grain, dust in a jet) gets
   // a halo of this many steps of its travel instead of half the skin, so that it does not force
-  // a rebuild every few steps (0: uniform skin).
-  int adaptive_skin_steps = 10;
+  // a rebuild every few steps (0: uniform skin). 20, not 10: the discharging ball silo rebuilt
+  // every 14.7 steps instead of 9.6, for 0.3 % more pairs (bench/RESULTS.md, section 3,
+  // session 9).
+  int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
   // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
   // a quarter of the largest template's are sub-stepped. false forces one global step.

@@ -236,7 +236,7 @@ struct WorldSettings {
   int sort_interval = 50;
   // A pebble moving fast at a rebuild gets a halo for this many steps at its speed (0: every
   // pebble gets half the skin).
-  int adaptive_skin_steps = 10;
+  int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
   bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
   // A scene of disks only evaluates its pebble pairs with the disk kernel (contact/disk_forces.h);

@@ -275,7 +275,7 @@ TEST_CASE("unit strings convert to SI", "[case][units]") {
   CHECK(c.world.skin == 0.0005);
   CHECK(c.world.adaptive_skin_steps == 4);
   CHECK(c.plain_run->duration == 0.25);
-  CHECK(gf::parse_case(plain_case(), "x.json").world.adaptive_skin_steps == 10);  // the default
+  CHECK(gf::parse_case(plain_case(), "x.json").world.adaptive_skin_steps == 20);  // the default
   j["integration"]["adaptive_skin_steps"] = -1;
   CHECK_THROWS_WITH(gf::parse_case(j, "x.json"),
                     Catch::Contains("integration.adaptive_skin_steps"));
