@@ -52,6 +52,7 @@ constexpr const char* kBenchUsage = R"(usage: grainflow bench [NAME|CASE.json ..
 benchmarks (default: ball flow clump):
   ball      paper's 23000 disks settled in the silo (outlet closed)
   clump     24676 clumps + 2382 dust settled in the silo
+  grains    the clump pack without its dust (24676 clumps, single rate)
   flow      the ball silo 2 s after the outlet opened
   small     the README's default case, settled (quick)
   scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
@@ -74,6 +75,8 @@ options:
                      instead of the disk kernel
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
+  --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
+                     run instead of the pack's (0: never)
   --repeat K         runs per configuration; the median is reported (default 5)
   --json FILE        also write the results as JSON
   --packs DIR        where settled start states are cached (default bench/packs)
@@ -250,6 +253,7 @@ struct Config {
   bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
   bool general_kernel = false;     // disk scenes: WorldSettings::general_kernel
   int skin_steps = -1;             // WorldSettings::adaptive_skin_steps; -1: the pack's own
+  int sort_interval = -1;          // WorldSettings::sort_interval; -1: the pack's own
 };
 
 struct Result {
@@ -292,6 +296,7 @@ Result time_config(const std::string& name, const World& start, const Config& co
     world.settings.select_fast_pairs = config.select_fast_pairs;
     world.settings.general_kernel = config.general_kernel;
     if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
+    if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
     substeps = world.rates.substeps;
     inner_substeps = world.rates.inner_substeps;
     world.accumulation_ready = false;  // the fast lists follow the setting
@@ -375,8 +380,9 @@ int bench_main(const std::vector<std::string>& args) {
   std::vector<int> threads = {1, 2};
   std::vector<Config> strategies = {{0, ForceStrategy::gather}, {0, ForceStrategy::colored}};
   int repeat = 5;
-  int skin_steps = -1;   // --skin-steps; -1: the pack's own
-  double window = 0.05;  // s, bench rates
+  int skin_steps = -1;     // --skin-steps; -1: the pack's own
+  int sort_interval = -1;  // --sort-interval; -1: the pack's own
+  double window = 0.05;    // s, bench rates
   bool open_outlet = false;
   std::vector<SubstepScheme> substep_counts;  // bench rates
   std::string json_path;
@@ -402,6 +408,9 @@ int bench_main(const std::vector<std::string>& args) {
       } else if (a == "--skin-steps") {
         skin_steps = std::stoi(value());
         if (skin_steps < 0) throw std::invalid_argument("--skin-steps takes a count >= 0");
+      } else if (a == "--sort-interval") {
+        sort_interval = std::stoi(value());
+        if (sort_interval < 0) throw std::invalid_argument("--sort-interval takes a count >= 0");
       } else if (a == "--packs") {
         packs = value();
       } else if (a == "--strategy") {
@@ -519,6 +528,16 @@ int bench_main(const std::vector<std::string>& args) {
         start = settled_silo((cases / "paper_ball.json").string(), 2.0, packs, "ball");
       } else if (name == "clump") {
         start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
+      } else if (name == "grains") {
+        // The clump pack without its dust: 24676 grains alone at the case's step, the set
+        // LAMMPS was timed on (issue 4), and the clumps' own cost per pebble.
+        start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
+        std::vector<std::uint8_t> dust(start.bodies.size(), 0);
+        for (std::size_t k = 0; k < dust.size(); ++k)
+          dust[k] = start.rates.active && start.rates.template_fast[start.bodies.template_id[k]];
+        remove_bodies(start, dust);
+        start.rates.active = false;  // no fast class left: the single-rate step
+        start.rebuild_needed = true;
       } else if (name == "small") {
         start = settled_silo((cases / "small_ball.json").string(), 0.0, packs, "small");
       } else if (scale_counts.count(name)) {
@@ -547,15 +566,11 @@ int bench_main(const std::vector<std::string>& args) {
                         name.c_str());
             break;
           }
-          if (start.has_clumps && variant.general_kernel) {
-            std::printf("  %s: clumps take the general kernel always; gather+general skipped\n",
-                        name.c_str());
-            break;
-          }
-          const Result r = time_config(name, start,
-                                       {t, variant.strategy, variant.select_fast_pairs,
-                                        variant.one_level, variant.general_kernel, skin_steps},
-                                       n_steps, repeat);
+          const Result r =
+              time_config(name, start,
+                          {t, variant.strategy, variant.select_fast_pairs, variant.one_level,
+                           variant.general_kernel, skin_steps, sort_interval},
+                          n_steps, repeat);
           std::printf(
               "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
               "%6.2f %7.1f %8.0f\n",
