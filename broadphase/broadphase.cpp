@@ -282,30 +282,21 @@ void collect_history(World& world) {
   const std::size_t pairs = old.pebble_a.size();
   const int threads =
       pairs > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
-  s.history_fill.assign(static_cast<std::size_t>(threads) * n, 0);
+  s.thread_fill.assign(static_cast<std::size_t>(threads) * n, 0);
   s.history_start.resize(n + 1);
 #pragma omp parallel num_threads(threads)
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     const auto team = static_cast<std::size_t>(omp_get_num_threads());
     const std::size_t k0 = pairs * t / team, k1 = pairs * (t + 1) / team;
-    std::uint32_t* const fill = s.history_fill.data() + t * n;
+    std::uint32_t* const fill = s.thread_fill.data() + t * n;
     for (std::size_t k = k0; k < k1; ++k)
       if (old.shear[k] != 0.0) ++fill[old.pebble_a[k]];
 #pragma omp barrier
 #pragma omp single
     {
-      std::uint32_t place = 0;
-      for (std::size_t a = 0; a < n; ++a) {
-        s.history_start[a] = place;
-        for (std::size_t u = 0; u < team; ++u) {
-          std::uint32_t& slot = s.history_fill[u * n + a];
-          const std::uint32_t count = slot;
-          slot = place;
-          place += count;
-        }
-      }
-      s.history_start[n] = place;
+      const std::uint32_t place =
+          places_in_thread_order(s.thread_fill.data(), team, n, s.history_start.data());
       s.history_partner.resize(place);
       s.history_shear.resize(place);
     }  // implied barrier

@@ -48,8 +48,9 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> history_start;  // CSR over pebbles of the old contacts
   std::vector<std::uint32_t> history_partner;
   std::vector<double> history_shear;
-  // Per thread and pebble: the old contacts counted, then the next place to fill (collect_history).
-  std::vector<std::uint32_t> history_fill;
+  // Per thread and pebble (or body): items counted, then the next place to fill, for lists
+  // built in parallel in the serial order (collect_history, the gather's body lists).
+  std::vector<std::uint32_t> thread_fill;
   std::vector<std::uint32_t> wall_history_start, wall_history_partner;
   std::vector<double> wall_history_shear;
   std::vector<std::uint64_t> body_colors;  // colour bitmask per body

@@ -733,26 +733,72 @@ void prepare_rate_lists(World& world) {
   }
 }
 
+// Every body's own contacts of the slow set (pairs [0, fast_pair_begin), wall pairs [0,
+// fast_wall_begin)) as build_body_lists makes them with every body its own slot, in parallel:
+// each thread counts its static range of pairs per body, the places follow in thread order (and
+// a body's wall entries after its pair entries), and each thread fills its range again. The
+// lists are the serial ones at any thread count. Also clears the stored results. Serial, this
+// was a fifth of the discharging ball silo's broadphase (0.13 of 0.67 s over 3000 steps).
+void build_own_body_lists(World& world) {
+  PairList& pl = world.pairs;
+  BroadphaseScratch& s = world.scratch;
+  const std::size_t bodies = world.bodies.size();
+  const std::size_t pairs = pl.fast_pair_begin, wall_pairs = pl.fast_wall_begin;
+  const std::size_t all_pairs = pl.pair_count();
+  // reserve first: a growing resize would double the capacity (2 MB more on the ball pack).
+  for (auto* v :
+       {&pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b}) {
+    v->reserve(all_pairs);
+    v->resize(all_pairs);
+  }
+  pl.wall_contact_torque.assign(pl.wall_pair_count(), 0.0);
+  const int threads =
+      all_pairs > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
+  s.thread_fill.assign(static_cast<std::size_t>(threads) * bodies, 0);
+  s.color_fill.assign(bodies, 0);  // the walls' places
+  pl.body_start.resize(bodies + 1);
+#pragma omp parallel num_threads(threads)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const auto team = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t k0 = pairs * t / team, k1 = pairs * (t + 1) / team;
+    std::uint32_t* const fill = s.thread_fill.data() + t * bodies;
+    for (std::size_t k = all_pairs * t / team; k < all_pairs * (t + 1) / team; ++k) {
+      pl.contact_force_x[k] = 0.0;
+      pl.contact_force_y[k] = 0.0;
+      pl.contact_torque_a[k] = 0.0;
+      pl.contact_torque_b[k] = 0.0;
+    }
+    for (std::size_t k = k0; k < k1; ++k) {
+      ++fill[pl.body_a[k]];
+      ++fill[pl.body_b[k]];
+    }
+#pragma omp barrier
+#pragma omp single
+    {
+      for (std::size_t j = 0; j < wall_pairs; ++j)
+        ++s.color_fill[pl.wall_body[j]];
+      pl.body_entries.resize(places_in_thread_order(s.thread_fill.data(), team, bodies,
+                                                    pl.body_start.data(), s.color_fill.data()));
+    }  // implied barrier
+    for (std::size_t k = k0; k < k1; ++k) {
+      pl.body_entries[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
+      pl.body_entries[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
+    }
+#pragma omp single nowait
+    for (std::size_t j = 0; j < wall_pairs; ++j)
+      pl.body_entries[s.color_fill[pl.wall_body[j]]++] =
+          static_cast<std::uint32_t>(2 * all_pairs + j);
+  }
+}
+
 }  // namespace
 
 void prepare_force_accumulation(World& world) {
-  PairList& pl = world.pairs;
   world.accumulation_ready = true;
   if (world.settings.force_strategy != ForceStrategy::gather) return;
-  const std::size_t pairs = pl.pair_count(), wall_pairs = pl.wall_pair_count();
-  pl.contact_force_x.assign(pairs, 0.0);
-  pl.contact_force_y.assign(pairs, 0.0);
-  pl.contact_torque_a.assign(pairs, 0.0);
-  pl.contact_torque_b.assign(pairs, 0.0);
-  pl.wall_contact_torque.assign(wall_pairs, 0.0);
   // Every body's contacts of the slow set (single rate: all of them), in increasing order.
-  const std::size_t bodies = world.bodies.size();
-  std::vector<std::uint32_t>& identity = world.scratch.body_slot;
-  identity.resize(bodies);
-  for (std::size_t k = 0; k < bodies; ++k)
-    identity[k] = static_cast<std::uint32_t>(k);
-  build_body_lists(pl, 0, pl.fast_pair_begin, 0, pl.fast_wall_begin, identity, bodies,
-                   pl.body_start, pl.body_entries, world.scratch.color_fill);
+  build_own_body_lists(world);
   if (world.rates.active) prepare_rate_lists(world);
 }
 
