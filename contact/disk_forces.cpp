@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "contact/linear.h"
 #include "engine/world.h"
 
 namespace gf {
@@ -55,34 +56,20 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const DiskColumns& 
   const double dvx = c.vx[a] - c.vx[b], dvy = c.vy[a] - c.vy[b];
   const double approach_speed = dvx * nx + dvy * ny;
   const double tangential_speed = dvy * nx - dvx * ny + c.omega[a] * lever_a + c.omega[b] * lever_b;
-  // The linear law (contact/linear.h), with the Coulomb cap as a clamp.
-  const double spring_normal = p.normal_stiffness * overlap;
-  double normal = spring_normal;
   double effective_mass = 0.0;
-  if constexpr (Viscous) {
-    effective_mass = 1.0 / (c.inv_mass[a] + c.inv_mass[b]);
-    const double damping =
-        2.0 * p.normal_damping_ratio * std::sqrt(effective_mass * p.normal_stiffness);
-    normal = std::max(0.0, spring_normal + damping * approach_speed);  // no tension
-  }
-  const double trial_shear = c.shear[k] - p.shear_stiffness * tangential_speed * dt;
-  const double limit = p.friction * spring_normal;
-  const bool sliding = std::abs(trial_shear) > limit;
-  const double shear_spring = std::min(std::max(trial_shear, -limit), limit);
-  double applied = shear_spring;
-  if constexpr (Viscous)
-    applied -= sliding ? 0.0
-                       : 2.0 * p.shear_damping_ratio *
-                             std::sqrt(effective_mass * p.shear_stiffness) * tangential_speed;
+  if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[a] + c.inv_mass[b]);
+  const contact::LinearContactForce law = contact::linear_contact<Viscous>(
+      p, overlap, approach_speed, tangential_speed, c.shear[k], dt, effective_mass);
+  const double normal = law.normal, applied = law.shear;
   // Force on a: pushed back along -n, shear along t = (-ny, nx); b gets the opposite. Apart
   // pairs drop their history and give nothing.
-  c.shear[k] = touching ? shear_spring : 0.0;
+  c.shear[k] = touching ? law.shear_spring : 0.0;
   c.normal_force[k] = touching ? normal : 0.0;
   c.force_x[k] = touching ? -normal * nx - applied * ny : 0.0;
   c.force_y[k] = touching ? -normal * ny + applied * nx : 0.0;
   c.torque_a[k] = touching ? lever_a * applied : 0.0;
   c.torque_b[k] = touching ? lever_b * applied : 0.0;
-  return touching && sliding ? 1 : 0;  // the sliding flag, stored by the caller
+  return touching && law.sliding ? 1 : 0;  // the sliding flag, stored by the caller
 }
 
 template <bool Viscous, bool OneMaterial>
