@@ -279,34 +279,22 @@ void collect_history(World& world) {
   BroadphaseScratch& s = world.scratch;
   const PairList& old = world.pairs;
   const std::size_t n = world.pebbles.size();
-  const std::size_t pairs = old.pebble_a.size();
-  const int threads =
-      pairs > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
-  s.thread_fill.assign(static_cast<std::size_t>(threads) * n, 0);
   s.history_start.resize(n + 1);
-#pragma omp parallel num_threads(threads)
-  {
-    const auto t = static_cast<std::size_t>(omp_get_thread_num());
-    const auto team = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t k0 = pairs * t / team, k1 = pairs * (t + 1) / team;
-    std::uint32_t* const fill = s.thread_fill.data() + t * n;
-    for (std::size_t k = k0; k < k1; ++k)
-      if (old.shear[k] != 0.0) ++fill[old.pebble_a[k]];
-#pragma omp barrier
-#pragma omp single
-    {
-      const std::uint32_t place =
-          places_in_thread_order(s.thread_fill.data(), team, n, s.history_start.data());
-      s.history_partner.resize(place);
-      s.history_shear.resize(place);
-    }  // implied barrier
-    for (std::size_t k = k0; k < k1; ++k) {
-      if (old.shear[k] == 0.0) continue;
-      const std::uint32_t slot = fill[old.pebble_a[k]]++;
-      s.history_partner[slot] = old.pebble_b[k];
-      s.history_shear[slot] = old.shear[k];
-    }
-  }
+  fill_in_thread_order(
+      old.pebble_a.size(), n, s.thread_fill, s.history_start.data(), nullptr,
+      [&](std::size_t k, std::uint32_t* fill) {
+        if (old.shear[k] != 0.0) ++fill[old.pebble_a[k]];
+      },
+      [&](std::uint32_t total) {
+        s.history_partner.resize(total);
+        s.history_shear.resize(total);
+      },
+      [&](std::size_t k, std::uint32_t* fill) {
+        if (old.shear[k] == 0.0) return;
+        const std::uint32_t slot = fill[old.pebble_a[k]]++;
+        s.history_partner[slot] = old.pebble_b[k];
+        s.history_shear[slot] = old.shear[k];
+      });
   s.wall_history_start.assign(n + 1, 0);
   for (std::size_t k = 0; k < old.wall_pebble.size(); ++k)
     if (old.wall_shear[k] != 0.0) ++s.wall_history_start[old.wall_pebble[k] + 1];

@@ -752,44 +752,33 @@ void build_own_body_lists(World& world) {
     v->resize(all_pairs);
   }
   pl.wall_contact_torque.assign(pl.wall_pair_count(), 0.0);
-  const int threads =
-      all_pairs > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
-  s.thread_fill.assign(static_cast<std::size_t>(threads) * bodies, 0);
-  s.color_fill.assign(bodies, 0);  // the walls' places
-  pl.body_start.resize(bodies + 1);
-#pragma omp parallel num_threads(threads)
-  {
-    const auto t = static_cast<std::size_t>(omp_get_thread_num());
-    const auto team = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t k0 = pairs * t / team, k1 = pairs * (t + 1) / team;
-    std::uint32_t* const fill = s.thread_fill.data() + t * bodies;
-    for (std::size_t k = all_pairs * t / team; k < all_pairs * (t + 1) / team; ++k) {
-      pl.contact_force_x[k] = 0.0;
-      pl.contact_force_y[k] = 0.0;
-      pl.contact_torque_a[k] = 0.0;
-      pl.contact_torque_b[k] = 0.0;
-    }
-    for (std::size_t k = k0; k < k1; ++k) {
-      ++fill[pl.body_a[k]];
-      ++fill[pl.body_b[k]];
-    }
-#pragma omp barrier
-#pragma omp single
-    {
-      for (std::size_t j = 0; j < wall_pairs; ++j)
-        ++s.color_fill[pl.wall_body[j]];
-      pl.body_entries.resize(places_in_thread_order(s.thread_fill.data(), team, bodies,
-                                                    pl.body_start.data(), s.color_fill.data()));
-    }  // implied barrier
-    for (std::size_t k = k0; k < k1; ++k) {
-      pl.body_entries[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
-      pl.body_entries[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
-    }
-#pragma omp single nowait
-    for (std::size_t j = 0; j < wall_pairs; ++j)
-      pl.body_entries[s.color_fill[pl.wall_body[j]]++] =
-          static_cast<std::uint32_t>(2 * all_pairs + j);
+  const auto all = static_cast<std::ptrdiff_t>(all_pairs);
+#pragma omp parallel for schedule(static) if (all > kParallelMinimum)
+  for (std::ptrdiff_t k = 0; k < all; ++k) {
+    pl.contact_force_x[k] = 0.0;
+    pl.contact_force_y[k] = 0.0;
+    pl.contact_torque_a[k] = 0.0;
+    pl.contact_torque_b[k] = 0.0;
   }
+  // A body's wall entries follow its pair entries: counted and filled on one thread.
+  s.color_fill.assign(bodies, 0);
+  for (std::size_t j = 0; j < wall_pairs; ++j)
+    ++s.color_fill[pl.wall_body[j]];
+  pl.body_start.resize(bodies + 1);
+  fill_in_thread_order(
+      pairs, bodies, s.thread_fill, pl.body_start.data(), s.color_fill.data(),
+      [&](std::size_t k, std::uint32_t* fill) {
+        ++fill[pl.body_a[k]];
+        ++fill[pl.body_b[k]];
+      },
+      [&](std::uint32_t total) { pl.body_entries.resize(total); },
+      [&](std::size_t k, std::uint32_t* fill) {
+        pl.body_entries[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
+        pl.body_entries[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
+      });
+  for (std::size_t j = 0; j < wall_pairs; ++j)
+    pl.body_entries[s.color_fill[pl.wall_body[j]]++] =
+        static_cast<std::uint32_t>(2 * all_pairs + j);
 }
 
 }  // namespace

@@ -1,8 +1,11 @@
 // When a loop is worth the thread team.
 #pragma once
 
+#include <omp.h>
+
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #ifndef GRAINFLOW_PARALLEL_MINIMUM
 #define GRAINFLOW_PARALLEL_MINIMUM 1024
@@ -41,6 +44,37 @@ inline std::uint32_t places_in_thread_order(std::uint32_t* fill, std::size_t tea
   }
   start[n] = place;
   return place;
+}
+
+// Builds a list over `slots` (a CSR: start, entries) in parallel, in the serial order: the items
+// [0, items) are split into one static range per thread; each thread counts its items' entries
+// per slot (count(k, fill): ++fill[slot] for each entry of item k), the places follow in thread
+// order (places_in_thread_order with `last`), placed(total) runs on one thread (resize the
+// entries there), and each thread places its items again (fill_item(k, fill): entries[fill[slot]++]
+// = ... for each entry). `last` as in places_in_thread_order (nullptr: none). The lists are the
+// serial ones at any thread count. fill: scratch, threads x slots.
+template <class Count, class Placed, class FillItem>
+void fill_in_thread_order(std::size_t items, std::size_t slots, std::vector<std::uint32_t>& fill,
+                          std::uint32_t* start, std::uint32_t* last, Count count, Placed placed,
+                          FillItem fill_item) {
+  const int threads =
+      items > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
+  fill.assign(static_cast<std::size_t>(threads) * slots, 0);
+#pragma omp parallel num_threads(threads)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const auto team = static_cast<std::size_t>(omp_get_num_threads());
+    const std::size_t k0 = items * t / team, k1 = items * (t + 1) / team;
+    std::uint32_t* const mine = fill.data() + t * slots;
+    for (std::size_t k = k0; k < k1; ++k)
+      count(k, mine);
+#pragma omp barrier
+#pragma omp single
+    placed(places_in_thread_order(fill.data(), team, slots, start, last));
+    // implied barrier
+    for (std::size_t k = k0; k < k1; ++k)
+      fill_item(k, mine);
+  }
 }
 
 }  // namespace gf
