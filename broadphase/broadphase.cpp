@@ -7,6 +7,7 @@
 #include <bit>
 #include <cmath>
 
+#include "engine/arrays.h"
 #include "engine/parallel.h"
 
 namespace gf {
@@ -406,14 +407,14 @@ void color_and_store(World& world) {
     }
   }
 
-  pl.pebble_a.resize(pair_count);
-  pl.pebble_b.resize(pair_count);
-  pl.body_a.resize(pair_count);
-  pl.body_b.resize(pair_count);
-  pl.params.resize(pair_count);
-  pl.shear.resize(pair_count);
-  pl.normal_force.resize(pair_count);
-  pl.sliding.resize(pair_count);
+  resize_with_headroom(pl.pebble_a, pair_count);
+  resize_with_headroom(pl.pebble_b, pair_count);
+  resize_with_headroom(pl.body_a, pair_count);
+  resize_with_headroom(pl.body_b, pair_count);
+  resize_with_headroom(pl.params, pair_count);
+  resize_with_headroom(pl.shear, pair_count);
+  resize_with_headroom(pl.normal_force, pair_count);
+  resize_with_headroom(pl.sliding, pair_count);
   // Each contact's place (in colour order, canonical order within a colour) first, then the
   // stores, which write disjoint places, in parallel.
   if (!canonical) {

@@ -9,6 +9,7 @@
 #include "contact/disk_forces.h"
 #include "contact/kinematics.h"
 #include "contact/linear.h"
+#include "engine/arrays.h"
 #include "engine/parallel.h"
 
 namespace gf {
@@ -745,12 +746,9 @@ void build_own_body_lists(World& world) {
   const std::size_t bodies = world.bodies.size();
   const std::size_t pairs = pl.fast_pair_begin, wall_pairs = pl.fast_wall_begin;
   const std::size_t all_pairs = pl.pair_count();
-  // reserve first: a growing resize would double the capacity (2 MB more on the ball pack).
   for (auto* v :
-       {&pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b}) {
-    v->reserve(all_pairs);
-    v->resize(all_pairs);
-  }
+       {&pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b})
+    resize_with_headroom(*v, all_pairs);
   pl.wall_contact_torque.assign(pl.wall_pair_count(), 0.0);
   const auto all = static_cast<std::ptrdiff_t>(all_pairs);
 #pragma omp parallel for schedule(static) if (all > kParallelMinimum)
@@ -771,7 +769,7 @@ void build_own_body_lists(World& world) {
         ++fill[pl.body_a[k]];
         ++fill[pl.body_b[k]];
       },
-      [&](std::uint32_t total) { pl.body_entries.resize(total); },
+      [&](std::uint32_t total) { resize_with_headroom(pl.body_entries, total); },
       [&](std::size_t k, std::uint32_t* fill) {
         pl.body_entries[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(2 * k);
         pl.body_entries[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(2 * k + 1);
