@@ -1,8 +1,9 @@
 // grainflow bench: steps per second on stored, deterministic start states.
 //
 // Each benchmark builds its start state from a case and a seed (the same bits every time), then
-// times `steps` steps from a copy of it for every (thread count, force strategy) pair, `repeat`
-// times, and reports the median with the spread. The states:
+// times `steps` steps from a copy of it for every (thread count, force strategy) pair, in
+// `repeat` rounds that each run every configuration once, and reports the median with the
+// spread; ratios are taken within a round. The states:
 //   ball      the paper's 23000 disks filled and settled in the silo (cases/paper_ball.json),
 //             outlet closed
 //   clump     24676 clumps + 2382 dust settled in the silo (cases/paper_clump.json)
@@ -77,7 +78,8 @@ options:
                      (0: every pebble gets half the skin)
   --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
                      run instead of the pack's (0: never)
-  --repeat K         runs per configuration; the median is reported (default 5)
+  --repeat K         rounds; each runs every configuration once, and the median of the
+                     rounds is reported, ratios taken within a round (default 5)
   --json FILE        also write the results as JSON
   --packs DIR        where settled start states are cached (default bench/packs)
 )";
@@ -275,59 +277,66 @@ struct Result {
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
   double bytes_per_body;
   long peak_rss_kib;
+  std::vector<double> rates;  // steps/s of each round
 };
 
-Result time_config(const std::string& name, const World& start, const Config& config,
-                   std::uint64_t steps, int repeat) {
-  omp_set_num_threads(config.threads);
-  std::vector<double> rates;
-  StepProfile total_profile;
-  double total_seconds = 0.0;
-  double contacts = 0.0, pairs = 0.0;
+// What the runs of one configuration add up to, round after round.
+struct Tally {
+  std::vector<double> rates;  // steps/s of each run, in round order
+  StepProfile profile;
+  double seconds = 0.0;
   std::uint64_t rebuilds = 0, fallbacks = 0;
-  double active_fast_pairs = 0.0, fast_pairs = 0.0;
+  double contacts = 0.0, pairs = 0.0, active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
   int substeps = 0, inner_substeps = 1;
-  for (int r = 0; r < repeat; ++r) {
-    World world = start;  // the same start bits every time
-    world.settings.force_strategy = config.strategy;
-    if (world.rates.active && (config.one_level || config.select_fast_pairs))
-      configure_fast_levels(world, 1);  // the selection works on one level
-    world.settings.select_fast_pairs = config.select_fast_pairs;
-    world.settings.general_kernel = config.general_kernel;
-    if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
-    if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
-    substeps = world.rates.substeps;
-    inner_substeps = world.rates.inner_substeps;
-    world.accumulation_ready = false;  // the fast lists follow the setting
-    world.rebuild_needed = true;
-    step(world);  // the first rebuild with this strategy, not timed
-    StepProfile profile;
-    const auto t0 = std::chrono::steady_clock::now();
-    advance(world, steps, &profile);
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    rates.push_back(static_cast<double>(steps) / seconds);
-    for (std::size_t s = 0; s < 3; ++s) {
-      total_profile.seconds[s] += profile.seconds[s];
-      total_profile.substep_seconds[s] += profile.substep_seconds[s];
-    }
-    total_seconds += seconds;
-    rebuilds += profile.rebuilds;
-    fallbacks += world.rates.reach_fallbacks - start.rates.reach_fallbacks;
-    active_fast_pairs = static_cast<double>(world.rates.active_fast_pairs.size());
-    fast_pairs = static_cast<double>(world.pairs.pair_count() - world.pairs.fast_pair_begin);
-    const ContactCounts cc = count_contacts(world);
-    contacts = static_cast<double>(cc.total()) / static_cast<double>(world.pebbles.size());
-    pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
-            static_cast<double>(world.pebbles.size());
-    bytes = world_bytes(world);
+};
+
+// One timed run of `steps` steps from a copy of the start state.
+void run_once(const World& start, const Config& config, std::uint64_t steps, Tally& tally) {
+  omp_set_num_threads(config.threads);
+  World world = start;  // the same start bits every time
+  world.settings.force_strategy = config.strategy;
+  if (world.rates.active && (config.one_level || config.select_fast_pairs))
+    configure_fast_levels(world, 1);  // the selection works on one level
+  world.settings.select_fast_pairs = config.select_fast_pairs;
+  world.settings.general_kernel = config.general_kernel;
+  if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
+  if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
+  tally.substeps = world.rates.substeps;
+  tally.inner_substeps = world.rates.inner_substeps;
+  world.accumulation_ready = false;  // the fast lists follow the setting
+  world.rebuild_needed = true;
+  step(world);  // the first rebuild with this strategy, not timed
+  StepProfile profile;
+  const auto t0 = std::chrono::steady_clock::now();
+  advance(world, steps, &profile);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  tally.rates.push_back(static_cast<double>(steps) / seconds);
+  for (std::size_t s = 0; s < 3; ++s) {
+    tally.profile.seconds[s] += profile.seconds[s];
+    tally.profile.substep_seconds[s] += profile.substep_seconds[s];
   }
+  tally.seconds += seconds;
+  tally.rebuilds += profile.rebuilds;
+  tally.fallbacks += world.rates.reach_fallbacks - start.rates.reach_fallbacks;
+  tally.active_fast_pairs = static_cast<double>(world.rates.active_fast_pairs.size());
+  tally.fast_pairs = static_cast<double>(world.pairs.pair_count() - world.pairs.fast_pair_begin);
+  const ContactCounts cc = count_contacts(world);
+  tally.contacts = static_cast<double>(cc.total()) / static_cast<double>(world.pebbles.size());
+  tally.pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
+                static_cast<double>(world.pebbles.size());
+  tally.bytes = world_bytes(world);
+}
+
+Result summarize(const std::string& name, const World& start, const Config& config,
+                 std::uint64_t steps, const Tally& tally) {
+  const auto runs = static_cast<double>(tally.rates.size());
   Result res;
   res.bench = name;
   res.threads = config.threads;
-  res.substeps = substeps;
-  res.inner_substeps = inner_substeps;
+  res.substeps = tally.substeps;
+  res.inner_substeps = tally.inner_substeps;
   res.strategy = std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select"
                                                                 : config.one_level       ? "+flat"
                                                                 : config.general_kernel ? "+general"
@@ -335,29 +344,43 @@ Result time_config(const std::string& name, const World& start, const Config& co
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
-  res.steps_per_second = median(rates);
-  res.spread_low = *std::min_element(rates.begin(), rates.end());
-  res.spread_high = *std::max_element(rates.begin(), rates.end());
+  res.rates = tally.rates;
+  res.steps_per_second = median(tally.rates);
+  res.spread_low = *std::min_element(tally.rates.begin(), tally.rates.end());
+  res.spread_high = *std::max_element(tally.rates.begin(), tally.rates.end());
   res.ns_per_pebble_step = 1e9 / (res.steps_per_second * static_cast<double>(res.pebbles));
   double staged = 0.0;
-  for (int s = 0; s < 3; ++s) {
-    res.stage_fraction[static_cast<std::size_t>(s)] =
-        total_profile.seconds[static_cast<std::size_t>(s)] / total_seconds;
-    res.substep_fraction[static_cast<std::size_t>(s)] =
-        total_profile.substep_seconds[static_cast<std::size_t>(s)] / total_seconds;
-    staged += res.stage_fraction[static_cast<std::size_t>(s)];
+  for (std::size_t s = 0; s < 3; ++s) {
+    res.stage_fraction[s] = tally.profile.seconds[s] / tally.seconds;
+    res.substep_fraction[s] = tally.profile.substep_seconds[s] / tally.seconds;
+    staged += res.stage_fraction[s];
   }
   res.other_fraction = std::max(0.0, 1.0 - staged);
-  res.active_fast_pairs = active_fast_pairs;
-  res.fast_pairs = fast_pairs;
-  res.reach_fallbacks = fallbacks;
-  res.contacts_per_pebble = contacts;
-  res.pairs_per_pebble = pairs;
+  res.active_fast_pairs = tally.active_fast_pairs;
+  res.fast_pairs = tally.fast_pairs;
+  res.reach_fallbacks = tally.fallbacks;
+  res.contacts_per_pebble = tally.contacts;
+  res.pairs_per_pebble = tally.pairs;
   res.steps_per_rebuild =
-      rebuilds ? static_cast<double>(steps) * repeat / static_cast<double>(rebuilds) : INFINITY;
-  res.bytes_per_body = static_cast<double>(bytes) / static_cast<double>(res.bodies);
+      tally.rebuilds ? static_cast<double>(steps) * runs / static_cast<double>(tally.rebuilds)
+                     : INFINITY;
+  res.bytes_per_body = static_cast<double>(tally.bytes) / static_cast<double>(res.bodies);
   res.peak_rss_kib = peak_rss_kib();
   return res;
+}
+
+// The ratio of two configurations timed in the same rounds: the median of the per-round ratios
+// (a round runs every configuration once, minutes apart at most, so the host's drift over an
+// hour cancels), with their min and max.
+struct Ratio {
+  double median, low, high;
+};
+Ratio same_round_ratio(const std::vector<double>& numerator,
+                       const std::vector<double>& denominator) {
+  std::vector<double> r;
+  for (std::size_t k = 0; k < std::min(numerator.size(), denominator.size()); ++k)
+    r.push_back(numerator[k] / denominator[k]);
+  return {median(r), *std::min_element(r.begin(), r.end()), *std::max_element(r.begin(), r.end())};
 }
 
 std::vector<int> parse_int_list(const std::string& s) {
@@ -514,11 +537,28 @@ int bench_main(const std::vector<std::string>& args) {
       if (std::sscanf(line, "model name : %255[^\n]", cpu) == 1) break;
     std::fclose(f);
   }
-  std::printf("grainflow bench | %s | %d cores | median of %d runs\n", cpu, omp_get_num_procs(),
-              repeat);
+  std::printf(
+      "grainflow bench | %s | %d cores | median of %d rounds, each running every "
+      "configuration once\n",
+      cpu, omp_get_num_procs(), repeat);
   std::printf("%-10s %7s %8s %3s %-10s %10s %17s %9s %24s %6s %6s %7s %8s\n", "bench", "bodies",
               "pebbles", "thr", "strategy", "steps/s", "(min-max)", "ns/peb-st",
               "broad/force/integ/other %", "ctc/p", "pair/p", "st/rebd", "B/body");
+  // Every start state is made first; then each round runs every configuration once, so that a
+  // drift of the host's speed (up to 40 % within an hour on the VM these figures come from)
+  // falls on all of them alike, and each ratio is taken within a round.
+  struct Job {
+    std::size_t bench;
+    Config config;
+    Tally tally;
+  };
+  struct Bench {
+    std::string name;
+    World start;
+    std::uint64_t steps;
+  };
+  std::vector<Bench> benches;
+  std::vector<Job> jobs;
   try {
     for (const std::string& name : names) {
       World start;
@@ -553,62 +593,98 @@ int bench_main(const std::vector<std::string>& args) {
                 : (scale_counts.count(name)
                        ? std::max<std::uint64_t>(50, 20000000 / start.bodies.size())
                        : 2000);
-      std::vector<Result> mine;
-      for (const Config& variant : strategies)
-        for (int t : threads) {
-          if (start.rates.active && variant.strategy != ForceStrategy::gather) {
-            std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n",
-                        name.c_str(), strategy_name(variant.strategy));
-            break;
-          }
-          if (!start.rates.active && (variant.select_fast_pairs || variant.one_level)) {
-            std::printf("  %s: no fast class; gather+select and gather+flat skipped\n",
-                        name.c_str());
-            break;
-          }
-          const Result r =
-              time_config(name, start,
-                          {t, variant.strategy, variant.select_fast_pairs, variant.one_level,
-                           variant.general_kernel, skin_steps, sort_interval},
-                          n_steps, repeat);
-          std::printf(
-              "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
-              "%6.2f %7.1f %8.0f\n",
-              r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(),
-              r.steps_per_second, r.spread_low, r.spread_high, r.ns_per_pebble_step,
-              100 * r.stage_fraction[0], 100 * r.stage_fraction[1], 100 * r.stage_fraction[2],
-              100 * r.other_fraction, r.contacts_per_pebble, r.pairs_per_pebble,
-              r.steps_per_rebuild, r.bytes_per_body);
-          if (start.rates.active)
-            std::printf(
-                "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
-                "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
-                "contacts); %.0f of %.0f fast pairs in them on the last step, %llu of %llu "
-                "steps fell back to all\n",
-                r.bench.c_str(), r.threads, r.substeps, r.inner_substeps,
-                100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
-                100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,
-                static_cast<unsigned long long>(r.reach_fallbacks),
-                static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
-          std::fflush(stdout);
-          mine.push_back(r);
+      for (const Config& variant : strategies) {
+        if (start.rates.active && variant.strategy != ForceStrategy::gather) {
+          std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n", name.c_str(),
+                      strategy_name(variant.strategy));
+          continue;
         }
-      // Ratios measured in the same run: thread speed-up per strategy, strategy against gather.
-      for (const Result& r : mine) {
-        for (const Result& base : mine) {
-          if (base.strategy == r.strategy && base.threads == 1 && r.threads > 1)
-            std::printf("  %s %s: %d-thread speed-up %.2f\n", name.c_str(), r.strategy.c_str(),
-                        r.threads, r.steps_per_second / base.steps_per_second);
-          if (base.threads == r.threads && base.strategy == "gather" && r.strategy != "gather")
-            std::printf("  %s %d thr: %s / gather = %.2f\n", name.c_str(), r.threads,
-                        r.strategy.c_str(), r.steps_per_second / base.steps_per_second);
+        if (!start.rates.active && (variant.select_fast_pairs || variant.one_level)) {
+          std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
+          continue;
+        }
+        for (int t : threads) {
+          Config config = variant;
+          config.threads = t;
+          config.skin_steps = skin_steps;
+          config.sort_interval = sort_interval;
+          jobs.push_back({benches.size(), config, {}});
         }
       }
-      results.insert(results.end(), mine.begin(), mine.end());
+      benches.push_back({name, std::move(start), n_steps});
+    }
+    for (int round = 0; round < repeat; ++round) {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (Job& job : jobs)
+        run_once(benches[job.bench].start, job.config, benches[job.bench].steps, job.tally);
+      std::fprintf(stderr, "bench: round %d of %d, %.0f s\n", round + 1, repeat,
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "grainflow bench: %s\n", e.what());
     return 1;
+  }
+  for (std::size_t bi = 0; bi < benches.size(); ++bi) {
+    const Bench& bench = benches[bi];
+    std::vector<Result> mine;
+    for (const Job& job : jobs) {
+      if (job.bench != bi) continue;
+      const Result r = summarize(bench.name, bench.start, job.config, bench.steps, job.tally);
+      std::printf(
+          "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
+          "%6.2f %7.1f %8.0f\n",
+          r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(), r.steps_per_second,
+          r.spread_low, r.spread_high, r.ns_per_pebble_step, 100 * r.stage_fraction[0],
+          100 * r.stage_fraction[1], 100 * r.stage_fraction[2], 100 * r.other_fraction,
+          r.contacts_per_pebble, r.pairs_per_pebble, r.steps_per_rebuild, r.bytes_per_body);
+      if (bench.start.rates.active)
+        std::printf(
+            "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
+            "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
+            "contacts); %.0f of %.0f fast pairs in them on the last step, %llu of %llu "
+            "steps fell back to all\n",
+            r.bench.c_str(), r.threads, r.substeps, r.inner_substeps,
+            100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
+            100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,
+            static_cast<unsigned long long>(r.reach_fallbacks),
+            static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
+      mine.push_back(r);
+    }
+    // Ratios within the rounds: thread speed-up per strategy, strategy against gather.
+    for (const Result& r : mine) {
+      for (const Result& base : mine) {
+        if (base.strategy == r.strategy && base.threads == 1 && r.threads > 1) {
+          const Ratio q = same_round_ratio(r.rates, base.rates);
+          std::printf("  %s %s: %d-thread speed-up %.2f (%.2f-%.2f)\n", bench.name.c_str(),
+                      r.strategy.c_str(), r.threads, q.median, q.low, q.high);
+        }
+        if (base.threads == r.threads && base.strategy == "gather" && r.strategy != "gather") {
+          const Ratio q = same_round_ratio(r.rates, base.rates);
+          std::printf("  %s %d thr: %s / gather = %.2f (%.2f-%.2f)\n", bench.name.c_str(),
+                      r.threads, r.strategy.c_str(), q.median, q.low, q.high);
+        }
+      }
+    }
+    results.insert(results.end(), mine.begin(), mine.end());
+  }
+  // Scaling: each size's ns per pebble-step against the 16k pack's, within the rounds (issue 4's
+  // target: within 25 % from 16k to 1M).
+  for (const Result& r : results) {
+    if (!scale_counts.count(r.bench) || r.bench == "scale16k") continue;
+    for (const Result& base : results) {
+      if (base.bench != "scale16k" || base.threads != r.threads || base.strategy != r.strategy)
+        continue;
+      // ns per pebble-step scale as pebbles / rate: the ratio of (base rate x base pebbles) over
+      // (rate x pebbles), round by round.
+      std::vector<double> ns, base_ns;
+      for (double rate : r.rates)
+        ns.push_back(1e9 / (rate * static_cast<double>(r.pebbles)));
+      for (double rate : base.rates)
+        base_ns.push_back(1e9 / (rate * static_cast<double>(base.pebbles)));
+      const Ratio q = same_round_ratio(ns, base_ns);
+      std::printf("  %s %d thr %s: ns per pebble-step / scale16k's = %.2f (%.2f-%.2f)\n",
+                  r.bench.c_str(), r.threads, r.strategy.c_str(), q.median, q.low, q.high);
+    }
   }
   std::printf("peak memory %.1f MiB\n", peak_rss_kib() / 1024.0);
   if (!json_path.empty()) {
@@ -624,6 +700,7 @@ int bench_main(const std::vector<std::string>& args) {
                    {"steps_per_second_median", r.steps_per_second},
                    {"steps_per_second_min", r.spread_low},
                    {"steps_per_second_max", r.spread_high},
+                   {"steps_per_second_rounds", r.rates},
                    {"ns_per_pebble_step", r.ns_per_pebble_step},
                    {"stage_fraction",
                     {{"broadphase", r.stage_fraction[0]},
