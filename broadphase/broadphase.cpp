@@ -117,19 +117,46 @@ void rasterize_walls(World& world) {
   g.walls_valid = true;
 }
 
+// The pebbles' search data in cell order (BroadphaseScratch::placed_*), after the halos.
+void place_in_cell_order(World& world) {
+  const CellGrid& g = world.grid;
+  const Pebbles& p = world.pebbles;
+  BroadphaseScratch& s = world.scratch;
+  const std::size_t n = p.size();
+  s.placed_x.resize(n);
+  s.placed_y.resize(n);
+  s.placed_reach.resize(n);
+  s.placed_body.resize(n);
+  s.placed_wide.resize(n);
+  const auto count = static_cast<std::ptrdiff_t>(n);
+#pragma omp parallel for schedule(static) if (count > kParallelMinimum)
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const std::uint32_t k = g.cell_pebbles[static_cast<std::size_t>(i)];
+    s.placed_x[i] = p.x[k];
+    s.placed_y[i] = p.y[k];
+    s.placed_reach[i] = p.radius[k] + p.halo[k];
+    s.placed_body[i] = p.body[k];
+    s.placed_wide[i] = s.wide[k];
+  }
+}
+
 // Candidate pairs of one chunk of cells, appended as (a, b) with a < b.
 void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_end,
                   std::vector<std::uint32_t>& out_pairs, std::vector<std::uint32_t>& out_walls) {
   const CellGrid& g = world.grid;
-  const Pebbles& p = world.pebbles;
   const Walls& w = world.walls;
-  const std::uint8_t* wide = world.scratch.wide.data();
+  const BroadphaseScratch& scratch = world.scratch;
+  const double* const px = scratch.placed_x.data();
+  const double* const py = scratch.placed_y.data();
+  const double* const preach = scratch.placed_reach.data();
+  const std::uint32_t* const pbody = scratch.placed_body.data();
+  const std::uint8_t* const pwide = scratch.placed_wide.data();
+  const std::uint32_t* const cell_start = g.cell_start.data();
+  const std::uint32_t* const pebble_at = g.cell_pebbles.data();
   const double half_skin = 0.5 * world.settings.skin;
   // The box the grid's cells cover (pebbles beyond it are clamped into the border cells).
   const double lo_x = g.origin_x, lo_y = g.origin_y;
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
-  // Half stencil: the cell itself (pairs after i), then E, NW, N, NE.
-  constexpr int kOffsets[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
   // The chunks' vectors sit side by side in the scratch arrays, so their headers share cache
   // lines: pushing through them from two threads at once made every push_back a cache miss and
   // doubled the search's work (flow pack: 0.28 s per thread at 2 threads against 0.27 s on one).
@@ -137,39 +164,61 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   std::vector<std::uint32_t> found_pairs, found_walls;
   found_pairs.swap(out_pairs);
   found_walls.swap(out_walls);
-  found_pairs.clear();
   found_walls.clear();
+  // The narrow pebbles' candidates are written whether they are found or not, and the count
+  // moves on only for a pair found: no branch on the distance test, which a third of the
+  // candidates pass. found_pairs is the buffer, `found` its filled length.
+  std::size_t found = 0;
+  found_pairs.resize(found_pairs.capacity());
   for (std::size_t cell = cell_begin; cell < cell_end; ++cell) {
-    const std::uint32_t begin = g.cell_start[cell], end = g.cell_start[cell + 1];
+    const std::uint32_t begin = cell_start[cell], end = cell_start[cell + 1];
     if (begin == end) continue;
     const int ci = static_cast<int>(cell % g.nx), cj = static_cast<int>(cell / g.nx);
+    // Half stencil: the cell itself (pebbles after this one), then E, NW, N, NE. Cells are
+    // numbered by rows, so the rest of the cell and E are one run of places, and NW, N, NE
+    // another: two contiguous ranges, visited in the order of the stencil.
+    const std::uint32_t east_end = ci + 1 < g.nx ? cell_start[cell + 1 + 1] : end;
+    std::uint32_t upper_begin = 0, upper_end = 0;
+    if (cj + 1 < g.ny) {
+      const std::size_t row = static_cast<std::size_t>(cj + 1) * g.nx;
+      upper_begin = cell_start[row + static_cast<std::size_t>(std::max(ci - 1, 0))];
+      upper_end = cell_start[row + static_cast<std::size_t>(std::min(ci + 1, g.nx - 1)) + 1];
+    }
+    const std::size_t reach_places = (east_end - begin) + (upper_end - upper_begin);
     for (std::uint32_t s = begin; s < end; ++s) {
-      const std::uint32_t a = g.cell_pebbles[s];
-      const double ax = p.x[a], ay = p.y[a], ar = p.radius[a] + p.halo[a];
-      const std::uint32_t abody = p.body[a];
-      auto test = [&](std::uint32_t b) {
+      const std::uint32_t a = pebble_at[s];
+      if (found + 2 * reach_places > found_pairs.size())
+        found_pairs.resize(std::max(2 * found_pairs.size(), found + 2 * reach_places + 1024));
+      const double ax = px[s], ay = py[s], ar = preach[s];
+      const std::uint32_t abody = pbody[s];
+      auto test = [&](std::uint32_t s2) {
         // (radius + halo) of each side, summed: the same bits whichever side searches.
-        const double dx = p.x[b] - ax, dy = p.y[b] - ay, reach = ar + (p.radius[b] + p.halo[b]);
+        const double dx = px[s2] - ax, dy = py[s2] - ay, reach = ar + preach[s2];
         if (dx * dx + dy * dy < reach * reach) {
-          found_pairs.push_back(std::min(a, b));
-          found_pairs.push_back(std::max(a, b));
+          const std::uint32_t b = pebble_at[s2];
+          if (found + 2 > found_pairs.size()) found_pairs.resize(2 * found_pairs.size() + 1024);
+          found_pairs[found] = std::min(a, b);
+          found_pairs[found + 1] = std::max(a, b);
+          found += 2;
         }
       };
-      if (wide[a] == 0) {
-        // Half stencil. A narrow pair reaches at most one cell; pairs with a wide pebble are
-        // found from the wide side.
-        auto test_narrow = [&](std::uint32_t b) {
-          if (p.body[b] != abody && wide[b] == 0) test(b);  // one body's pebbles never touch
+      if (pwide[s] == 0) {
+        // A narrow pair reaches at most one cell; pairs with a wide pebble are found from the
+        // wide side. One body's pebbles never touch.
+        std::uint32_t* const out = found_pairs.data();
+        auto test_narrow = [&](std::uint32_t s2) {
+          const double dx = px[s2] - ax, dy = py[s2] - ay, reach = ar + preach[s2];
+          const bool listed =
+              (pbody[s2] != abody) & (pwide[s2] == 0) & (dx * dx + dy * dy < reach * reach);
+          const std::uint32_t b = pebble_at[s2];
+          out[found] = std::min(a, b);
+          out[found + 1] = std::max(a, b);
+          found += 2 * static_cast<std::size_t>(listed);
         };
-        for (std::uint32_t s2 = s + 1; s2 < end; ++s2)
-          test_narrow(g.cell_pebbles[s2]);
-        for (const auto& off : kOffsets) {
-          const int ni = ci + off[0], nj = cj + off[1];
-          if (ni < 0 || ni >= g.nx || nj >= g.ny) continue;
-          const std::size_t ncell = static_cast<std::size_t>(nj) * g.nx + ni;
-          for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2)
-            test_narrow(g.cell_pebbles[s2]);
-        }
+        for (std::uint32_t s2 = s + 1; s2 < east_end; ++s2)
+          test_narrow(s2);
+        for (std::uint32_t s2 = upper_begin; s2 < upper_end; ++s2)
+          test_narrow(s2);
       } else {
         // Full stencil over every cell the pebble's reach can touch. A pair of two wide pebbles
         // is taken by the one of larger reach (radius + halo; the lower index on a tie), so the
@@ -180,16 +229,16 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         const double range = 2.0 * ar;
         const int i0 = g.column_of(ax - range), i1 = g.column_of(ax + range);
         const int j0 = g.row_of(ay - range), j1 = g.row_of(ay + range);
-        for (int j = j0; j <= j1; ++j)
-          for (int i = i0; i <= i1; ++i) {
-            const std::size_t ncell = static_cast<std::size_t>(j) * g.nx + i;
-            for (std::uint32_t s2 = g.cell_start[ncell]; s2 < g.cell_start[ncell + 1]; ++s2) {
-              const std::uint32_t b = g.cell_pebbles[s2];
-              if (p.body[b] == abody) continue;
-              const double br = p.radius[b] + p.halo[b];
-              if (wide[b] == 0 || br < ar || (br == ar && a < b)) test(b);
-            }
+        for (int j = j0; j <= j1; ++j) {
+          // One row's cells i0..i1 are one run of places.
+          const std::size_t row = static_cast<std::size_t>(j) * g.nx;
+          for (std::uint32_t s2 = cell_start[row + static_cast<std::size_t>(i0)];
+               s2 < cell_start[row + static_cast<std::size_t>(i1) + 1]; ++s2) {
+            if (pbody[s2] == abody) continue;
+            const double br = preach[s2];
+            if (pwide[s2] == 0 || br < ar || (br == ar && a < pebble_at[s2])) test(s2);
           }
+        }
       }
       // A wall is listed within radius + halo + half the skin: a static wall is reached only
       // after the pebble moved further than its halo; a moving wall triggers a rebuild once it
@@ -207,7 +256,7 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
       // A pebble outside the box sits in a border cell whose wall list was made for the cell,
       // not for where the pebble is; a wide pebble may reach beyond its cell's list: such (rare)
       // pebbles test every active wall.
-      const bool outside = ax < lo_x || ax > hi_x || ay < lo_y || ay > hi_y || wide[a] != 0;
+      const bool outside = ax < lo_x || ax > hi_x || ay < lo_y || ay > hi_y || pwide[s] != 0;
       if (outside) {
         for (std::size_t wall = 0; wall < w.size(); ++wall)
           if (w.active[wall]) test_wall(static_cast<std::uint16_t>(wall));
@@ -217,6 +266,7 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
       }
     }
   }
+  found_pairs.resize(found);
   out_pairs.swap(found_pairs);
   out_walls.swap(found_walls);
 }
@@ -512,6 +562,7 @@ void rebuild_pair_list(World& world) {
     walls_moving |= world.walls.active[w] && world.walls.motion[w] != 0;
   if (!g.walls_valid || walls_moving) rasterize_walls(world);
   assign_halos(world);
+  place_in_cell_order(world);
 
   // Chunk boundaries that split the pebbles evenly over the cells (fixed count, see above).
   BroadphaseScratch& s = world.scratch;
