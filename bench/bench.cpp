@@ -132,9 +132,9 @@ std::size_t world_bytes(const World& w) {
     add(*v);
   for (const auto* v :
        {&pl.shear, &pl.normal_force, &pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x,
-        &pl.wall_force_y, &pl.wall_point_x, &pl.wall_point_y, &pl.contact_force_x,
-        &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b, &pl.wall_contact_torque})
+        &pl.wall_force_y, &pl.wall_point_x, &pl.wall_point_y, &pl.wall_contact_torque})
     add(*v);
+  add(pl.contact_result);
   add(w.grid.cell_start);
   add(w.grid.cell_pebbles);
   add(w.grid.pebble_cell);

@@ -22,6 +22,11 @@
 
 namespace gf {
 
+struct alignas(32) ContactResult {
+  double force_x, force_y;  // on side a, N/m
+  double torque[2];         // on side a's body and side b's, N m/m
+};
+
 struct PairList {
   // Pebble-pebble candidates.
   std::vector<std::uint32_t> pebble_a, pebble_b;
@@ -42,8 +47,9 @@ struct PairList {
   std::vector<double> wall_force_x, wall_force_y, wall_point_x, wall_point_y;
 
   // Per-contact results for the gather strategy: the force on side a (N/m) and the torque on
-  // each side's body (N m/m); a wall contact's force on its pebble is -wall_force.
-  std::vector<double> contact_force_x, contact_force_y, contact_torque_a, contact_torque_b;
+  // each side's body (N m/m), side by side in 32 bytes, so that the gather reads one cache line
+  // per entry; a wall contact's force on its pebble is -wall_force.
+  std::vector<ContactResult> contact_result;
   std::vector<double> wall_contact_torque;
   // Per body, its contacts for the gather: entry 2k (side a of pair k), 2k+1 (side b), or
   // 2P + j (wall pair j), in increasing order; body b's run is [body_start[b], body_start[b+1]).

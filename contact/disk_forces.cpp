@@ -27,10 +27,7 @@ struct DiskColumns {
   double* __restrict shear;
   double* __restrict normal_force;
   std::uint8_t* __restrict sliding;
-  double* __restrict force_x;
-  double* __restrict force_y;
-  double* __restrict torque_a;
-  double* __restrict torque_b;
+  ContactResult* __restrict result;
 };
 
 // One pair k. OneMaterial: every pair has the parameters first (one material in the scene),
@@ -65,10 +62,11 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const DiskColumns& 
   // pairs drop their history and give nothing.
   c.shear[k] = touching ? law.shear_spring : 0.0;
   c.normal_force[k] = touching ? normal : 0.0;
-  c.force_x[k] = touching ? -normal * nx - applied * ny : 0.0;
-  c.force_y[k] = touching ? -normal * ny + applied * nx : 0.0;
-  c.torque_a[k] = touching ? lever_a * applied : 0.0;
-  c.torque_b[k] = touching ? lever_b * applied : 0.0;
+  ContactResult& r = c.result[k];
+  r.force_x = touching ? -normal * nx - applied * ny : 0.0;
+  r.force_y = touching ? -normal * ny + applied * nx : 0.0;
+  r.torque[0] = touching ? lever_a * applied : 0.0;
+  r.torque[1] = touching ? lever_b * applied : 0.0;
   return touching && law.sliding ? 1 : 0;  // the sliding flag, stored by the caller
 }
 
@@ -116,10 +114,7 @@ void evaluate_disk_pairs(World& world, std::ptrdiff_t begin, std::ptrdiff_t end)
                             pl.shear.data(),
                             pl.normal_force.data(),
                             pl.sliding.data(),
-                            pl.contact_force_x.data(),
-                            pl.contact_force_y.data(),
-                            pl.contact_torque_a.data(),
-                            pl.contact_torque_b.data()};
+                            pl.contact_result.data()};
   const double dt = world.settings.dt;
   // Every body of one material (every template's): every pair has that material's parameters.
   const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;

@@ -221,18 +221,12 @@ void colored_forces(World& world) {
 
 // Where a contact stores its result for the gather.
 struct ResultColumns {
-  double *fx, *fy, *torque_a, *torque_b, *wall_torque;
+  ContactResult* result;
+  double* wall_torque;
   explicit ResultColumns(PairList& pl)
-      : fx(pl.contact_force_x.data()),
-        fy(pl.contact_force_y.data()),
-        torque_a(pl.contact_torque_a.data()),
-        torque_b(pl.contact_torque_b.data()),
-        wall_torque(pl.wall_contact_torque.data()) {}
+      : result(pl.contact_result.data()), wall_torque(pl.wall_contact_torque.data()) {}
   void store(const ContactForce& f, std::size_t k) const {
-    fx[k] = f.fx;
-    fy[k] = f.fy;
-    torque_a[k] = f.torque_a;
-    torque_b[k] = f.torque_b;
+    result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
   }
 };
 
@@ -267,18 +261,17 @@ struct BodySum {
 inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std::uint32_t begin,
                            std::uint32_t end) {
   const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
-  const double* const force_x = pl.contact_force_x.data();
-  const double* const force_y = pl.contact_force_y.data();
-  const double* const torque_of_side[2] = {pl.contact_torque_a.data(), pl.contact_torque_b.data()};
+  const ContactResult* const result = pl.contact_result.data();
   BodySum sum;
   std::uint32_t e = begin;
   for (; e < end && entries[e] < wall_base; ++e) {
     const std::uint32_t entry = entries[e];
     const std::uint32_t k = entry >> 1, side = entry & 1u;
     const double sign = side ? -1.0 : 1.0;
-    sum.fx += sign * force_x[k];
-    sum.fy += sign * force_y[k];
-    sum.torque += torque_of_side[side][k];
+    const ContactResult& r = result[k];
+    sum.fx += sign * r.force_x;
+    sum.fy += sign * r.force_y;
+    sum.torque += r.torque[side];
   }
   for (; e < end; ++e) {
     const std::uint32_t j = entries[e] - wall_base;
@@ -746,17 +739,12 @@ void build_own_body_lists(World& world) {
   const std::size_t bodies = world.bodies.size();
   const std::size_t pairs = pl.fast_pair_begin, wall_pairs = pl.fast_wall_begin;
   const std::size_t all_pairs = pl.pair_count();
-  for (auto* v :
-       {&pl.contact_force_x, &pl.contact_force_y, &pl.contact_torque_a, &pl.contact_torque_b})
-    resize_with_headroom(*v, all_pairs);
+  resize_with_headroom(pl.contact_result, all_pairs);
   pl.wall_contact_torque.assign(pl.wall_pair_count(), 0.0);
   const auto all = static_cast<std::ptrdiff_t>(all_pairs);
 #pragma omp parallel for schedule(static) if (all > kParallelMinimum)
   for (std::ptrdiff_t k = 0; k < all; ++k) {
-    pl.contact_force_x[k] = 0.0;
-    pl.contact_force_y[k] = 0.0;
-    pl.contact_torque_a[k] = 0.0;
-    pl.contact_torque_b[k] = 0.0;
+    pl.contact_result[k] = {};
   }
   // A body's wall entries follow its pair entries: counted and filled on one thread.
   s.color_fill.assign(bodies, 0);

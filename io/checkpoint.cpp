@@ -35,7 +35,7 @@ constexpr std::size_t kTrailerSize = 8;  // checksum
 static_assert(sizeof(Bodies) == 21 * 24, "Bodies changed: update io/checkpoint.cpp");
 static_assert(sizeof(Pebbles) == 11 * 24, "Pebbles changed: update io/checkpoint.cpp");
 static_assert(sizeof(Walls) == 23 * 24, "Walls changed: update io/checkpoint.cpp");
-static_assert(sizeof(PairList) == 28 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
+static_assert(sizeof(PairList) == 25 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
 static_assert(sizeof(CellGrid) == 3 * 8 + 2 * 4 + 5 * 24 + 8,
               "CellGrid changed: update io/checkpoint.cpp");
 static_assert(sizeof(WorldConditions) == 4 * 8,
@@ -61,7 +61,7 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // fine_by_speed (the inner level's members by speed at the last build) is written.
 // BroadphaseScratch::thread_fill and placed_* are scratch of a list build; settings.general_kernel
 // a choice of the benchmark's (a restored world takes the disk kernel, the default).
-static_assert(sizeof(World) == 4832, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 4768, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -347,8 +347,26 @@ void world_fields(A& ar, W& w) {
   ar(pl.wall_pebble, pl.wall_body, pl.wall_index, pl.wall_params, pl.wall_shear,
      pl.wall_normal_force, pl.wall_sliding, pl.wall_force_x, pl.wall_force_y, pl.wall_point_x,
      pl.wall_point_y);
-  ar(pl.contact_force_x, pl.contact_force_y, pl.contact_torque_a, pl.contact_torque_b,
-     pl.wall_contact_torque, pl.body_start, pl.body_entries, pl.pair_color_begin,
+  // The contact results as four columns (the file's layout since version 1).
+  std::vector<double> result_x, result_y, result_torque_a, result_torque_b;
+  if constexpr (std::is_const_v<W>) {
+    for (const ContactResult& r : pl.contact_result) {
+      result_x.push_back(r.force_x);
+      result_y.push_back(r.force_y);
+      result_torque_a.push_back(r.torque[0]);
+      result_torque_b.push_back(r.torque[1]);
+    }
+  }
+  ar(result_x, result_y, result_torque_a, result_torque_b);
+  if constexpr (!std::is_const_v<W>) {
+    if (result_y.size() != result_x.size() || result_torque_a.size() != result_x.size() ||
+        result_torque_b.size() != result_x.size())
+      throw std::runtime_error("checkpoint: contact result columns of different lengths");
+    pl.contact_result.resize(result_x.size());
+    for (std::size_t k = 0; k < result_x.size(); ++k)
+      pl.contact_result[k] = {result_x[k], result_y[k], {result_torque_a[k], result_torque_b[k]}};
+  }
+  ar(pl.wall_contact_torque, pl.body_start, pl.body_entries, pl.pair_color_begin,
      pl.wall_color_begin, pl.color_count, pl.fast_pair_begin, pl.fast_wall_begin);
   // The sub-step counts are derived from the case by the binary (configure_fast_levels) and
   // are not state: a checkpoint of another count is read, and its count ignored.
