@@ -22,6 +22,7 @@
 
 namespace gf {
 
+// One pebble pair's result for the gather strategy, in one aligned half cache line.
 struct alignas(32) ContactResult {
   double force_x, force_y;  // on side a, N/m
   double torque[2];         // on side a's body and side b's, N m/m
