@@ -286,10 +286,12 @@ class Reader {
           fmt::format("{}: {} unexpected bytes at the end", where_, data_.size() - pos_));
   }
 
- private:
+  // The file, and the place in it, of what cannot be read.
   [[noreturn]] void bad(const std::string& what) const {
     throw CheckpointError(fmt::format("{}: malformed ({} at byte {})", where_, what, pos_));
   }
+
+ private:
   void raw(void* out, std::size_t n) {
     if (n > data_.size() - pos_) bad("ends early");
     if (n) std::memcpy(out, data_.data() + pos_, n);
@@ -361,7 +363,7 @@ void world_fields(A& ar, W& w) {
   if constexpr (!std::is_const_v<W>) {
     if (result_y.size() != result_x.size() || result_torque_a.size() != result_x.size() ||
         result_torque_b.size() != result_x.size())
-      throw std::runtime_error("checkpoint: contact result columns of different lengths");
+      ar.bad("contact result columns of different lengths");
     pl.contact_result.resize(result_x.size());
     for (std::size_t k = 0; k < result_x.size(); ++k)
       pl.contact_result[k] = {result_x[k], result_y[k], {result_torque_a[k], result_torque_b[k]}};
