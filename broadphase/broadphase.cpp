@@ -117,7 +117,8 @@ void rasterize_walls(World& world) {
   g.walls_valid = true;
 }
 
-// The pebbles' search data in cell order (BroadphaseScratch::placed_*), after the halos.
+// The pebbles' search data in cell order (BroadphaseScratch::placed_*), after the halos. A
+// pebble whose reach exceeds half a cell is wide (why: assign_halos).
 void place_in_cell_order(World& world) {
   const CellGrid& g = world.grid;
   const Pebbles& p = world.pebbles;
@@ -128,6 +129,7 @@ void place_in_cell_order(World& world) {
   s.placed_reach.resize(n);
   s.placed_body.resize(n);
   s.placed_wide.resize(n);
+  const double half_cell = 0.5 * g.cell_size;
   const auto count = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static) if (count > kParallelMinimum)
   for (std::ptrdiff_t i = 0; i < count; ++i) {
@@ -136,7 +138,7 @@ void place_in_cell_order(World& world) {
     s.placed_y[i] = p.y[k];
     s.placed_reach[i] = p.radius[k] + p.halo[k];
     s.placed_body[i] = p.body[k];
-    s.placed_wide[i] = s.wide[k];
+    s.placed_wide[i] = s.placed_reach[i] > half_cell ? 1 : 0;
   }
 }
 
@@ -288,13 +290,11 @@ constexpr double kFastHaloTravelFactor = 4.0;
 void assign_halos(World& world) {
   Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
-  BroadphaseScratch& s = world.scratch;
   const double half_skin = 0.5 * world.settings.skin;
   const double half_cell = 0.5 * world.grid.cell_size;
   const double travel_time = world.settings.adaptive_skin_steps * world.settings.dt;  // s
   const std::size_t n = p.size();
   p.halo.resize(n);
-  s.wide.assign(n, 0);
   const RateClasses& rc = world.rates;
   const auto count = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static) if (count > kParallelMinimum)
@@ -318,7 +318,6 @@ void assign_halos(World& world) {
                         std::max(halo, world.grid.cell_size));
     }
     p.halo[q] = halo;
-    if (p.radius[q] + halo > half_cell) s.wide[q] = 1;
   }
 }
 

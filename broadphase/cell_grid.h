@@ -64,10 +64,10 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
   std::vector<std::uint16_t> canonical_wall;
   std::vector<double> thread_forces;  // per_thread force strategy
-  std::vector<std::uint8_t> wide;     // per pebble: its reach exceeds half a cell (assign_halos)
   // Per place in cell order (CellGrid::cell_pebbles): the pebble's position (m), reach (radius +
-  // halo, m), body and wide flag, copied once per rebuild so that the candidate search reads
-  // contiguous memory instead of going through the pebble index for every candidate.
+  // halo, m), body and wide flag (reach above half a cell), copied once per rebuild so that the
+  // candidate search reads contiguous memory instead of going through the pebble index for
+  // every candidate.
   std::vector<double> placed_x, placed_y, placed_reach;
   std::vector<std::uint32_t> placed_body;
   std::vector<std::uint8_t> placed_wide;

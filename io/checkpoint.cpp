@@ -61,7 +61,7 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // fine_by_speed (the inner level's members by speed at the last build) is written.
 // BroadphaseScratch::thread_fill and placed_* are scratch of a list build; settings.general_kernel
 // a choice of the benchmark's (a restored world takes the disk kernel, the default).
-static_assert(sizeof(World) == 4768, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 4736, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

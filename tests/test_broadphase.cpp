@@ -219,7 +219,7 @@ TEST_CASE(
     std::size_t enlarged = 0, wide = 0;
     for (std::size_t q = 0; q < w.pebbles.size(); ++q) {
       enlarged += w.pebbles.halo[q] > half_skin;
-      wide += w.scratch.wide[q];
+      wide += w.scratch.placed_wide[q];  // one flag per pebble, in cell order
       // Halo = max(half the skin, 10 steps of travel), at most one cell.
       CHECK(w.pebbles.halo[q] >= half_skin);
       CHECK(w.pebbles.halo[q] <= w.grid.cell_size);
