@@ -603,6 +603,11 @@ int bench_main(const std::vector<std::string>& args) {
           std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
           continue;
         }
+        if (start.has_clumps && variant.general_kernel) {
+          std::printf("  %s: clumps take the general kernel always; gather+general skipped\n",
+                      name.c_str());
+          continue;
+        }
         for (int t : threads) {
           Config config = variant;
           config.threads = t;
