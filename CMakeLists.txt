@@ -36,9 +36,11 @@ endif()
 # The disk kernel vectorizes: no contraction of a * b + c into fused multiply-adds there, so that
 # its vector lanes and its scalar remainder round alike (a pair's bits do not depend on where the
 # threads' ranges split); sqrt without errno and no trap semantics, so that the apart pairs are
-# masked, not branched around. Elsewhere contraction stays on: without it the general kernel ran
-# 12 % slower (bench/RESULTS.md, section 3, session 9).
-set_source_files_properties(contact/disk_forces.cpp PROPERTIES COMPILE_OPTIONS
+# masked, not branched around. The scalar kernels (contact/forces.cpp) take the same options, so
+# that their bits follow the source and not the compiler's inlining: with contraction, moving the
+# wall loop into a function of its own changed a disk scene's results (bench/RESULTS.md, section
+# 3, session 11).
+set_source_files_properties(contact/disk_forces.cpp contact/forces.cpp PROPERTIES COMPILE_OPTIONS
   "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 # The integrator's loop over all bodies of a disk scene vectorizes too.
 set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
