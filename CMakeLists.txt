@@ -33,15 +33,15 @@ target_link_libraries(grainflow_engine PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX f
 if(GRAINFLOW_NATIVE AND CMAKE_BUILD_TYPE MATCHES "Release|RelWithDebInfo")
   target_compile_options(grainflow_engine PUBLIC -march=native)
 endif()
-# The disk kernel vectorizes: no contraction of a * b + c into fused multiply-adds there, so that
-# its vector lanes and its scalar remainder round alike (a pair's bits do not depend on where the
-# threads' ranges split); sqrt without errno and no trap semantics, so that the apart pairs are
-# masked, not branched around. The scalar kernels (contact/forces.cpp) take the same options, so
-# that their bits follow the source and not the compiler's inlining: with contraction, moving the
-# wall loop into a function of its own changed a disk scene's results (bench/RESULTS.md, section
-# 3, session 11).
-set_source_files_properties(contact/disk_forces.cpp contact/forces.cpp PROPERTIES COMPILE_OPTIONS
-  "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
+# The contact kernels: no contraction of a * b + c into fused multiply-adds, so that the vector
+# lanes and the scalar remainders of the disk and pebble kernels (contact/vector_kernels.h) round
+# alike (a pair's bits do not depend on where the threads' ranges split), and so that the scalar
+# kernels' bits follow the source, not the compiler's inlining: with contraction, moving the wall
+# loop into a function of its own changed a disk scene's results (bench/RESULTS.md, section 3,
+# session 11). sqrt without errno and no trap semantics, so that the apart pairs are masked, not
+# branched around.
+set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
+  PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 # The integrator's loop over all bodies of a disk scene vectorizes too.
 set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 # Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise

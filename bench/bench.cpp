@@ -72,8 +72,10 @@ options:
                      (integration.select_fast_pairs; one level of sub-steps);
                      gather+flat: multi-rate with one level of sub-steps
                      (integration.inner_substeps 1), against the case's nested ones;
-                     gather+general: a disk scene with the general pebble kernel
-                     instead of the disk kernel
+                     gather+general: a disk scene with the vector pebble kernel
+                     (contact/vector_kernels.h) instead of the disk kernel;
+                     gather+scalar: the scalar general kernel (contact/forces.cpp)
+                     instead of the disk or the vector pebble kernel
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
@@ -253,9 +255,9 @@ struct Config {
   ForceStrategy strategy;
   bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
   bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
-  bool general_kernel = false;     // disk scenes: WorldSettings::general_kernel
-  int skin_steps = -1;             // WorldSettings::adaptive_skin_steps; -1: the pack's own
-  int sort_interval = -1;          // WorldSettings::sort_interval; -1: the pack's own
+  PairKernel pair_kernel = PairKernel::automatic;  // WorldSettings::pair_kernel
+  int skin_steps = -1;     // WorldSettings::adaptive_skin_steps; -1: the pack's own
+  int sort_interval = -1;  // WorldSettings::sort_interval; -1: the pack's own
 };
 
 struct Result {
@@ -299,7 +301,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   if (world.rates.active && (config.one_level || config.select_fast_pairs))
     configure_fast_levels(world, 1);  // the selection works on one level
   world.settings.select_fast_pairs = config.select_fast_pairs;
-  world.settings.general_kernel = config.general_kernel;
+  world.settings.pair_kernel = config.pair_kernel;
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
   tally.substeps = world.rates.substeps;
@@ -337,10 +339,12 @@ Result summarize(const std::string& name, const World& start, const Config& conf
   res.threads = config.threads;
   res.substeps = tally.substeps;
   res.inner_substeps = tally.inner_substeps;
-  res.strategy = std::string(strategy_name(config.strategy)) + (config.select_fast_pairs ? "+select"
-                                                                : config.one_level       ? "+flat"
-                                                                : config.general_kernel ? "+general"
-                                                                                        : "");
+  res.strategy = std::string(strategy_name(config.strategy)) +
+                 (config.select_fast_pairs                   ? "+select"
+                  : config.one_level                         ? "+flat"
+                  : config.pair_kernel == PairKernel::pebble ? "+general"
+                  : config.pair_kernel == PairKernel::scalar ? "+scalar"
+                                                             : "");
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
@@ -450,7 +454,9 @@ int bench_main(const std::vector<std::string>& args) {
           else if (n == "gather+flat")
             strategies.push_back({0, ForceStrategy::gather, false, true});
           else if (n == "gather+general")
-            strategies.push_back({0, ForceStrategy::gather, false, false, true});
+            strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::pebble});
+          else if (n == "gather+scalar")
+            strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::scalar});
           else if (n == "colored")
             strategies.push_back({0, ForceStrategy::colored});
           else if (n == "atomic")
@@ -603,8 +609,8 @@ int bench_main(const std::vector<std::string>& args) {
           std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
           continue;
         }
-        if (start.has_clumps && variant.general_kernel) {
-          std::printf("  %s: clumps take the general kernel always; gather+general skipped\n",
+        if (start.has_clumps && variant.pair_kernel == PairKernel::pebble) {
+          std::printf("  %s: clumps take the vector pebble kernel always; gather+general skipped\n",
                       name.c_str());
           continue;
         }

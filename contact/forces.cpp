@@ -6,9 +6,9 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "contact/disk_forces.h"
 #include "contact/kinematics.h"
 #include "contact/linear.h"
+#include "contact/vector_kernels.h"
 #include "engine/arrays.h"
 #include "engine/parallel.h"
 
@@ -219,35 +219,52 @@ void colored_forces(World& world) {
   }
 }
 
-// Where a contact stores its result for the gather.
-struct ResultColumns {
-  ContactResult* result;
-  double* wall_torque;
-  explicit ResultColumns(PairList& pl)
-      : result(pl.contact_result.data()), wall_torque(pl.wall_contact_torque.data()) {}
-  void store(const ContactForce& f, std::size_t k) const {
-    result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
-  }
-};
+inline void store_result(ContactResult* result, const ContactForce& f, std::size_t k) {
+  result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
+}
 
-// Evaluates pebble pairs [pair_begin, pair_end) (or, given pair_index, pairs pair_index[i] for
-// i in that range) and wall pairs [wall_begin, wall_end); each stores its force for the gather.
+// Evaluates pebble pairs [begin, end) (or, given pair_index, pairs pair_index[i] for i in that
+// range) with the scalar kernel. Orphaned loop, no barrier.
 template <bool Viscous>
-void evaluate_contacts(const ForceView& view, PairList& pl, const Walls& walls,
-                       std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                       std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                       const std::uint32_t* pair_index = nullptr,
-                       const std::uint32_t* wall_index = nullptr) {
-  const ResultColumns out(pl);
+void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t begin,
+                           std::ptrdiff_t end, const std::uint32_t* pair_index) {
+  ContactResult* const result = pl.contact_result.data();
 #pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t i = pair_begin; i < pair_end; ++i) {
+  for (std::ptrdiff_t i = begin; i < end; ++i) {
     const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
-    out.store(pebble_pair_force<Viscous>(view, pl, k), k);
+    store_result(result, pebble_pair_force<Viscous>(view, pl, k), k);
   }
+}
+
+// One set of pebble pairs for the gather: the range [begin, end) with the kernel the scene and
+// settings.pair_kernel choose, or the pairs pair_index lists there (a sub-step's set) with the
+// scalar kernel. Many listed pairs are apart: the scalar kernel's early exit costs less than the
+// vector kernel's gathers and scatters of indexed pairs (bench/RESULTS.md, section 3, session
+// 11). Orphaned loop, no barrier.
+template <bool Viscous>
+void evaluate_pair_set(World& world, const ForceView& view, std::ptrdiff_t begin,
+                       std::ptrdiff_t end, const std::uint32_t* pair_index) {
+  const PairKernel kernel = world.settings.pair_kernel;
+  if (pair_index || kernel == PairKernel::scalar)
+    evaluate_scalar_pairs<Viscous>(view, world.pairs, begin, end, pair_index);
+  else if (kernel == PairKernel::automatic && !world.has_clumps)
+    evaluate_disk_pairs(world, view.dt, begin, end);
+  else
+    evaluate_pebble_pairs(world, view.dt, begin, end);
+}
+
+// Evaluates wall pairs [wall_begin, wall_end) (or, given wall_index, pairs wall_index[i] for i in
+// that range); each stores the torque on its body for the gather (its force is stored with the
+// pair). Orphaned loop, ends with a barrier.
+template <bool Viscous>
+void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& walls,
+                            std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                            const std::uint32_t* wall_index = nullptr) {
+  double* const wall_torque = pl.wall_contact_torque.data();
 #pragma omp for schedule(static)
   for (std::ptrdiff_t i = wall_begin; i < wall_end; ++i) {
     const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
-    out.wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
+    wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
   }
 }
 
@@ -300,55 +317,35 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
   }
 }
 
-// Evaluates one contact set (pebble pairs [pair_begin, pair_end), wall pairs [wall_begin,
-// wall_end)), then every body of the set sums its own contacts (gather_in_team). Orphaned loops:
-// called by every thread of a team, or by one thread outside a parallel region; ends with a
-// barrier.
+// Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,
+// wall_end); given pair_index and wall_index, the pairs they list at those places), then every body
+// of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
+// team, or by one thread outside a parallel region; ends with a barrier.
 template <bool Viscous, bool Listed>
-void evaluate_and_gather_in_team(const ForceView& view, PairList& pl, const Walls& walls,
-                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                                 const std::uint32_t* bodies, std::ptrdiff_t count,
-                                 const std::uint32_t* start, const std::uint32_t* entries,
+void evaluate_and_gather_in_team(World& world, const ForceView& view, std::ptrdiff_t pair_begin,
+                                 std::ptrdiff_t pair_end, std::ptrdiff_t wall_begin,
+                                 std::ptrdiff_t wall_end, const std::uint32_t* bodies,
+                                 std::ptrdiff_t count, const std::uint32_t* start,
+                                 const std::uint32_t* entries,
                                  const std::uint32_t* pair_index = nullptr,
                                  const std::uint32_t* wall_index = nullptr) {
-  evaluate_contacts<Viscous>(view, pl, walls, pair_begin, pair_end, wall_begin, wall_end,
-                             pair_index, wall_index);
-  gather_in_team<Listed>(view, pl, bodies, count, start, entries);
-}
-
-template <bool Viscous, bool Listed>
-void evaluate_and_gather(const ForceView& view, PairList& pl, const Walls& walls,
-                         std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                         std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                         const std::uint32_t* bodies, std::ptrdiff_t count,
-                         const std::uint32_t* start, const std::uint32_t* entries, bool parallel) {
-#pragma omp parallel if (parallel)
-  evaluate_and_gather_in_team<Viscous, Listed>(view, pl, walls, pair_begin, pair_end, wall_begin,
-                                               wall_end, bodies, count, start, entries);
+  evaluate_pair_set<Viscous>(world, view, pair_begin, pair_end, pair_index);
+  evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index);
+  gather_in_team<Listed>(view, world.pairs, bodies, count, start, entries);
 }
 
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
-// only (fast_gathered_forces does the rest). A scene of disks only takes the disk kernel for its
-// pebble pairs (contact/disk_forces.h), unless settings.general_kernel asks for this file's.
+// only (fast_gathered_forces does the rest).
 template <bool Viscous>
 void gathered_forces(World& world) {
   PairList& pl = world.pairs;
   const ForceView view = make_view(world);
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
-  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
-  if (world.has_clumps || world.settings.general_kernel) {
-    evaluate_and_gather<Viscous, false>(view, pl, world.walls, 0, pairs, 0, wall_pairs, nullptr,
-                                        bodies, pl.body_start.data(), pl.body_entries.data(), true);
-    return;
-  }
 #pragma omp parallel
-  {
-    evaluate_disk_pairs(world, 0, pairs);
-    evaluate_contacts<Viscous>(view, pl, world.walls, 0, 0, 0, wall_pairs);
-    gather_in_team<false>(view, pl, nullptr, bodies, pl.body_start.data(), pl.body_entries.data());
-  }
+  evaluate_and_gather_in_team<Viscous, false>(
+      world, view, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
+      static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
+      static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
+      pl.body_entries.data());
 }
 
 // One sub-step of the fast set: the contacts that involve a fast body and can touch within the
@@ -361,10 +358,10 @@ void fast_gathered_forces(World& world) {
   view.dt = world.settings.dt / rc.substeps;
   PairList& pl = world.pairs;
   evaluate_and_gather_in_team<Viscous, true>(
-      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()),
-      pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
-      rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
-      rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
+      world, view, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()), pl.fast_wall_begin,
+      static_cast<std::ptrdiff_t>(pl.wall_pair_count()), rc.fast_gather_bodies.data(),
+      static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()), rc.fast_start.data(),
+      rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
 // Nested sub-steps (RateClasses::inner_substeps): one level's contacts (pairs and wall_pairs, by
@@ -381,7 +378,7 @@ void level_gathered_forces(World& world, double dt, const std::vector<std::uint3
   ForceView view = make_view(world);
   view.dt = dt;
   evaluate_and_gather_in_team<Viscous, true>(
-      view, world.pairs, world.walls, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
+      world, view, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
       static_cast<std::ptrdiff_t>(wall_pairs.size()), slot_body.data(),
       static_cast<std::ptrdiff_t>(slot_body.size()), start.data(), entries.data(), pairs.data(),
       wall_pairs.data());
@@ -397,11 +394,11 @@ void fine_forces(World& world) {
   const RateClasses& rc = world.rates;
   view.dt = world.settings.dt / (rc.substeps * rc.inner_substeps);
   PairList& pl = world.pairs;
-  const ResultColumns out(pl);
+  ContactResult* const result = pl.contact_result.data();
   for (const std::uint32_t k : rc.fine_pairs)
-    out.store(pebble_pair_force<Viscous>(view, pl, k), k);
+    store_result(result, pebble_pair_force<Viscous>(view, pl, k), k);
   for (const std::uint32_t k : rc.fine_wall_pairs)
-    out.wall_torque[k] = wall_pair_force<Viscous>(view, world.walls, pl, k).torque_a;
+    pl.wall_contact_torque[k] = wall_pair_force<Viscous>(view, world.walls, pl, k).torque_a;
   for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i) {
     const BodySum sum =
         sum_entries(pl, rc.fine_entries.data(), rc.fine_start[i], rc.fine_start[i + 1]);

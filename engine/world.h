@@ -225,6 +225,12 @@ inline constexpr double kFineRatio = 2.0;
 // integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).
 inline constexpr double kDefaultSkinPerRadius = 0.8;
 
+// automatic: the disk kernel (contact/vector_kernels.h) for a scene of disks only, the vector
+// pebble kernel (the same file) for one with clumps; pebble: the vector pebble kernel for any
+// scene; scalar: the scalar general kernel of contact/forces.cpp (the one the colored, atomic and
+// per-thread strategies and the sub-steps' listed pairs use).
+enum class PairKernel : std::uint8_t { automatic, pebble, scalar };
+
 struct WorldSettings {
   Vec2 gravity{0.0, -9.81};
   DampingMode damping_mode = DampingMode::per_component;
@@ -239,9 +245,9 @@ struct WorldSettings {
   int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
   bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
-  // A scene of disks only evaluates its pebble pairs with the disk kernel (contact/disk_forces.h);
-  // true takes the general one instead: the benchmark's comparison (gather+general).
-  bool general_kernel = false;
+  // Which kernel evaluates the gather strategy's contiguous pebble pairs: the benchmark's
+  // comparisons (gather+general, gather+scalar); results agree to rounding.
+  PairKernel pair_kernel = PairKernel::automatic;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.

@@ -1,0 +1,199 @@
+#include "contact/vector_kernels.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include "contact/linear.h"
+#include "engine/world.h"
+
+namespace gf {
+
+namespace {
+
+// Columns the kernels read and write; restrict: no two alias, which lets the loops vectorize.
+// The disk kernel reads neither the body indices nor the centroids (pebble k is body k).
+struct PairColumns {
+  const std::uint32_t* __restrict pebble_a;
+  const std::uint32_t* __restrict pebble_b;
+  const std::uint32_t* __restrict body_a;
+  const std::uint32_t* __restrict body_b;
+  const std::uint32_t* __restrict params;
+  const double* __restrict px;
+  const double* __restrict py;
+  const double* __restrict radius;
+  const double* __restrict bx;
+  const double* __restrict by;
+  const double* __restrict vx;
+  const double* __restrict vy;
+  const double* __restrict omega;
+  const double* __restrict inv_mass;
+  const PairParams* __restrict pair_params;
+  double* __restrict shear;
+  double* __restrict normal_force;
+  std::uint8_t* __restrict sliding;
+  ContactResult* __restrict result;
+};
+
+// Two pebbles a, b: touching or not, the unit normal from a to b and the overlap (m; negative
+// when apart, and then masked by the caller).
+struct PairGeometry {
+  bool touching;
+  double nx, ny, overlap;
+};
+
+inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColumns& c,
+                                                                 std::uint32_t a, std::uint32_t b) {
+  const double dx = c.px[b] - c.px[a], dy = c.py[b] - c.py[a];
+  const double radius_sum = c.radius[a] + c.radius[b];
+  const double distance2 = dx * dx + dy * dy;
+  const double distance = std::sqrt(distance2);
+  // Coincident centres have no direction; any unit normal keeps the force finite.
+  const bool has_direction = distance > 0.0;
+  return {distance2 < radius_sum * radius_sum, has_direction ? dx / distance : 1.0,
+          has_direction ? dy / distance : 0.0, radius_sum - distance};
+}
+
+// One pair k of a scene of disks (pebble index = body index). OneMaterial: every pair has the
+// parameters first (one material in the scene), read once instead of per pair.
+template <bool Viscous, bool OneMaterial>
+inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& c,
+                                                             const PairParams& first, double dt,
+                                                             std::ptrdiff_t k) {
+  const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
+  const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
+  const PairGeometry g = pair_geometry(c, a, b);
+  const bool touching = g.touching;
+  const double nx = g.nx, ny = g.ny, overlap = g.overlap;
+  const double radius_a = c.radius[a], radius_b = c.radius[b];
+  const double lever_a = radius_a - 0.5 * overlap, lever_b = radius_b - 0.5 * overlap;
+  const double dvx = c.vx[a] - c.vx[b], dvy = c.vy[a] - c.vy[b];
+  const double approach_speed = dvx * nx + dvy * ny;
+  const double tangential_speed = dvy * nx - dvx * ny + c.omega[a] * lever_a + c.omega[b] * lever_b;
+  double effective_mass = 0.0;
+  if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[a] + c.inv_mass[b]);
+  const contact::LinearContactForce law = contact::linear_contact<Viscous>(
+      p, overlap, approach_speed, tangential_speed, c.shear[k], dt, effective_mass);
+  const double normal = law.normal, applied = law.shear;
+  // Force on a: pushed back along -n, shear along t = (-ny, nx); b gets the opposite. Apart
+  // pairs drop their history and give nothing.
+  c.shear[k] = touching ? law.shear_spring : 0.0;
+  c.normal_force[k] = touching ? normal : 0.0;
+  ContactResult& r = c.result[k];
+  r.force_x = touching ? -normal * nx - applied * ny : 0.0;
+  r.force_y = touching ? -normal * ny + applied * nx : 0.0;
+  r.torque[0] = touching ? lever_a * applied : 0.0;
+  r.torque[1] = touching ? lever_b * applied : 0.0;
+  return touching && law.sliding ? 1 : 0;  // the sliding flag, stored by the caller
+}
+
+// One pair k of a scene with clumps: the levers from each body's centroid to the contact point.
+// OneMaterial as above. Returns the sliding flag, stored by the caller.
+template <bool Viscous, bool OneMaterial>
+inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns& c,
+                                                               const PairParams& first, double dt,
+                                                               std::ptrdiff_t k) {
+  const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
+  const std::uint32_t body_a = c.body_a[k], body_b = c.body_b[k];
+  const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
+  const PairGeometry g = pair_geometry(c, a, b);
+  const bool touching = g.touching;
+  const double nx = g.nx, ny = g.ny, overlap = g.overlap;
+  // Contact point in the middle of the overlap; the levers run from each body's centroid to it.
+  const double to_contact = c.radius[a] - 0.5 * overlap;
+  const double cx = c.px[a] + nx * to_contact, cy = c.py[a] + ny * to_contact;
+  const double lever_ax = cx - c.bx[body_a], lever_ay = cy - c.by[body_a];
+  const double lever_bx = cx - c.bx[body_b], lever_by = cy - c.by[body_b];
+  // Point velocities v + omega x r, omega x r = (-omega r_y, omega r_x).
+  const double omega_a = c.omega[body_a], omega_b = c.omega[body_b];
+  const double dvx = (c.vx[body_a] - omega_a * lever_ay) - (c.vx[body_b] - omega_b * lever_by);
+  const double dvy = (c.vy[body_a] + omega_a * lever_ax) - (c.vy[body_b] + omega_b * lever_bx);
+  const double approach_speed = dvx * nx + dvy * ny;     // dv . n
+  const double tangential_speed = dvx * -ny + dvy * nx;  // dv . t, t = (-ny, nx)
+  double effective_mass = 0.0;
+  if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[body_a] + c.inv_mass[body_b]);
+  const contact::LinearContactForce law = contact::linear_contact<Viscous>(
+      p, overlap, approach_speed, tangential_speed, c.shear[k], dt, effective_mass);
+  const double normal = law.normal, applied = law.shear;
+  // Force on a: pushed back along -n, shear along t; b gets the opposite. Apart pairs drop
+  // their history and give nothing.
+  const double force_x = -normal * nx - applied * ny;
+  const double force_y = -normal * ny + applied * nx;
+  c.shear[k] = touching ? law.shear_spring : 0.0;
+  c.normal_force[k] = touching ? normal : 0.0;
+  ContactResult& r = c.result[k];
+  r.force_x = touching ? force_x : 0.0;
+  r.force_y = touching ? force_y : 0.0;
+  r.torque[0] = touching ? lever_ax * force_y - lever_ay * force_x : 0.0;
+  r.torque[1] = touching ? -(lever_bx * force_y - lever_by * force_x) : 0.0;
+  return touching && law.sliding ? 1 : 0;
+}
+
+enum class Shape { disk, pebble };
+
+template <Shape S, bool Viscous, bool OneMaterial>
+void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
+                    std::ptrdiff_t begin, std::ptrdiff_t end) {
+  // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
+  // alias the caller's struct.
+  const PairColumns c = columns;
+  const PairParams first = common;
+  // Chunks of pairs: a vector loop over the chunk, its sliding flags kept as 32-bit lanes on the
+  // stack, then stored as bytes. With byte stores in the vector loop, it took 64 lanes and
+  // spilled its registers.
+  constexpr std::ptrdiff_t kChunk = 256;
+  const std::ptrdiff_t chunks = (end - begin + kChunk - 1) / kChunk;
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t chunk = 0; chunk < chunks; ++chunk) {
+    const std::ptrdiff_t first_pair = begin + chunk * kChunk;
+    const std::ptrdiff_t count = std::min(kChunk, end - first_pair);
+    std::int32_t sliding[kChunk];
+#pragma omp simd
+    for (std::ptrdiff_t i = 0; i < count; ++i)
+      sliding[i] = S == Shape::disk
+                       ? disk_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i)
+                       : pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
+    for (std::ptrdiff_t i = 0; i < count; ++i)
+      c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
+  }
+}
+
+template <Shape S>
+void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
+  PairList& pl = world.pairs;
+  const Bodies& bodies = world.bodies;
+  const Pebbles& pebbles = world.pebbles;
+  const PairColumns columns{
+      pl.pebble_a.data(),      pl.pebble_b.data(),     pl.body_a.data(),
+      pl.body_b.data(),        pl.params.data(),       pebbles.x.data(),
+      pebbles.y.data(),        pebbles.radius.data(),  bodies.x.data(),
+      bodies.y.data(),         bodies.vx.data(),       bodies.vy.data(),
+      bodies.omega.data(),     bodies.inv_mass.data(), world.materials.pairs.data(),
+      pl.shear.data(),         pl.normal_force.data(), pl.sliding.data(),
+      pl.contact_result.data()};
+  // Every body of one material (every template's): every pair has that material's parameters.
+  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
+  const bool one_material =
+      std::all_of(world.templates.begin(), world.templates.end(),
+                  [material](const Template& t) { return t.material == material; });
+  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
+  // Chosen once per call: no branch on a feature inside the loop.
+  if (world.settings.viscous)
+    one_material ? evaluate_pairs<S, true, true>(columns, common, dt, begin, end)
+                 : evaluate_pairs<S, true, false>(columns, common, dt, begin, end);
+  else
+    one_material ? evaluate_pairs<S, false, true>(columns, common, dt, begin, end)
+                 : evaluate_pairs<S, false, false>(columns, common, dt, begin, end);
+}
+
+}  // namespace
+
+void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
+  dispatch<Shape::disk>(world, dt, begin, end);
+}
+
+void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
+  dispatch<Shape::pebble>(world, dt, begin, end);
+}
+
+}  // namespace gf

@@ -1,0 +1,35 @@
+// The gather strategy's vectorized pebble-pair kernels. Both are the physics of the scalar general
+// kernel (contact/forces.cpp: Eq. 3-29 in the rigid-body form v + omega x r), written without a
+// branch on a pair's state: every listed pair is computed and the apart ones masked, so the loops
+// vectorize (bench/RESULTS.md, section 3, sessions 9 and 11).
+//
+// - The disk kernel, for a scene of disks only (every body one pebble at its centroid, so pebble
+//   k is body k: World::has_clumps false). The lever of each side lies along the normal, so
+//     dv_n = (v_a - v_b) . n,   dv_t = (v_a - v_b) . t + omega_a l_a + omega_b l_b,
+//     torque on a = l_a F_s,    torque on b = l_b F_s,
+//   with l_a = r_a - overlap / 2, l_b = r_b - overlap / 2 (contact point in the middle of the
+//   overlap) and F_s the applied shear force along t. Rounded differently from the general
+//   kernel: the two agree to rounding (tests/test_disk_kernel.cpp).
+// - The pebble kernel, for pebbles of clumps (and any scene, with settings.pair_kernel pebble):
+//   the levers run from each body's centroid to the contact point, as vectors. It does the scalar
+//   general kernel's operations in the same order, so the two give the same bits.
+//
+// The translation units of these kernels and of the scalar one are compiled without
+// floating-point contraction (CMakeLists.txt): the vector lanes and the scalar remainder round
+// alike, so a pair's bits do not depend on where the threads' ranges split.
+#pragma once
+
+#include <cstddef>
+
+namespace gf {
+
+struct World;
+
+// Evaluate pebble pairs [begin, end) of world.pairs with dt (s) for the shear increment; each
+// stores its history (shear, normal force, sliding flag) and its result for the gather (force on
+// side a, the torques on both). Orphaned loops without a barrier: called by every thread of a
+// team, or by one thread outside a parallel region.
+void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end);
+void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end);
+
+}  // namespace gf
