@@ -72,10 +72,11 @@ options:
                      (integration.select_fast_pairs; one level of sub-steps);
                      gather+flat: multi-rate with one level of sub-steps
                      (integration.inner_substeps 1), against the case's nested ones;
-                     gather+general: a disk scene with the vector pebble kernel
-                     (contact/vector_kernels.h) instead of the disk kernel;
+                     gather+general: the vector pebble kernel (contact/vector_kernels.h)
+                     for every step, instead of the disk kernel (disks) or the timed
+                     choice between it and the scalar one (clumps);
                      gather+scalar: the scalar general kernel (contact/forces.cpp)
-                     instead of the disk or the vector pebble kernel
+                     for every step
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
@@ -607,11 +608,6 @@ int bench_main(const std::vector<std::string>& args) {
         }
         if (!start.rates.active && (variant.select_fast_pairs || variant.one_level)) {
           std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
-          continue;
-        }
-        if (start.has_clumps && variant.pair_kernel == PairKernel::pebble) {
-          std::printf("  %s: clumps take the vector pebble kernel always; gather+general skipped\n",
-                      name.c_str());
           continue;
         }
         for (int t : threads) {

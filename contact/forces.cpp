@@ -236,18 +236,16 @@ void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t b
   }
 }
 
-// One set of pebble pairs for the gather: the range [begin, end) with the kernel the scene and
-// settings.pair_kernel choose, or the pairs pair_index lists there (a sub-step's set) with the
-// scalar kernel. Many listed pairs are apart: the scalar kernel's early exit costs less than the
-// vector kernel's gathers and scatters of indexed pairs (bench/RESULTS.md, section 3, session
-// 11). Orphaned loop, no barrier.
+// One set of pebble pairs for the gather: the range [begin, end) with the given kernel, or the
+// pairs pair_index lists there (a sub-step's set) with the scalar kernel. Many listed pairs are
+// apart: the scalar kernel's early exit costs less than the vector kernel's gathers and scatters
+// of indexed pairs (bench/RESULTS.md, section 3, session 11). Orphaned loop, no barrier.
 template <bool Viscous>
-void evaluate_pair_set(World& world, const ForceView& view, std::ptrdiff_t begin,
+void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, std::ptrdiff_t begin,
                        std::ptrdiff_t end, const std::uint32_t* pair_index) {
-  const PairKernel kernel = world.settings.pair_kernel;
   if (pair_index || kernel == PairKernel::scalar)
     evaluate_scalar_pairs<Viscous>(view, world.pairs, begin, end, pair_index);
-  else if (kernel == PairKernel::automatic && !world.has_clumps)
+  else if (kernel == PairKernel::automatic)
     evaluate_disk_pairs(world, view.dt, begin, end);
   else
     evaluate_pebble_pairs(world, view.dt, begin, end);
@@ -322,16 +320,44 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 // of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
 // team, or by one thread outside a parallel region; ends with a barrier.
 template <bool Viscous, bool Listed>
-void evaluate_and_gather_in_team(World& world, const ForceView& view, std::ptrdiff_t pair_begin,
-                                 std::ptrdiff_t pair_end, std::ptrdiff_t wall_begin,
-                                 std::ptrdiff_t wall_end, const std::uint32_t* bodies,
-                                 std::ptrdiff_t count, const std::uint32_t* start,
-                                 const std::uint32_t* entries,
+void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
+                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                                 const std::uint32_t* bodies, std::ptrdiff_t count,
+                                 const std::uint32_t* start, const std::uint32_t* entries,
                                  const std::uint32_t* pair_index = nullptr,
                                  const std::uint32_t* wall_index = nullptr) {
-  evaluate_pair_set<Viscous>(world, view, pair_begin, pair_end, pair_index);
+  evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index);
   evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index);
   gather_in_team<Listed>(view, world.pairs, bodies, count, start, entries);
+}
+
+// The kernel for this step's slow pebble pairs: the disk kernel is automatic's for disks
+// (PairKernel::automatic stands for it below); a scene with clumps takes the vector or the scalar
+// pebble kernel, timed against each other on the probe steps (PairKernelChoice).
+PairKernel slow_pair_kernel(const World& world, bool& timed) {
+  timed = false;
+  const PairKernel kernel = world.settings.pair_kernel;
+  if (kernel != PairKernel::automatic || !world.has_clumps) return kernel;
+  const PairKernelChoice& choice = world.kernel_choice;
+  if (choice.step_in_period < PairKernelChoice::kProbeSteps) {
+    timed = true;
+    return choice.step_in_period % 2 == 0 ? PairKernel::scalar : PairKernel::pebble;
+  }
+  return choice.vector ? PairKernel::pebble : PairKernel::scalar;
+}
+
+void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double seconds) {
+  PairKernelChoice& choice = world.kernel_choice;
+  if (world.settings.pair_kernel != PairKernel::automatic || !world.has_clumps) return;
+  if (timed) {
+    choice.probe_seconds[kernel == PairKernel::pebble ? 1 : 0] += seconds;
+    if (choice.step_in_period == PairKernelChoice::kProbeSteps - 1) {
+      choice.vector = choice.probe_seconds[1] < choice.probe_seconds[0];
+      choice.probe_seconds[0] = choice.probe_seconds[1] = 0.0;
+    }
+  }
+  choice.step_in_period = (choice.step_in_period + 1) % PairKernelChoice::kProbeInterval;
 }
 
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
@@ -340,12 +366,16 @@ template <bool Viscous>
 void gathered_forces(World& world) {
   PairList& pl = world.pairs;
   const ForceView view = make_view(world);
+  bool timed = false;
+  const PairKernel kernel = slow_pair_kernel(world, timed);
+  const double start = timed ? omp_get_wtime() : 0.0;
 #pragma omp parallel
   evaluate_and_gather_in_team<Viscous, false>(
-      world, view, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
+      world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
       static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
       static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
       pl.body_entries.data());
+  record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 
 // One sub-step of the fast set: the contacts that involve a fast body and can touch within the
@@ -358,10 +388,10 @@ void fast_gathered_forces(World& world) {
   view.dt = world.settings.dt / rc.substeps;
   PairList& pl = world.pairs;
   evaluate_and_gather_in_team<Viscous, true>(
-      world, view, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()), pl.fast_wall_begin,
-      static_cast<std::ptrdiff_t>(pl.wall_pair_count()), rc.fast_gather_bodies.data(),
-      static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()), rc.fast_start.data(),
-      rc.fast_entries.data(), rc.active_fast_pairs.data());
+      world, view, PairKernel::scalar, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()),
+      pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
+      rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
+      rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
 // Nested sub-steps (RateClasses::inner_substeps): one level's contacts (pairs and wall_pairs, by
@@ -378,7 +408,7 @@ void level_gathered_forces(World& world, double dt, const std::vector<std::uint3
   ForceView view = make_view(world);
   view.dt = dt;
   evaluate_and_gather_in_team<Viscous, true>(
-      world, view, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
+      world, view, PairKernel::scalar, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
       static_cast<std::ptrdiff_t>(wall_pairs.size()), slot_body.data(),
       static_cast<std::ptrdiff_t>(slot_body.size()), start.data(), entries.data(), pairs.data(),
       wall_pairs.data());

@@ -225,10 +225,11 @@ inline constexpr double kFineRatio = 2.0;
 // integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).
 inline constexpr double kDefaultSkinPerRadius = 0.8;
 
-// automatic: the disk kernel (contact/vector_kernels.h) for a scene of disks only, the vector
-// pebble kernel (the same file) for one with clumps; pebble: the vector pebble kernel for any
-// scene; scalar: the scalar general kernel of contact/forces.cpp (the one the colored, atomic and
-// per-thread strategies and the sub-steps' listed pairs use).
+// automatic: the disk kernel (contact/vector_kernels.h) for a scene of disks only; for one with
+// clumps, whichever of the vector pebble kernel (the same file) and the scalar one is faster
+// (PairKernelChoice); pebble: the vector pebble kernel for any scene; scalar: the scalar general
+// kernel of contact/forces.cpp (the one the colored, atomic and per-thread strategies and the
+// sub-steps' listed pairs use).
 enum class PairKernel : std::uint8_t { automatic, pebble, scalar };
 
 struct WorldSettings {
@@ -261,6 +262,20 @@ struct WorldConditions {
   std::uint64_t skin_overruns = 0;
 };
 
+// The automatic kernel of a scene with clumps. The vector pebble kernel and the scalar one give the
+// same bits (tests/test_disk_kernel.cpp), but which is faster depends on the state: the vector one
+// on a settled pack, the scalar one, which skips apart pairs, on a filling or discharging silo
+// (bench/RESULTS.md, section 3, session 11). So every kProbeInterval steps the two are timed on
+// alternate steps for kProbeSteps steps, and the faster one takes the steps until the next probe.
+// The choice changes only the speed, never the numbers.
+struct PairKernelChoice {
+  static constexpr int kProbeInterval = 1000;
+  static constexpr int kProbeSteps = 16;  // even: half of them for each kernel
+  int step_in_period = 0;                 // 0 .. kProbeInterval - 1; probing below kProbeSteps
+  double probe_seconds[2] = {0.0, 0.0};   // s, of the pebble evaluations, scalar and vector
+  bool vector = true;                     // the kernel chosen by the last probe
+};
+
 struct World {
   WorldSettings settings;
   MaterialTable materials;
@@ -273,6 +288,7 @@ struct World {
   BroadphaseScratch scratch;
   WorldConditions conditions;
   RateClasses rates;
+  PairKernelChoice kernel_choice;
   double time = 0.0;  // s
   std::uint64_t step_count = 0;
   std::uint32_t next_body_id = 0;

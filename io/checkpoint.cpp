@@ -60,8 +60,9 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step.
 // fine_by_speed (the inner level's members by speed at the last build) is written.
 // BroadphaseScratch::thread_fill and placed_* are scratch of a list build; settings.pair_kernel
-// a choice of the benchmark's (a restored world takes the automatic choice, the default).
-static_assert(sizeof(World) == 4736, "World changed: update io/checkpoint.cpp");
+// a choice of the benchmark's (a restored world takes the automatic choice, the default);
+// kernel_choice a timing that changes no number (a restored world probes again from its start).
+static_assert(sizeof(World) == 4768, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

@@ -192,7 +192,7 @@ TEST_CASE("pebble kernels: a clump's off-centre pebble against a disk, worked by
   // Force on a = -F_n n + F_s t = (-30.7334, -39.44995).
   // Torque on a = r_a x f = 0.01335 * (-39.44995) - 0.0078 * (-30.7334) = -0.2869363125; on b
   // = r_b x (-f) = 0.00475 * F_s = 0.0043545625 (its lever is along n).
-  for (const PairKernel kernel : {PairKernel::automatic, PairKernel::scalar}) {
+  for (const PairKernel kernel : {PairKernel::pebble, PairKernel::scalar}) {
     WorldDef def = test::one_material_def(test::material("m", 1000, 1e5, 5e4, 0.5), 0.005);
     def.templates.push_back(test::clump_template(
         "bar", "m", {PebbleDef{-0.0075, 0.0, 0.01}, PebbleDef{0.0075, 0.0, 0.01}}));
@@ -205,7 +205,7 @@ TEST_CASE("pebble kernels: a clump's off-centre pebble against a disk, worked by
     REQUIRE(w.bodies.x[clump] == Approx(0.0).margin(1e-15));
     rebuild_pair_list(w);
     evaluate_forces(w);
-    INFO("kernel " << static_cast<int>(kernel) << " (0 vector pebble, 2 scalar)");
+    INFO("kernel " << static_cast<int>(kernel) << " (1 vector pebble, 2 scalar)");
     const auto near = [](double v) { return Approx(v).epsilon(1e-9).margin(1e-12); };
     CHECK(w.bodies.fx[clump] == near(-30.7334));
     CHECK(w.bodies.fy[clump] == near(-39.44995));
@@ -259,5 +259,38 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
     CHECK(vector2.bodies.fy == vector.bodies.fy);
     CHECK(vector2.bodies.torque == vector.bodies.torque);
     CHECK(vector2.pairs.shear == vector.pairs.shear);
+  }
+}
+
+TEST_CASE("pebble kernels: the automatic choice, timed, changes no bit", "[kinematics]") {
+  // A scene with clumps times the vector and the scalar pebble kernels on alternate steps and
+  // keeps the faster (PairKernelChoice). 40 steps cover the 16 probe steps, both kernels and the
+  // choice; the world after them must equal, bit for bit, the one stepped with either kernel
+  // forced.
+  World start = random_pack_world(false, {test::three_pebble_clump("grain", "a", 0.002, 0.0015),
+                                          test::disk_template("ball", "b", 0.0025)});
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  for (int i = 0; i < 15; ++i)
+    for (int j = 0; j < 15; ++j)
+      add_body(start, static_cast<std::uint16_t>((i + j) % 3 == 0 ? 1 : 0),
+               0.008 + 0.0052 * i + 0.0003 * unit(rng), 0.008 + 0.0052 * j + 0.0003 * unit(rng),
+               3.2 * unit(rng), 0.3 * unit(rng), 0.3 * unit(rng), 50.0 * unit(rng));
+  REQUIRE(start.has_clumps);
+  static_assert(PairKernelChoice::kProbeSteps < 40);
+  std::vector<World> worlds;
+  for (const PairKernel kernel : {PairKernel::automatic, PairKernel::pebble, PairKernel::scalar}) {
+    World w = start;
+    w.settings.pair_kernel = kernel;
+    for (int s = 0; s < 40; ++s)
+      step(w);
+    worlds.push_back(std::move(w));
+  }
+  CHECK(worlds[0].kernel_choice.step_in_period == 40);
+  for (const World* other : {&worlds[1], &worlds[2]}) {
+    CHECK(worlds[0].bodies.x == other->bodies.x);
+    CHECK(worlds[0].bodies.vx == other->bodies.vx);
+    CHECK(worlds[0].bodies.omega == other->bodies.omega);
+    CHECK(worlds[0].pairs.shear == other->pairs.shear);
   }
 }
