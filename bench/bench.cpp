@@ -289,6 +289,7 @@ struct Tally {
   StepProfile profile;
   double seconds = 0.0;
   std::uint64_t rebuilds = 0, fallbacks = 0;
+  std::uint64_t kernel_steps[2] = {0, 0};  // clumps, automatic: PairKernelChoice::steps_with
   double contacts = 0.0, pairs = 0.0, active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
   int substeps = 0, inner_substeps = 1;
@@ -310,6 +311,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.accumulation_ready = false;  // the fast lists follow the setting
   world.rebuild_needed = true;
   step(world);  // the first rebuild with this strategy, not timed
+  const PairKernelChoice untimed = world.kernel_choice;
   StepProfile profile;
   const auto t0 = std::chrono::steady_clock::now();
   advance(world, steps, &profile);
@@ -323,6 +325,8 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   tally.seconds += seconds;
   tally.rebuilds += profile.rebuilds;
   tally.fallbacks += world.rates.reach_fallbacks - start.rates.reach_fallbacks;
+  for (int k = 0; k < 2; ++k)
+    tally.kernel_steps[k] += world.kernel_choice.steps_with[k] - untimed.steps_with[k];
   tally.active_fast_pairs = static_cast<double>(world.rates.active_fast_pairs.size());
   tally.fast_pairs = static_cast<double>(world.pairs.pair_count() - world.pairs.fast_pair_begin);
   const ContactCounts cc = count_contacts(world);
@@ -644,6 +648,14 @@ int bench_main(const std::vector<std::string>& args) {
           r.spread_low, r.spread_high, r.ns_per_pebble_step, 100 * r.stage_fraction[0],
           100 * r.stage_fraction[1], 100 * r.stage_fraction[2], 100 * r.other_fraction,
           r.contacts_per_pebble, r.pairs_per_pebble, r.steps_per_rebuild, r.bytes_per_body);
+      const std::uint64_t* kernel_steps = job.tally.kernel_steps;
+      if (kernel_steps[0] + kernel_steps[1] > 0)
+        std::printf(
+            "  %s %d thr %s: the timed kernel choice took the vector pebble kernel on %llu of "
+            "%llu steps\n",
+            r.bench.c_str(), r.threads, r.strategy.c_str(),
+            static_cast<unsigned long long>(kernel_steps[1]),
+            static_cast<unsigned long long>(kernel_steps[0] + kernel_steps[1]));
       if (bench.start.rates.active)
         std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "

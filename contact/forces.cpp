@@ -350,6 +350,7 @@ PairKernel slow_pair_kernel(const World& world, bool& timed) {
 void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double seconds) {
   PairKernelChoice& choice = world.kernel_choice;
   if (world.settings.pair_kernel != PairKernel::automatic || !world.has_clumps) return;
+  ++choice.steps_with[kernel == PairKernel::pebble ? 1 : 0];
   if (timed) {
     choice.probe_seconds[kernel == PairKernel::pebble ? 1 : 0] += seconds;
     if (choice.step_in_period == PairKernelChoice::kProbeSteps - 1) {

@@ -274,6 +274,7 @@ struct PairKernelChoice {
   int step_in_period = 0;                 // 0 .. kProbeInterval - 1; probing below kProbeSteps
   double probe_seconds[2] = {0.0, 0.0};   // s, of the pebble evaluations, scalar and vector
   bool vector = true;                     // the kernel chosen by the last probe
+  std::uint64_t steps_with[2] = {0, 0};   // steps evaluated by the scalar and the vector kernel
 };
 
 struct World {

@@ -62,7 +62,7 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // BroadphaseScratch::thread_fill and placed_* are scratch of a list build; settings.pair_kernel
 // a choice of the benchmark's (a restored world takes the automatic choice, the default);
 // kernel_choice a timing that changes no number (a restored world probes again from its start).
-static_assert(sizeof(World) == 4768, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 4784, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
