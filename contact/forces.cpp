@@ -335,10 +335,13 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
 // The kernel for this step's slow pebble pairs: the disk kernel is automatic's for disks
 // (PairKernel::automatic stands for it below); a scene with clumps takes the vector or the scalar
 // pebble kernel, timed against each other on the probe steps (PairKernelChoice).
+bool chooses_pair_kernel_by_time(const World& world) {
+  return world.settings.pair_kernel == PairKernel::automatic && world.has_clumps;
+}
+
 PairKernel slow_pair_kernel(const World& world, bool& timed) {
   timed = false;
-  const PairKernel kernel = world.settings.pair_kernel;
-  if (kernel != PairKernel::automatic || !world.has_clumps) return kernel;
+  if (!chooses_pair_kernel_by_time(world)) return world.settings.pair_kernel;
   const PairKernelChoice& choice = world.kernel_choice;
   if (choice.step_in_period < PairKernelChoice::kProbeSteps) {
     timed = true;
@@ -348,8 +351,8 @@ PairKernel slow_pair_kernel(const World& world, bool& timed) {
 }
 
 void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double seconds) {
+  if (!chooses_pair_kernel_by_time(world)) return;
   PairKernelChoice& choice = world.kernel_choice;
-  if (world.settings.pair_kernel != PairKernel::automatic || !world.has_clumps) return;
   ++choice.steps_with[kernel == PairKernel::pebble ? 1 : 0];
   if (timed) {
     choice.probe_seconds[kernel == PairKernel::pebble ? 1 : 0] += seconds;

@@ -247,7 +247,8 @@ struct WorldSettings {
   ForceStrategy force_strategy = ForceStrategy::gather;
   bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
   // Which kernel evaluates the gather strategy's contiguous pebble pairs: the benchmark's
-  // comparisons (gather+general, gather+scalar); results agree to rounding.
+  // comparisons (gather+general, gather+scalar). The pebble and scalar kernels give the same
+  // bits; the disk kernel agrees with them to rounding.
   PairKernel pair_kernel = PairKernel::automatic;
 };
 
