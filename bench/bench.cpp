@@ -79,6 +79,9 @@ options:
                      for every step
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
+  --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
+                     (integration.skin; the grid's cells follow), in the same rounds
+                     (default: the pack's own)
   --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
                      run instead of the pack's (0: never)
   --repeat K         rounds; each runs every configuration once, and the median of the
@@ -259,6 +262,7 @@ struct Config {
   PairKernel pair_kernel = PairKernel::automatic;  // WorldSettings::pair_kernel
   int skin_steps = -1;     // WorldSettings::adaptive_skin_steps; -1: the pack's own
   int sort_interval = -1;  // WorldSettings::sort_interval; -1: the pack's own
+  double skin = -1.0;      // m, WorldSettings::skin; -1: the pack's own
 };
 
 struct Result {
@@ -306,6 +310,10 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.settings.pair_kernel = config.pair_kernel;
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
+  if (config.skin > 0.0) {
+    world.settings.skin = config.skin;
+    world.grid.cell_start.clear();  // the next build sizes the cells for this skin
+  }
   tally.substeps = world.rates.substeps;
   tally.inner_substeps = world.rates.inner_substeps;
   world.accumulation_ready = false;  // the fast lists follow the setting
@@ -349,7 +357,8 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.one_level                         ? "+flat"
                   : config.pair_kernel == PairKernel::pebble ? "+general"
                   : config.pair_kernel == PairKernel::scalar ? "+scalar"
-                                                             : "");
+                                                             : "") +
+                 (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
   res.pebbles = start.pebbles.size();
   res.steps = steps;
@@ -392,15 +401,22 @@ Ratio same_round_ratio(const std::vector<double>& numerator,
   return {median(r), *std::min_element(r.begin(), r.end()), *std::max_element(r.begin(), r.end())};
 }
 
-std::vector<int> parse_int_list(const std::string& s) {
-  std::vector<int> out;
+// The items of a comma-separated command-line list ("a,b,c"; an empty string is one empty item).
+std::vector<std::string> split_list(const std::string& list) {
+  std::vector<std::string> items;
   std::size_t pos = 0;
-  while (pos <= s.size()) {
-    const std::size_t comma = s.find(',', pos);
-    out.push_back(std::stoi(s.substr(pos, comma - pos)));
-    if (comma == std::string::npos) break;
+  while (true) {
+    const std::size_t comma = list.find(',', pos);
+    items.push_back(list.substr(pos, comma - pos));
+    if (comma == std::string::npos) return items;
     pos = comma + 1;
   }
+}
+
+std::vector<int> parse_int_list(const std::string& s) {
+  std::vector<int> out;
+  for (const std::string& item : split_list(s))
+    out.push_back(std::stoi(item));
   return out;
 }
 
@@ -412,9 +428,10 @@ int bench_main(const std::vector<std::string>& args) {
   std::vector<int> threads = {1, 2};
   std::vector<Config> strategies = {{0, ForceStrategy::gather}, {0, ForceStrategy::colored}};
   int repeat = 5;
-  int skin_steps = -1;     // --skin-steps; -1: the pack's own
-  int sort_interval = -1;  // --sort-interval; -1: the pack's own
-  double window = 0.05;    // s, bench rates
+  int skin_steps = -1;        // --skin-steps; -1: the pack's own
+  int sort_interval = -1;     // --sort-interval; -1: the pack's own
+  std::vector<double> skins;  // m, --skins; empty: the pack's own
+  double window = 0.05;       // s, bench rates
   bool open_outlet = false;
   std::vector<SubstepScheme> substep_counts;  // bench rates
   std::string json_path;
@@ -443,15 +460,23 @@ int bench_main(const std::vector<std::string>& args) {
       } else if (a == "--sort-interval") {
         sort_interval = std::stoi(value());
         if (sort_interval < 0) throw std::invalid_argument("--sort-interval takes a count >= 0");
+      } else if (a == "--skins") {
+        for (const std::string& item : split_list(value())) {
+          double mm = 0.0;
+          try {
+            mm = std::stod(item);
+          } catch (const std::exception&) {
+            throw std::invalid_argument("--skins takes lengths in mm, got " + item);
+          }
+          if (!(mm > 0.0))
+            throw std::invalid_argument("--skins takes positive lengths, got " + item);
+          skins.push_back(mm * 1e-3);
+        }
       } else if (a == "--packs") {
         packs = value();
       } else if (a == "--strategy") {
         strategies.clear();
-        std::string list = value();
-        std::size_t pos = 0;
-        while (pos <= list.size()) {
-          const std::size_t comma = list.find(',', pos);
-          const std::string n = list.substr(pos, comma - pos);
+        for (const std::string& n : split_list(value())) {
           if (n == "gather")
             strategies.push_back({0, ForceStrategy::gather});
           else if (n == "gather+select")
@@ -470,19 +495,13 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::per_thread});
           else
             throw std::invalid_argument("unknown strategy " + n);
-          if (comma == std::string::npos) break;
-          pos = comma + 1;
         }
       } else if (a == "--window") {
         window = std::stod(value());
         if (!(window > 0.0)) throw std::invalid_argument("--window takes a positive time (s)");
       } else if (a == "--substeps") {
         // N (one level) or N x M (N coarse sub-steps of M inner ones), comma-separated.
-        const std::string list = value();
-        std::size_t pos = 0;
-        while (pos <= list.size()) {
-          const std::size_t comma = list.find(',', pos);
-          const std::string item = list.substr(pos, comma - pos);
+        for (const std::string& item : split_list(value())) {
           const std::size_t x = item.find('x');
           SubstepScheme scheme;
           try {
@@ -494,8 +513,6 @@ int bench_main(const std::vector<std::string>& args) {
           if (scheme.substeps < 1 || scheme.inner_substeps < 1)
             throw std::invalid_argument("--substeps takes counts of at least 1, got " + item);
           substep_counts.push_back(scheme);
-          if (comma == std::string::npos) break;
-          pos = comma + 1;
         }
       } else if (a == "--open") {
         open_outlet = true;
@@ -552,7 +569,7 @@ int bench_main(const std::vector<std::string>& args) {
       "grainflow bench | %s | %d cores | median of %d rounds, each running every "
       "configuration once\n",
       cpu, omp_get_num_procs(), repeat);
-  std::printf("%-10s %7s %8s %3s %-10s %10s %17s %9s %24s %6s %6s %7s %8s\n", "bench", "bodies",
+  std::printf("%-10s %7s %8s %3s %-14s %10s %17s %9s %24s %6s %6s %7s %8s\n", "bench", "bodies",
               "pebbles", "thr", "strategy", "steps/s", "(min-max)", "ns/peb-st",
               "broad/force/integ/other %", "ctc/p", "pair/p", "st/rebd", "B/body");
   // Every start state is made first; then each round runs every configuration once, so that a
@@ -614,13 +631,16 @@ int bench_main(const std::vector<std::string>& args) {
           std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
           continue;
         }
-        for (int t : threads) {
-          Config config = variant;
-          config.threads = t;
-          config.skin_steps = skin_steps;
-          config.sort_interval = sort_interval;
-          jobs.push_back({benches.size(), config, {}});
-        }
+        const std::vector<double> skin_list = skins.empty() ? std::vector<double>{-1.0} : skins;
+        for (const double skin : skin_list)
+          for (int t : threads) {
+            Config config = variant;
+            config.threads = t;
+            config.skin_steps = skin_steps;
+            config.sort_interval = sort_interval;
+            config.skin = skin;
+            jobs.push_back({benches.size(), config, {}});
+          }
       }
       benches.push_back({name, std::move(start), n_steps});
     }
@@ -642,7 +662,7 @@ int bench_main(const std::vector<std::string>& args) {
       if (job.bench != bi) continue;
       const Result r = summarize(bench.name, bench.start, job.config, bench.steps, job.tally);
       std::printf(
-          "%-10s %7zu %8zu %3d %-10s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
+          "%-10s %7zu %8zu %3d %-14s %10.0f %8.0f-%-8.0f %9.2f %5.0f/%5.0f/%5.0f/%5.0f %6.2f "
           "%6.2f %7.1f %8.0f\n",
           r.bench.c_str(), r.bodies, r.pebbles, r.threads, r.strategy.c_str(), r.steps_per_second,
           r.spread_low, r.spread_high, r.ns_per_pebble_step, 100 * r.stage_fraction[0],
@@ -669,7 +689,10 @@ int bench_main(const std::vector<std::string>& args) {
             static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
       mine.push_back(r);
     }
-    // Ratios within the rounds: thread speed-up per strategy, strategy against gather.
+    // Ratios within the rounds: thread speed-up per configuration, each configuration against
+    // the first one listed (gather, at the first of --skins).
+    if (mine.empty()) continue;
+    const std::string reference = mine.front().strategy;
     for (const Result& r : mine) {
       for (const Result& base : mine) {
         if (base.strategy == r.strategy && base.threads == 1 && r.threads > 1) {
@@ -677,10 +700,10 @@ int bench_main(const std::vector<std::string>& args) {
           std::printf("  %s %s: %d-thread speed-up %.2f (%.2f-%.2f)\n", bench.name.c_str(),
                       r.strategy.c_str(), r.threads, q.median, q.low, q.high);
         }
-        if (base.threads == r.threads && base.strategy == "gather" && r.strategy != "gather") {
+        if (base.threads == r.threads && base.strategy == reference && r.strategy != reference) {
           const Ratio q = same_round_ratio(r.rates, base.rates);
-          std::printf("  %s %d thr: %s / gather = %.2f (%.2f-%.2f)\n", bench.name.c_str(),
-                      r.threads, r.strategy.c_str(), q.median, q.low, q.high);
+          std::printf("  %s %d thr: %s / %s = %.2f (%.2f-%.2f)\n", bench.name.c_str(), r.threads,
+                      r.strategy.c_str(), reference.c_str(), q.median, q.low, q.high);
         }
       }
     }
