@@ -115,9 +115,12 @@ struct WorldDef {
   // 0.5 from the speed-against-error sweep (bench/RESULTS.md): within the seed-to-seed noise of
   // a 0.05 reference; disk packs lose stability near 0.7 (a rotational mode).
   double safety_factor = 0.5;
-  // Verlet skin (m) added to the interaction range; 0 means "choose": 0.8 x the largest pebble
-  // radius (2 mm for the paper's disks: the least CPU time in the sweep, a rebuild every ~7 steps
-  // in a discharge instead of every 2-4 with 0.2 x).
+  // Verlet skin (m) added to the interaction range; 0 means "choose": for disks 0.8 x the largest
+  // pebble radius (2 mm for the paper's disks: the least CPU time in the sweep, a rebuild every ~7
+  // steps in a discharge instead of every 2-4 with 0.2 x); with clumps 0.25 x (0.5 mm for the
+  // paper's grains: a grain's neighbours put many pebble pairs within a wide skin that never
+  // touch, and whole small_clump runs took the least CPU time per step at 0.25-0.5 mm, 13 % more
+  // at 1 mm and 19-26 % more at the disks' 1.6 mm; bench/RESULTS.md, section 3, session 12).
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;

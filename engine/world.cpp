@@ -278,12 +278,16 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
 
   world.max_pebble_radius = 0.0;
   world.min_pebble_radius = std::numeric_limits<double>::infinity();
+  bool clump_templates = false;
   for (std::size_t t = 0; t < world.templates.size(); ++t) {
     const double lo = t < template_min_scale.size() ? template_min_scale[t] : 1.0;
     world.min_pebble_radius = std::min(world.min_pebble_radius, world.templates[t].min_radius * lo);
     world.max_pebble_radius = std::max(world.max_pebble_radius, world.templates[t].max_radius);
+    clump_templates = clump_templates || world.templates[t].pebble_count() > 1;
   }
-  s.skin = def.skin > 0.0 ? def.skin : kDefaultSkinPerRadius * world.max_pebble_radius;
+  const double skin_per_radius =
+      clump_templates ? kDefaultClumpSkinPerRadius : kDefaultSkinPerRadius;
+  s.skin = def.skin > 0.0 ? def.skin : skin_per_radius * world.max_pebble_radius;
 
   const TimeStepEstimate estimate = estimate_critical_time_step(world.materials, world.templates,
                                                                 wall_materials, template_min_scale);

@@ -222,8 +222,10 @@ struct RateClasses {
 // takes the inner sub-steps (RateClasses::inner_substeps).
 inline constexpr double kFineRatio = 2.0;
 
-// integration.skin = 0 chooses this many largest pebble radii (engine/defs.h).
+// integration.skin = 0 chooses this many largest pebble radii (engine/defs.h): for a scene of
+// disks, and for one with clumps (a template of more than one pebble).
 inline constexpr double kDefaultSkinPerRadius = 0.8;
+inline constexpr double kDefaultClumpSkinPerRadius = 0.25;
 
 // automatic: the disk kernel (contact/vector_kernels.h) for a scene of disks only; for one with
 // clumps, whichever of the vector pebble kernel (the same file) and the scalar one is faster

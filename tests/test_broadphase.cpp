@@ -284,6 +284,20 @@ TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the 
   CHECK(w.rebuild_count - rebuilds_before < 150);
 }
 
+TEST_CASE("broadphase: the default skin is 0.8 radii for disks, 0.25 for a scene with clumps",
+          "[broadphase]") {
+  // integration.skin = 0 chooses from the largest pebble radius (engine/defs.h): the
+  // small_ball and small_clump sweeps (bench/RESULTS.md, section 4 and section 3, session 12).
+  // Exact: one product of the radius by a constant, the same in the engine and here.
+  WorldDef def = test::one_material_def(test::material("m", 1000, 1e5, 5e4, 0.3), 0.005, 0.1);
+  def.skin = 0.0;
+  CHECK(build_world(def).settings.skin == 0.8 * 0.005);
+  def.templates.push_back(test::three_pebble_clump("grain", "m", 0.002, 0.00128));
+  CHECK(build_world(def).settings.skin == 0.25 * 0.005);  // the largest pebble is still the disk
+  def.skin = 0.003;
+  CHECK(build_world(def).settings.skin == 0.003);  // a given skin is kept
+}
+
 TEST_CASE("broadphase: bodies and walls outside the domain box still find their pairs",
           "[broadphase]") {
   // Pebbles outside the domain box are clamped into the border cells. For pebble pairs that is
