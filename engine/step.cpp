@@ -67,11 +67,7 @@ StepReport step(World& world, StepProfile* profile) {
     // no change within the noise on its own). Each stage ends at a barrier, so the first
     // thread's clock times it.
     const RateClasses& rc = world.rates;
-    const bool team = static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
-                                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
-#pragma omp parallel if (team)
-    {
-      StepProfile* mine = omp_get_thread_num() == 0 ? profile : nullptr;
+    auto sub_steps = [&](StepProfile* mine) {
       {
         StageTimer timer(mine, Stage::integrate, true);
         kick_slow_partners(world);
@@ -88,6 +84,19 @@ StepReport step(World& world, StepProfile* profile) {
       }
       StageTimer timer(mine, Stage::integrate, true);
       damp_slow_partners(world);
+    };
+    // Without a team (one thread, or a small fast set) the orphaned loops run on this thread
+    // alone. A team of one would not do: libgomp ends every barrier with a futex wake, a system
+    // call even with nobody waiting (strace: 110 a step on the paper_clump pack), and the
+    // one-thread small_clump run spent 10 % of its time in the kernel doing them.
+    const bool team = omp_get_max_threads() > 1 &&
+                      static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
+                                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
+    if (team) {
+#pragma omp parallel
+      sub_steps(omp_get_thread_num() == 0 ? profile : nullptr);
+    } else {
+      sub_steps(profile);
     }
   }
   {
