@@ -259,11 +259,12 @@ void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& wa
                             std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
                             const std::uint32_t* wall_index = nullptr) {
   double* const wall_torque = pl.wall_contact_torque.data();
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = wall_begin; i < wall_end; ++i) {
     const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
     wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
   }
+  team_barrier();
 }
 
 // The sum of one body's contacts, in the order of its list (entries as in PairList).
@@ -305,7 +306,7 @@ template <bool Listed>
 void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32_t* bodies,
                     std::ptrdiff_t count, const std::uint32_t* start,
                     const std::uint32_t* entries) {
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = 0; i < count; ++i) {
     const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
     const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
@@ -313,6 +314,7 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
     view.fy[b] += sum.fy;
     view.torque[b] += sum.torque;
   }
+  team_barrier();
 }
 
 // Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,

@@ -417,9 +417,10 @@ void kick_slow_partners(World& world) {
     }
   }
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j)
     start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity);
+  team_barrier();
 }
 
 void damp_slow_partners(World& world) {
@@ -429,7 +430,7 @@ void damp_slow_partners(World& world) {
   const bool per_component = world.settings.damping_mode == DampingMode::per_component;
   auto sign = [](double v) { return static_cast<double>((v > 0.0) - (v < 0.0)); };
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j) {
     const auto i = static_cast<std::size_t>(j);
     const std::uint32_t k = rc.partner_bodies[i];
@@ -463,6 +464,7 @@ void damp_slow_partners(World& world) {
     rc.partner_mean_vy[i] = uy + dvy;
     rc.partner_mean_omega[i] = u_omega + domega;
   }
+  team_barrier();
 #pragma omp single nowait
   rc.partner_means_valid = true;
 }
@@ -615,18 +617,20 @@ void advance_fast_set(World& world, int substep) {
     rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
     rc.reach_exceeded = rc.reach_exceeded || beyond_reach;
   }
-#pragma omp barrier
+  team_barrier();
   if (substep + 1 < rc.substeps) {
     // A left-out pair may touch from here on (it did not before this drift): the rest of the
     // step evaluates every fast pair. Every thread took `guarded` before the single.
     if (guarded && rc.reach_exceeded) {
-#pragma omp single
+#pragma omp single nowait
       include_every_fast_pair<Clumps>(world, substep + 1);
+      team_barrier();
     }
     return;  // the halo is checked at the step's end, where a pebble has usually come furthest
   }
-#pragma omp single
+#pragma omp single nowait
   count_fast_set_overrun(world);
+  team_barrier();
 }
 
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
@@ -649,11 +653,12 @@ void advance_nested_sub_step(World& world, int substep) {
   const double share = 1.0 / rc.substeps, inner_share = share / inner;
   double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
   const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < kick_only; ++j) {
     const auto slot = static_cast<std::size_t>(j);
     kick_partner(a, rc, rc.coarse_slot_partner[slot], rc.coarse_slot_body[slot], share, h);
   }
+  team_barrier();
   // One slot of either level by its own step dt_level and force share.
   auto advance_slot = [&](std::uint32_t k, std::uint32_t partner, double dt_level,
                           double level_share) {
@@ -678,11 +683,12 @@ void advance_nested_sub_step(World& world, int substep) {
     const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
     for (int sub = 0; sub < inner; ++sub) {
       compute_fine_contact_forces_in_team(world);
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
       for (std::ptrdiff_t j = 0; j < fine; ++j) {
         const auto slot = static_cast<std::size_t>(j);
         advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
       }
+      team_barrier();
     }
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
@@ -708,10 +714,11 @@ void advance_nested_sub_step(World& world, int substep) {
     rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
     rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
   }
-#pragma omp barrier
+  team_barrier();
   if (substep + 1 == rc.substeps) {
-#pragma omp single
+#pragma omp single nowait
     count_fast_set_overrun(world);
+    team_barrier();
   }
 }
 

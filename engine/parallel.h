@@ -3,8 +3,10 @@
 
 #include <omp.h>
 
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <thread>
 #include <vector>
 
 #ifndef GRAINFLOW_PARALLEL_MINIMUM
@@ -19,6 +21,72 @@ namespace gf {
 // on every sub-step; `grainflow bench clump --threads 2`, same run): 80-81 steps/s with 8192,
 // which left those lists on one thread, 114-120 with 1024.
 inline constexpr std::ptrdiff_t kParallelMinimum = GRAINFLOW_PARALLEL_MINIMUM;
+
+// A barrier for the threads of the current OpenMP team that waits by spinning. libgomp ends
+// every barrier with a futex wake, a system call even when every other thread is spinning on
+// the flag (about 4 us on the VM of bench/RESULTS.md); the dust's sub-steps cross about 110
+// barriers a step. The thread that arrives last releases the others with one store; a waiter
+// that spins long (more threads than cores) yields its core. The atomics order every write
+// before the barrier before every read after it, as OpenMP's barrier does.
+class SpinBarrier {
+ public:
+  void wait() {
+    const int team = omp_get_num_threads();
+    if (team == 1) return;
+    const unsigned generation = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == static_cast<unsigned>(team)) {
+      arrived_.store(0, std::memory_order_relaxed);
+      generation_.store(generation + 1, std::memory_order_release);
+      return;
+    }
+    for (int spins = 0; generation_.load(std::memory_order_acquire) == generation; ++spins) {
+      if (spins < kSpinsBeforeYield) {
+#if defined(__x86_64__) || defined(__i386__)
+        __builtin_ia32_pause();
+#endif
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
+
+ private:
+  static constexpr int kSpinsBeforeYield = 4096;
+  alignas(64) std::atomic<unsigned> arrived_{0};
+  alignas(64) std::atomic<unsigned> generation_{0};
+};
+
+// The spinning barrier this thread's team waits at in team_barrier(), if its region set one
+// (ScopedSpinBarrier), and the nesting level of that region; otherwise OpenMP's.
+inline thread_local SpinBarrier* tl_spin_barrier = nullptr;
+inline thread_local int tl_spin_barrier_level = -1;
+
+// For the length of a scope, this thread's team_barrier() calls at this parallel level wait at
+// `barrier` (one object shared by the team; every thread of the team must set it). A region
+// nested inside keeps OpenMP's barriers.
+class ScopedSpinBarrier {
+ public:
+  explicit ScopedSpinBarrier(SpinBarrier& barrier) {
+    tl_spin_barrier = &barrier;
+    tl_spin_barrier_level = omp_get_level();
+  }
+  ~ScopedSpinBarrier() {
+    tl_spin_barrier = nullptr;
+    tl_spin_barrier_level = -1;
+  }
+  ScopedSpinBarrier(const ScopedSpinBarrier&) = delete;
+  ScopedSpinBarrier& operator=(const ScopedSpinBarrier&) = delete;
+};
+
+// The barrier of an orphaned stage (loops with nowait): the team's spinning one, or OpenMP's
+// (a no-op outside a parallel region).
+inline void team_barrier() {
+  if (SpinBarrier* barrier = tl_spin_barrier; barrier && omp_get_level() == tl_spin_barrier_level) {
+    barrier->wait();
+  } else {
+#pragma omp barrier
+  }
+}
 
 // A list built in parallel in the serial order (CSR over n items): each of `team` threads has
 // counted its own static range of entries per item in fill[u * n + i]. This turns the counts

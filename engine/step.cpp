@@ -93,8 +93,12 @@ StepReport step(World& world, StepProfile* profile) {
                       static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
                                                   rc.fast_gather_bodies.size()) > kParallelMinimum;
     if (team) {
+      SpinBarrier barrier;  // the team's stages wait here, not at libgomp's barriers
 #pragma omp parallel
-      sub_steps(omp_get_thread_num() == 0 ? profile : nullptr);
+      {
+        ScopedSpinBarrier waits_at(barrier);
+        sub_steps(omp_get_thread_num() == 0 ? profile : nullptr);
+      }
     } else {
       sub_steps(profile);
     }
