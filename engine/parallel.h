@@ -1,4 +1,5 @@
-// When a loop is worth the thread team.
+// When a loop is worth the thread team; lists built in parallel in serial order; the spinning
+// barrier of the dust's sub-step team.
 #pragma once
 
 #include <omp.h>
