@@ -463,11 +463,15 @@ int bench_main(const std::vector<std::string>& args) {
       } else if (a == "--skins") {
         for (const std::string& item : split_list(value())) {
           double mm = 0.0;
+          std::size_t used = 0;
           try {
-            mm = std::stod(item);
+            mm = std::stod(item, &used);
           } catch (const std::exception&) {
-            throw std::invalid_argument("--skins takes lengths in mm, got " + item);
           }
+          // Plain numbers only: "0.5mm" or "1e-3 m" would otherwise be read by their digits.
+          if (used == 0 || used != item.size())
+            throw std::invalid_argument("--skins takes lengths in mm as plain numbers, got " +
+                                        item);
           if (!(mm > 0.0))
             throw std::invalid_argument("--skins takes positive lengths, got " + item);
           skins.push_back(mm * 1e-3);
