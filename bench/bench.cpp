@@ -36,6 +36,7 @@
 #include "engine/scenario.h"
 #include "io/case.h"
 #include "io/checkpoint.h"
+#include "io/cli_numbers.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
@@ -413,10 +414,11 @@ std::vector<std::string> split_list(const std::string& list) {
   }
 }
 
-std::vector<int> parse_int_list(const std::string& s) {
+// A comma list of counts of at least 1 (--threads).
+std::vector<int> parse_count_list(const std::string& s, const std::string& option) {
   std::vector<int> out;
   for (const std::string& item : split_list(s))
-    out.push_back(std::stoi(item));
+    out.push_back(static_cast<int>(cli::whole_number(item, option, 1, 4096)));
   return out;
 }
 
@@ -447,31 +449,21 @@ int bench_main(const std::vector<std::string>& args) {
         std::fputs(kBenchUsage, stdout);
         return 0;
       } else if (a == "--steps") {
-        steps = std::stoull(value());
+        steps = static_cast<std::uint64_t>(cli::whole_number(value(), a, 1));
       } else if (a == "--threads") {
-        threads = parse_int_list(value());
+        threads = parse_count_list(value(), a);
       } else if (a == "--repeat") {
-        repeat = std::stoi(value());
+        repeat = static_cast<int>(cli::whole_number(value(), a, 1, 1000000));
       } else if (a == "--json") {
         json_path = value();
       } else if (a == "--skin-steps") {
-        skin_steps = std::stoi(value());
-        if (skin_steps < 0) throw std::invalid_argument("--skin-steps takes a count >= 0");
+        skin_steps = static_cast<int>(cli::whole_number(value(), a, 0, 1000000000));
       } else if (a == "--sort-interval") {
-        sort_interval = std::stoi(value());
-        if (sort_interval < 0) throw std::invalid_argument("--sort-interval takes a count >= 0");
+        sort_interval = static_cast<int>(cli::whole_number(value(), a, 0, 1000000000));
       } else if (a == "--skins") {
         for (const std::string& item : split_list(value())) {
-          double mm = 0.0;
-          std::size_t used = 0;
-          try {
-            mm = std::stod(item, &used);
-          } catch (const std::exception&) {
-          }
           // Plain numbers only: "0.5mm" or "1e-3 m" would otherwise be read by their digits.
-          if (used == 0 || used != item.size())
-            throw std::invalid_argument("--skins takes lengths in mm as plain numbers, got " +
-                                        item);
+          const double mm = cli::real_number(item, "--skins (lengths in mm)");
           if (!(mm > 0.0))
             throw std::invalid_argument("--skins takes positive lengths, got " + item);
           skins.push_back(mm * 1e-3);
@@ -501,21 +493,19 @@ int bench_main(const std::vector<std::string>& args) {
             throw std::invalid_argument("unknown strategy " + n);
         }
       } else if (a == "--window") {
-        window = std::stod(value());
+        window = cli::real_number(value(), a);
         if (!(window > 0.0)) throw std::invalid_argument("--window takes a positive time (s)");
       } else if (a == "--substeps") {
         // N (one level) or N x M (N coarse sub-steps of M inner ones), comma-separated.
         for (const std::string& item : split_list(value())) {
           const std::size_t x = item.find('x');
           SubstepScheme scheme;
-          try {
-            scheme.substeps = std::stoi(item.substr(0, x));
-            scheme.inner_substeps = x == std::string::npos ? 1 : std::stoi(item.substr(x + 1));
-          } catch (const std::exception&) {
-            throw std::invalid_argument("--substeps takes N or NxM items, got " + item);
-          }
-          if (scheme.substeps < 1 || scheme.inner_substeps < 1)
-            throw std::invalid_argument("--substeps takes counts of at least 1, got " + item);
+          const std::string what = "--substeps (N or NxM items)";
+          scheme.substeps = static_cast<int>(cli::whole_number(item.substr(0, x), what, 1, 1000));
+          scheme.inner_substeps =
+              x == std::string::npos
+                  ? 1
+                  : static_cast<int>(cli::whole_number(item.substr(x + 1), what, 1, 1000));
           substep_counts.push_back(scheme);
         }
       } else if (a == "--open") {
@@ -529,9 +519,6 @@ int bench_main(const std::vector<std::string>& args) {
         names.push_back(a);
       }
     }
-    if (repeat < 1) throw std::invalid_argument("--repeat must be at least 1");
-    for (int t : threads)
-      if (t < 1) throw std::invalid_argument("--threads takes counts of at least 1");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "grainflow bench: %s\n", e.what());
     return 2;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "bench/bench.h"
+#include "io/cli_numbers.h"
 #include "io/run.h"
 
 namespace {
@@ -81,11 +82,10 @@ int main(int argc, char** argv) {
         options.out_dir = args[++i];
       } else if (a == "--threads" && i + 1 < args.size()) {
         try {
-          options.threads = std::stoi(args[++i]);
-        } catch (...) {
-          return fail("--threads needs a whole number");
+          options.threads = static_cast<int>(gf::cli::whole_number(args[++i], a, 1, 4096));
+        } catch (const std::exception& e) {
+          return fail(e.what());
         }
-        if (options.threads < 1) return fail("--threads must be at least 1");
       } else if (a == "--quiet") {
         options.quiet = true;
       } else if (a == "--no-pictures") {
@@ -101,21 +101,19 @@ int main(int argc, char** argv) {
         options.resume_dir = args[++i];
       } else if (a == "--checkpoint-every" && i + 1 < args.size()) {
         try {
-          std::size_t used = 0;
-          options.checkpoint_every = std::stod(args[++i], &used);
-          if (used != args[i].size()) throw std::invalid_argument("trailing characters");
-        } catch (...) {
-          return fail("--checkpoint-every needs a number of seconds");
+          options.checkpoint_every =
+              gf::cli::real_number(args[++i], "--checkpoint-every (seconds)");
+        } catch (const std::exception& e) {
+          return fail(e.what());
         }
         if (!(options.checkpoint_every >= 0)) return fail("--checkpoint-every must be >= 0");
       } else if (a == "--stop-after-steps" && i + 1 < args.size()) {
         // Testing aid (not in --help): checkpoint and stop, exit 3, once this many steps are done.
         try {
-          std::size_t used = 0;
-          options.stop_after_steps = std::stoull(args[++i], &used);
-          if (used != args[i].size() || args[i][0] == '-') throw std::invalid_argument("bad");
-        } catch (...) {
-          return fail("--stop-after-steps needs a whole number");
+          options.stop_after_steps =
+              static_cast<std::uint64_t>(gf::cli::whole_number(args[++i], a, 0));
+        } catch (const std::exception& e) {
+          return fail(e.what());
         }
       } else if (!a.empty() && a[0] == '-') {
         return fail(("unknown option " + a).c_str());

@@ -10,6 +10,7 @@
 
 #include "io/case.h"
 #include "io/case_json.h"
+#include "io/cli_numbers.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
@@ -928,4 +929,32 @@ TEST_CASE("load_case reports unreadable files and parses text", "[case]") {
   CHECK_THROWS_AS(gf::load_case("/nonexistent/case.json"), std::runtime_error);
   const std::string text = plain_case().dump(2);
   CHECK(gf::parse_case_text(text, "dir/plain.json").name == "plain");
+}
+
+TEST_CASE("Command-line numbers: the whole argument is the number, or it is refused by name",
+          "[case]") {
+  using gf::cli::real_number;
+  using gf::cli::whole_number;
+  CHECK(whole_number("2", "--threads", 1, 4096) == 2);
+  CHECK(whole_number("0", "--skin-steps", 0) == 0);
+  CHECK(whole_number("-3", "--x") == -3);
+  // std::stoi took the digits of these and ignored the rest; stoull wrapped "-5" to 2^64 - 5.
+  for (const char* bad : {"2x", "2 ", " 2", "+2", "1e3", "2.5", "", "-", "0x10", "--1"}) {
+    INFO("'" << bad << "'");
+    CHECK_THROWS_WITH(whole_number(bad, "--threads"),
+                      Catch::Contains("--threads") && Catch::Contains("whole number"));
+  }
+  CHECK_THROWS_WITH(whole_number("0", "--threads", 1, 4096),
+                    Catch::Contains("from 1 to 4096, got 0"));
+  CHECK_THROWS_WITH(whole_number("-5", "--steps", 1), Catch::Contains("from 1 up, got -5"));
+  CHECK_THROWS_WITH(whole_number("99999999999999999999", "--steps"),
+                    Catch::Contains("whole number"));
+  CHECK(real_number("0.5", "--skins") == 0.5);
+  CHECK(real_number("1e-3", "--skins") == 1e-3);
+  CHECK(real_number("-2", "--x") == -2.0);
+  for (const char* bad : {"0.5mm", "1e-3 m", " 1", "", "nan", "inf", "1e999", "1,5", "0x10"}) {
+    INFO("'" << bad << "'");
+    CHECK_THROWS_WITH(real_number(bad, "--skins"),
+                      Catch::Contains("--skins") && Catch::Contains("plain number"));
+  }
 }

@@ -429,6 +429,18 @@ TEST_CASE(
   r = grainflow(dir, "run --resume '" + (dir / "nowhere").string() + "'");
   CHECK(r.code == 2);
   CHECK_THAT(r.err, Catch::Contains("no checkpoint in"));
+  r = grainflow(dir, resume_args(out, 1) + "x");  // "--threads 1x"
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--threads takes a whole number, got '1x'"));
+  r = grainflow(dir, resume_args(out, 1) + " --checkpoint-every 10s");
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--checkpoint-every (seconds) takes a plain number"));
+  r = grainflow(dir, "bench ball --steps -5");  // refused before any pack is read
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--steps takes a whole number from 1 up, got -5"));
+  r = grainflow(dir, "bench ball --substeps 4x2y");
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Catch::Contains("--substeps (N or NxM items) takes a whole number"));
 
   // A crash while writing leaves a partial .tmp beside the good checkpoint: it is ignored.
   write_file(out / "checkpoint.bin.tmp", good.substr(0, 100));
