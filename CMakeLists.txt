@@ -42,8 +42,9 @@ endif()
 # branched around.
 set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
   PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
-# The integrator's loop over all bodies of a disk scene vectorizes too.
-set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# The integrator's loop over all bodies of a disk scene vectorizes too (its sqrt without errno).
+set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS
+  "-ffp-contract=off;-fno-math-errno")
 # Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise
 # reproducibility and IEEE results are part of the contract).
 

@@ -172,6 +172,52 @@ double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
   return max_excess;
 }
 
+// A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
+// placed in the same pass, the largest halo excess (m) taken there too. One team and one sweep
+// over the positions instead of two (refresh_pebbles<false> did the second).
+struct DiskPass {
+  double max_speed;        // m/s
+  double max_halo_excess;  // m
+};
+template <DampingMode Mode, bool DampGravity>
+DiskPass advance_disks(World& world, double dt) {
+  const BodyArrays arrays(world);
+  Pebbles& p = world.pebbles;
+  double* const px = p.x.data();
+  double* const py = p.y.data();
+  const double* const x_at_build = p.x_at_build.data();
+  const double* const y_at_build = p.y_at_build.data();
+  const double* const halo = p.halo.data();
+  const auto n = static_cast<std::ptrdiff_t>(world.bodies.size());
+  double max_speed2 = 0.0;
+  double max_excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for simd schedule(simd                                          \
+                                       : static) reduction(max                       \
+                                                           : max_speed2, max_excess) \
+    firstprivate(arrays) if (n > kParallelMinimum)
+  for (std::ptrdiff_t k = 0; k < n; ++k) {
+    const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
+    max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
+    px[k] = arrays.x[k];
+    py[k] = arrays.y[k];
+    const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
+    const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
+    max_excess = excess > max_excess ? excess : max_excess;
+  }
+  return {std::sqrt(max_speed2), max_excess};
+}
+
+using DiskKernel = DiskPass (*)(World&, double);
+
+DiskKernel select_disk_kernel(const World& world) {
+  const WorldSettings& s = world.settings;
+  static constexpr DiskKernel kernels[2][2] = {
+      {advance_disks<DampingMode::per_component, false>,
+       advance_disks<DampingMode::per_component, true>},
+      {advance_disks<DampingMode::vector, false>, advance_disks<DampingMode::vector, true>}};
+  return kernels[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
+}
+
 using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
 
 // The scene's options select one kernel here, outside the loops.
@@ -337,6 +383,11 @@ double integrate(World& world) {
                                 static_cast<std::ptrdiff_t>(rc.idle_partner_bodies.size())));
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
+  } else if (!world.has_clumps) {
+    const DiskPass pass = select_disk_kernel(world)(world, world.settings.dt);
+    advance_walls(world);
+    world.max_halo_excess = pass.max_halo_excess;
+    return pass.max_speed;
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
