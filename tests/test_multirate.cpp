@@ -310,7 +310,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
                -0.015 + (cell / 4) * 0.01 + (corner / 2 ? 0.0015 : -0.0015), 0.0,
                6.0 * (unit(rng) - 0.5), 6.0 * (unit(rng) - 0.5));
   const Pebbles& p = w.pebbles;
-  std::size_t missing = 0, touching = 0;
+  std::size_t missing = 0, touching = 0, misplaced = 0, excess_mismatches = 0;
   const int steps = 400;
   for (int k = 0; k < steps; ++k) {
     // One step by hand, as step() does it, with the check after every sub-step.
@@ -351,9 +351,26 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     }
     damp_slow_partners(w);
     integrate(w);
+    // Every pebble at its body's pose, and the halo check over all of them: a pebble left
+    // behind would be invisible to the broadphase. 1e-14 m: this file contracts a * b + c into
+    // fused multiply-adds, the integrator does not (a few units in the last place of 0.04 m,
+    // 7e-18 m each); a pebble one step behind is off by its travel, here above 1e-9 m.
+    double excess = -std::numeric_limits<double>::infinity();
+    for (std::uint32_t q = 0; q < p.size(); ++q) {
+      const std::uint32_t body = p.body[q];
+      const double c = w.bodies.cos_angle[body], s = w.bodies.sin_angle[body];
+      misplaced +=
+          std::abs(p.x[q] - (w.bodies.x[body] + c * p.offset_x[q] - s * p.offset_y[q])) > 1e-14 ||
+          std::abs(p.y[q] - (w.bodies.y[body] + s * p.offset_x[q] + c * p.offset_y[q])) > 1e-14;
+      const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+      excess = std::max(excess, std::sqrt(dx * dx + dy * dy) - p.halo[q]);
+    }
+    excess_mismatches += std::abs(excess - w.max_halo_excess) > 1e-14;
     w.time += w.settings.dt;
     ++w.step_count;
   }
+  CHECK(misplaced == 0);
+  CHECK(excess_mismatches == 0);
   INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds in " << steps
                 << " steps, skin overruns " << w.conditions.skin_overruns << ", "
                 << w.rates.reach_fallbacks << " steps fell back to every fast pair");
