@@ -15,7 +15,7 @@ namespace {
 // exact to rounding for |d| < 0.05 (the first omitted term is d^8/8! < 1e-15) and far cheaper
 // than sin and cos; larger turns take the library functions. The pair is renormalised so that
 // rounding never accumulates into a scaling of the body.
-inline void turn(double& c, double& s, double d) {
+inline __attribute__((always_inline)) void turn(double& c, double& s, double d) {
   double cd, sd;
   if (std::abs(d) < 0.05) {
     const double d2 = d * d;
@@ -524,7 +524,7 @@ namespace {
 
 // A partner's drift by h at its velocity (Bodies or BodyArrays).
 template <bool Clumps, class Arrays>
-inline void drift(Arrays& a, std::uint32_t k, double h) {
+inline __attribute__((always_inline)) void drift(Arrays& a, std::uint32_t k, double h) {
   a.x[k] += a.vx[k] * h;
   a.y[k] += a.vy[k] * h;
   a.angle[k] += a.omega[k] * h;
@@ -533,8 +533,9 @@ inline void drift(Arrays& a, std::uint32_t k, double h) {
 
 // Partner i (body k) by h: the undamped kick of its accumulated fast force, share of which joins
 // the step's force to damp (damp_slow_partners); accumulators zeroed.
-inline void kick_partner(const BodyArrays& a, RateClasses& rc, std::size_t i, std::uint32_t k,
-                         double share, double h) {
+inline __attribute__((always_inline)) void kick_partner(const BodyArrays& a, RateClasses& rc,
+                                                        std::size_t i, std::uint32_t k,
+                                                        double share, double h) {
   rc.partner_fx[i] += share * a.fx[k];
   rc.partner_fy[i] += share * a.fy[k];
   rc.partner_torque[i] += share * a.torque[k];
@@ -546,7 +547,8 @@ inline void kick_partner(const BodyArrays& a, RateClasses& rc, std::size_t i, st
 
 // Places the pebbles of one body at its pose.
 template <bool Clumps>
-inline void place_body_pebbles(const Bodies& b, Pebbles& p, std::uint32_t body) {
+inline __attribute__((always_inline)) void place_body_pebbles(const Bodies& b, Pebbles& p,
+                                                              std::uint32_t body) {
   if constexpr (Clumps) {
     const double c = b.cos_angle[body], s = b.sin_angle[body];
     for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
