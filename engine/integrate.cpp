@@ -562,20 +562,37 @@ inline __attribute__((always_inline)) void place_body_pebbles(const Bodies& b, P
   }
 }
 
-// At the step's end: a pebble of the fast set beyond its halo counts one skin overrun.
+// At the step's end: a pebble of the fast set beyond its halo counts one skin overrun. The
+// fast bodies, then the partners, as one range shared by the team (on one thread it was 2 % of
+// the clump pack's step while the other waited). Orphaned loop; ends with a barrier.
 void count_fast_set_overrun(World& world) {
-  const RateClasses& rc = world.rates;
+  RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
+  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
   bool overrun = false;
-  for (const auto* list : {&rc.fast_bodies, &rc.partner_bodies})
-    for (const std::uint32_t body : *list)
-      for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-           ++q) {
-        const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-        overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
-      }
-  if (overrun) ++world.conditions.skin_overruns;
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t i = 0; i < count; ++i) {
+    const std::uint32_t body = i < fast ? rc.fast_bodies[static_cast<std::size_t>(i)]
+                                        : rc.partner_bodies[static_cast<std::size_t>(i - fast)];
+    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+         ++q) {
+      const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+      overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
+    }
+  }
+  if (overrun) {
+#pragma omp atomic write
+    rc.fast_overrun_seen = true;
+  }
+  team_barrier();
+#pragma omp single nowait
+  {
+    if (rc.fast_overrun_seen) ++world.conditions.skin_overruns;
+    rc.fast_overrun_seen = false;
+  }
+  team_barrier();
 }
 
 // The guard's fall-back, after `done` sub-steps: every fast pair takes part from the next
@@ -681,9 +698,7 @@ void advance_fast_set(World& world, int substep) {
     }
     return;  // the halo is checked at the step's end, where a pebble has usually come furthest
   }
-#pragma omp single nowait
   count_fast_set_overrun(world);
-  team_barrier();
 }
 
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
@@ -768,11 +783,7 @@ void advance_nested_sub_step(World& world, int substep) {
     rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
   }
   team_barrier();
-  if (substep + 1 == rc.substeps) {
-#pragma omp single nowait
-    count_fast_set_overrun(world);
-    team_barrier();
-  }
+  if (substep + 1 == rc.substeps) count_fast_set_overrun(world);
 }
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).

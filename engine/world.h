@@ -177,6 +177,9 @@ struct RateClasses {
   std::vector<double> fast_lever, partner_reach, partner_lever;
   bool reach_exceeded = false;
   bool all_fast_active = false;
+  // Set within a step by the team's halo check of the fast set (count_fast_set_overrun), read and
+  // cleared there: not state.
+  bool fast_overrun_seen = false;
   std::uint64_t reach_fallbacks = 0;  // steps that fell back since the world was made (statistic)
   std::vector<std::uint32_t> kept_partner_bodies;  // the fall-back's scratch
   std::array<std::vector<double>, 6> kept_partner_data;

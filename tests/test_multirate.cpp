@@ -19,6 +19,7 @@
 #include "contact/forces.h"
 #include "engine/integrate.h"
 #include "engine/measure.h"
+#include "engine/parallel.h"
 #include "engine/step.h"
 #include "engine/timestep.h"
 #include "engine/world.h"
@@ -82,6 +83,19 @@ World grain_and_dust_box(bool multi_rate, double local_damping = 0.05,
       add_body(w, 1, 0.0011 + col * 0.0051 + (row % 2) * 0.0007, 0.0059 + row * 0.0055, 0.0,
                0.2 * (unit(rng) - 0.5), 0.2 * (unit(rng) - 0.5));
   return w;
+}
+
+// The bits of what a run moves and remembers: poses, velocities, shear history, wall loads.
+std::uint64_t state_hash(const World& w) {
+  test::BitHash h;
+  h.add_all(w.bodies.x);
+  h.add_all(w.bodies.y);
+  h.add_all(w.bodies.vx);
+  h.add_all(w.bodies.vy);
+  h.add_all(w.bodies.omega);
+  h.add_all(w.pairs.shear);
+  h.add_all(w.walls.force_y);
+  return h.value();
 }
 
 void run_for(World& w, double seconds) {
@@ -684,15 +698,7 @@ TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determini
     World w = grain_and_dust_box(true, 0.05, {}, 0, scheme);
     if (team_inner) w.rates.team_inner_minimum = 0;
     run_for(w, 0.03);
-    test::BitHash h;
-    h.add_all(w.bodies.x);
-    h.add_all(w.bodies.y);
-    h.add_all(w.bodies.vx);
-    h.add_all(w.bodies.vy);
-    h.add_all(w.bodies.omega);
-    h.add_all(w.pairs.shear);
-    h.add_all(w.walls.force_y);
-    return h.value();
+    return state_hash(w);
   };
   INFO(scheme_name(scheme));
   const std::uint64_t one_thread = run(1);
@@ -700,5 +706,72 @@ TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determini
   if (scheme == Scheme::nested) {
     CHECK(one_thread == run(1, true));
     CHECK(one_thread == run(2, true));
+  }
+}
+
+// A box 168 mm x 128 mm: 300 grains on an 8 mm lattice and 900 dust disks in its gaps (beside,
+// above and diagonal to each grain, 0.75-2.4 mm clear), with small random velocities. Its fast
+// set (the dust and the grains it touches, with their pairs) is above kParallelMinimum, so the
+// sub-steps run in a thread team at two threads; grain_and_dust_box's is below it.
+World large_grain_and_dust_box(Scheme scheme) {
+  WorldDef def = paper_materials_def(0.05, true, scheme);
+  test::add_box(def, "wall", 0.0, 0.0, 0.168, 0.128);
+  def.domain_min = {-0.01, -0.01};
+  def.domain_max = {0.178, 0.138};
+  World w = build_world(def);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int row = 0; row < 15; ++row)
+    for (int col = 0; col < 20; ++col) {
+      const double x = 0.008 + col * 0.008, y = 0.006 + row * 0.008;
+      add_body(w, 0, x, y, 0.3 * (unit(rng) - 0.5), 0.1 * (unit(rng) - 0.5),
+               0.1 * (unit(rng) - 0.5));
+      for (const auto& [dx, dy] : {std::pair{0.004, 0.0}, {0.0, 0.004}, {0.004, 0.004}})
+        add_body(w, 1, x + dx, y + dy, 0.0, 0.5 * (unit(rng) - 0.5), 0.5 * (unit(rng) - 0.5));
+    }
+  return w;
+}
+
+TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread", "[multirate]") {
+  // The team path (engine/step.cpp: the spinning barrier, the orphaned loops, the inner level
+  // with the team or beside the coarse motion) only runs above kParallelMinimum.
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
+  INFO(scheme_name(scheme));
+  struct Outcome {
+    std::uint64_t hash = 0;
+    std::uint64_t skin_overruns = 0;
+    std::size_t team_work = 0;
+  };
+  auto run = [scheme](int thread_count, bool team_inner) {
+    const test::ScopedThreads threads(thread_count);
+    World w = large_grain_and_dust_box(scheme);
+    if (team_inner) w.rates.team_inner_minimum = 0;
+    advance(w, 150);
+    Outcome out;
+    out.team_work = w.rates.active_fast_pairs.size() + w.rates.fast_gather_bodies.size();
+    // Every pebble beyond its halo before each of 30 steps: a step that does not rebuild the
+    // list first (the one after an overrun does) counts one overrun at the fast set's check.
+    const std::uint64_t before = w.conditions.skin_overruns;
+    for (int k = 0; k < 30; ++k) {
+      std::fill(w.pebbles.halo.begin(), w.pebbles.halo.end(), 0.0);
+      step(w);
+    }
+    out.skin_overruns = w.conditions.skin_overruns - before;
+    out.hash = state_hash(w);
+    return out;
+  };
+  const Outcome one = run(1, false);
+  INFO("fast-set work " << one.team_work << ", overruns " << one.skin_overruns);
+  CHECK(one.team_work > static_cast<std::size_t>(kParallelMinimum));
+  // One pass of the fast set's check saw pebbles beyond their halos; the selection's end-of-step
+  // check of left-out pairs may add its own.
+  CHECK(one.skin_overruns >= 1);
+  const Outcome two = run(2, false);
+  CHECK(two.hash == one.hash);
+  CHECK(two.skin_overruns == one.skin_overruns);
+  if (scheme == Scheme::nested) {
+    const Outcome two_team = run(2, true);
+    CHECK(two_team.hash == one.hash);
+    CHECK(two_team.skin_overruns == one.skin_overruns);
   }
 }
