@@ -420,31 +420,6 @@ void level_gathered_forces(World& world, double dt, const std::vector<std::uint3
       wall_pairs.data());
 }
 
-// One inner sub-step's contacts (those that involve a fine body) on one thread, for an inner
-// level small enough to run beside the coarse motion (engine/integrate.cpp). Stored, then summed
-// per fine slot in the order of its list: the sums and their order are those of the team's
-// level_gathered_forces, so the bits are too.
-template <bool Viscous>
-void fine_forces(World& world) {
-  ForceView view = make_view(world);
-  const RateClasses& rc = world.rates;
-  view.dt = world.settings.dt / (rc.substeps * rc.inner_substeps);
-  PairList& pl = world.pairs;
-  ContactResult* const result = pl.contact_result.data();
-  for (const std::uint32_t k : rc.fine_pairs)
-    store_result(result, pebble_pair_force<Viscous>(view, pl, k), k);
-  for (const std::uint32_t k : rc.fine_wall_pairs)
-    pl.wall_contact_torque[k] = wall_pair_force<Viscous>(view, world.walls, pl, k).torque_a;
-  for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i) {
-    const BodySum sum =
-        sum_entries(pl, rc.fine_entries.data(), rc.fine_start[i], rc.fine_start[i + 1]);
-    const std::uint32_t body = rc.fine_slot_body[i];
-    view.fx[body] += sum.fx;
-    view.fy[body] += sum.fy;
-    view.torque[body] += sum.torque;
-  }
-}
-
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
 template <bool Viscous>
 void atomic_forces(World& world) {
@@ -926,13 +901,6 @@ void compute_coarse_contact_forces(World& world) {
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
                 rc.coarse_wall_pairs.data());
-}
-
-void compute_fine_contact_forces(World& world) {
-  world.settings.viscous ? fine_forces<true>(world) : fine_forces<false>(world);
-  const RateClasses& rc = world.rates;
-  add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
-                rc.fine_wall_pairs.data());
 }
 
 void compute_fine_contact_forces_in_team(World& world) {

@@ -43,12 +43,9 @@ void compute_fast_contact_forces(World& world);
 // walls' sums. Team-callable, as compute_fast_contact_forces.
 void compute_coarse_contact_forces(World& world);
 
-// Nested sub-steps, once per inner sub-step, on one thread: the fine pairs and wall pairs with
-// dt / (substeps x inner_substeps), added to the fine bodies and partners and, with that weight,
-// to the walls' sums.
-void compute_fine_contact_forces(World& world);
-
-// The same, called by every thread of a team; ends at a barrier (the walls' sums excepted: one
+// Nested sub-steps, once per inner sub-step, called by every thread of a team: the fine pairs
+// and wall pairs with dt / (substeps x inner_substeps), added to the fine bodies and partners
+// and, with that weight, to the walls' sums. Ends at a barrier (the walls' sums excepted: one
 // thread adds them without one).
 void compute_fine_contact_forces_in_team(World& world);
 

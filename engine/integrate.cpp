@@ -706,10 +706,9 @@ void advance_fast_set(World& world, int substep) {
 // coarse contacts; then the inner sub-steps (the fine contacts, the fine bodies' damped kick and
 // drift, the fine partners' undamped kick and drift by h / inner_substeps) and the coarse fast
 // bodies' and partners' kick and drift by h. The two sets share no body and no pair
-// (build_nested_lists): a small inner level runs on one thread while the others move the coarse
-// bodies (shared out dynamically, so that thread joins when done); a large one runs with the
-// whole team first (below). Each body's arithmetic is the same whichever thread does it, and the
-// maxima are exact in any order: the bits do not depend on the threads or on the path.
+// (build_nested_lists); the team runs the inner level first, then the coarse motion (below).
+// Each body's arithmetic is the same whichever thread does it, and the maxima are exact in any
+// order: the bits do not depend on the threads.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 void advance_nested_sub_step(World& world, int substep) {
   RateClasses& rc = world.rates;
@@ -741,40 +740,26 @@ void advance_nested_sub_step(World& world, int substep) {
     }
     place_body_pebbles<Clumps>(b, p, k);
   };
-  // A large inner level (the settled paper_clump pack: 408 slots, 1065 pairs) runs with the whole
-  // team, before the coarse motion: 126 against 108-110 steps/s on that pack at 2 threads. A small
-  // one runs on one thread beside the coarse motion: in the e2e test's clump silo the team's
-  // barriers made the run 10.4 s against 6.0. Both give the same bits.
-  const bool team_inner = rc.fine_pairs.size() + rc.fine_slot_body.size() > rc.team_inner_minimum;
+  // The inner level runs with the whole team, before the coarse motion. Run on one thread
+  // beside the coarse motion (shared out dynamically), as small ones were until session 13, it
+  // took 1.7x its one-thread time and made each coarse move 2x slower, with the team's spinning
+  // barrier in place: the clump pack ran 271 against 285 steps/s (bench/RESULTS.md, section 3,
+  // session 13).
   const auto slots = static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size());
-  if (team_inner) {
-    const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
-    for (int sub = 0; sub < inner; ++sub) {
-      compute_fine_contact_forces_in_team(world);
+  const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
+  for (int sub = 0; sub < inner; ++sub) {
+    compute_fine_contact_forces_in_team(world);
 #pragma omp for schedule(static) nowait
-      for (std::ptrdiff_t j = 0; j < fine; ++j) {
-        const auto slot = static_cast<std::size_t>(j);
-        advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
-      }
-      team_barrier();
+    for (std::ptrdiff_t j = 0; j < fine; ++j) {
+      const auto slot = static_cast<std::size_t>(j);
+      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
     }
+    team_barrier();
+  }
 #pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
-      const auto slot = static_cast<std::size_t>(j);
-      advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
-    }
-  } else {
-#pragma omp single nowait
-    for (int sub = 0; sub < inner; ++sub) {
-      compute_fine_contact_forces(world);
-      for (std::size_t slot = 0; slot < rc.fine_slot_body.size(); ++slot)
-        advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
-    }
-#pragma omp for schedule(dynamic, 128) nowait
-    for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
-      const auto slot = static_cast<std::size_t>(j);
-      advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
-    }
+  for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
+    const auto slot = static_cast<std::size_t>(j);
+    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
   }
 #pragma omp critical(gf_fast_speeds)
   {

@@ -34,8 +34,8 @@ void integrate_fast_bodies(World& world, int substep);
 
 // Nested sub-steps (RateClasses::inner_substeps > 1), coarse sub-step `substep`: the fine
 // partners' kick by their coarse contacts; the inner sub-steps of the fine level (their contacts
-// included: compute_fine_contact_forces) on one thread; the coarse fast bodies' and partners'
-// kick and drift by dt / substeps on the others; their pebbles placed.
+// included: compute_fine_contact_forces_in_team); the coarse fast bodies' and partners' kick and
+// drift by dt / substeps; their pebbles placed. Team-callable (orphaned loops).
 void integrate_nested_sub_step(World& world, int substep);
 
 // The damping law on one force component (or the force vector's projection), exposed for tests:

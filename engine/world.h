@@ -216,9 +216,6 @@ struct RateClasses {
   // speeds of that moment (the checkpoint writes it).
   std::vector<std::uint8_t> fine_by_speed;
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
-  // Inner levels of more items (fine pairs + fine slots) than this run with the whole team; the
-  // smaller ones on one thread beside the coarse motion (engine/integrate.cpp). Tests set 0.
-  std::size_t team_inner_minimum = static_cast<std::size_t>(kParallelMinimum);
 };
 
 // A fast contact kind whose limit is within this factor of the fast class's shortest limit

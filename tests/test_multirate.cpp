@@ -690,23 +690,17 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
 }
 
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
-  // Nested, the inner level runs on one thread beside the coarse motion (this box's is small) or,
-  // with team_inner_minimum 0, with the whole team first: the same bits either way.
+  // This box's fast set is below kParallelMinimum: its sub-steps run without a team and the
+  // slow step's stages with one (the next test runs the sub-steps in a team).
   const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
-  auto run = [scheme](int thread_count, bool team_inner = false) {
+  auto run = [scheme](int thread_count) {
     const test::ScopedThreads threads(thread_count);
     World w = grain_and_dust_box(true, 0.05, {}, 0, scheme);
-    if (team_inner) w.rates.team_inner_minimum = 0;
     run_for(w, 0.03);
     return state_hash(w);
   };
   INFO(scheme_name(scheme));
-  const std::uint64_t one_thread = run(1);
-  CHECK(one_thread == run(2));
-  if (scheme == Scheme::nested) {
-    CHECK(one_thread == run(1, true));
-    CHECK(one_thread == run(2, true));
-  }
+  CHECK(run(1) == run(2));
 }
 
 // A box 168 mm x 128 mm: 300 grains on an 8 mm lattice and 900 dust disks in its gaps (beside,
@@ -734,7 +728,7 @@ World large_grain_and_dust_box(Scheme scheme) {
 
 TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread", "[multirate]") {
   // The team path (engine/step.cpp: the spinning barrier, the orphaned loops, the inner level
-  // with the team or beside the coarse motion) only runs above kParallelMinimum.
+  // in the team) only runs above kParallelMinimum.
   const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
   INFO(scheme_name(scheme));
   struct Outcome {
@@ -742,10 +736,9 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     std::uint64_t skin_overruns = 0;
     std::size_t team_work = 0;
   };
-  auto run = [scheme](int thread_count, bool team_inner) {
+  auto run = [scheme](int thread_count) {
     const test::ScopedThreads threads(thread_count);
     World w = large_grain_and_dust_box(scheme);
-    if (team_inner) w.rates.team_inner_minimum = 0;
     advance(w, 150);
     Outcome out;
     out.team_work = w.rates.active_fast_pairs.size() + w.rates.fast_gather_bodies.size();
@@ -760,18 +753,13 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     out.hash = state_hash(w);
     return out;
   };
-  const Outcome one = run(1, false);
+  const Outcome one = run(1);
   INFO("fast-set work " << one.team_work << ", overruns " << one.skin_overruns);
   CHECK(one.team_work > static_cast<std::size_t>(kParallelMinimum));
   // One pass of the fast set's check saw pebbles beyond their halos; the selection's end-of-step
   // check of left-out pairs may add its own.
   CHECK(one.skin_overruns >= 1);
-  const Outcome two = run(2, false);
+  const Outcome two = run(2);
   CHECK(two.hash == one.hash);
   CHECK(two.skin_overruns == one.skin_overruns);
-  if (scheme == Scheme::nested) {
-    const Outcome two_team = run(2, true);
-    CHECK(two_team.hash == one.hash);
-    CHECK(two_team.skin_overruns == one.skin_overruns);
-  }
 }
