@@ -92,30 +92,18 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
   return a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k];
 }
 
-// Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt.
+// Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt. A scene of disks on one rate
+// takes advance_disks instead, which places their pebbles in the same vector loop.
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
   // A local copy: the column pointers stay loop-invariant (the stores could alias the world).
   const BodyArrays arrays(world);
   double max_speed2 = 0.0;
-  if constexpr (!Listed && !Clumps) {
-    // Every body in turn, without a turn of the frame: a vector loop (its translation unit
-    // rounds its lanes and its remainder alike, CMakeLists.txt).
-#pragma omp parallel for simd schedule(simd                              \
-                                       : static) reduction(max           \
-                                                           : max_speed2) \
-    firstprivate(arrays) if (n > kParallelMinimum)
-    for (std::ptrdiff_t k = 0; k < n; ++k) {
-      const double speed2 = advance_body<Mode, DampGravity, Clumps>(arrays, k, dt);
-      max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
-    }
-  } else {
-    // Short lists run on one thread (engine/parallel.h).
+  // Short lists run on one thread (engine/parallel.h).
 #pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
-    for (std::ptrdiff_t i = 0; i < n; ++i) {
-      const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
-      max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
-    }
+  for (std::ptrdiff_t i = 0; i < n; ++i) {
+    const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
+    max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
   }
   return std::sqrt(max_speed2);
 }
@@ -174,7 +162,8 @@ double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
 // placed in the same pass, the largest halo excess (m) taken there too. One team and one sweep
-// over the positions instead of two (refresh_pebbles<false> did the second).
+// over the positions instead of two (refresh_pebbles<false> did the second). A vector loop: its
+// translation unit rounds its lanes and its remainder alike (CMakeLists.txt).
 struct DiskPass {
   double max_speed;        // m/s
   double max_halo_excess;  // m
@@ -220,7 +209,8 @@ DiskKernel select_disk_kernel(const World& world) {
 
 using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
 
-// The scene's options select one kernel here, outside the loops.
+// The scene's options select one kernel here, outside the loops. Over all bodies (Listed
+// false) it serves scenes with clumps; disks on one rate take select_disk_kernel's.
 template <bool Listed>
 Kernel select_kernel(const World& world) {
   const WorldSettings& s = world.settings;
