@@ -716,9 +716,11 @@ void advance_nested_sub_step(World& world, int substep) {
     kick_partner(a, rc, rc.coarse_slot_partner[slot], rc.coarse_slot_body[slot], share, h);
   }
   team_barrier();
-  // One slot of either level by its own step dt_level and force share.
+  // One slot of either level by its own step dt_level and force share. Inlined: as a call it
+  // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples); inlined,
+  // the clump pack's median rose 275 -> 282 steps/s at 2 threads, 169 -> 172 at 1 (same bits).
   auto advance_slot = [&](std::uint32_t k, std::uint32_t partner, double dt_level,
-                          double level_share) {
+                          double level_share) __attribute__((always_inline)) {
     if (partner == RateClasses::kNotPartner) {
       const double speed2 = advance_body<Mode, DampGravity, Clumps>(a, k, dt_level);
       fast_speed2 = std::max(fast_speed2, speed2);
