@@ -633,6 +633,52 @@ void build_nested_lists(World& world) {
   // The fast movers of the last list build (mark_fast_movers) take the inner level too.
   for (const std::uint32_t k : rc.fast_bodies)
     if (k < rc.fine_by_speed.size() && rc.fine_by_speed[k] != 0) level[k] = kFine;
+  // A pair with an inner-level side is evaluated on the inner level, and each level gathers onto
+  // its own slots: so a fast body sharing a pair of any kind with an inner-level body takes the
+  // inner level too (a slow one becomes a fine partner, below). Without this a coarse-kind pair
+  // between two fast bodies on different levels (two dust sizes; or a fast mover against a
+  // coarse-kind neighbour) was gathered through the other level's slot index: the force went to
+  // another body, or past the end of the list. The level spreads along chains of fast bodies,
+  // hence the worklist; none of the paper's scenes spreads it (their fast-fast pairs are of a
+  // fine kind), and then it costs one pass over the fast pairs.
+  std::vector<std::uint32_t> joined;
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+    const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
+    if (level[ba] == kFine && level[bb] != kFine && fast(bb)) {
+      level[bb] = kFine;
+      joined.push_back(bb);
+    } else if (level[bb] == kFine && level[ba] != kFine && fast(ba)) {
+      level[ba] = kFine;
+      joined.push_back(ba);
+    }
+  }
+  if (!joined.empty()) {
+    // Each body's fast pairs (counting sort), then the spread from the bodies that joined.
+    std::vector<std::uint32_t> first(b.size() + 1, 0), pair_of;
+    for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+      ++first[pl.body_a[k] + 1];
+      ++first[pl.body_b[k] + 1];
+    }
+    for (std::size_t i = 1; i <= b.size(); ++i)
+      first[i] += first[i - 1];
+    pair_of.resize(first[b.size()]);
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
+      pair_of[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(k);
+      pair_of[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(k);
+    }
+    while (!joined.empty()) {
+      const std::uint32_t body = joined.back();
+      joined.pop_back();
+      for (std::uint32_t e = first[body]; e < first[body + 1]; ++e) {
+        const std::uint32_t k = pair_of[e];
+        const std::uint32_t other = pl.body_a[k] == body ? pl.body_b[k] : pl.body_a[k];
+        if (level[other] == kFine || !fast(other)) continue;
+        level[other] = kFine;
+        joined.push_back(other);
+      }
+    }
+  }
   rc.coarse_pairs.clear();
   rc.fine_pairs.clear();
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {

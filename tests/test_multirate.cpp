@@ -763,3 +763,59 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
   CHECK(two.hash == one.hash);
   CHECK(two.skin_overruns == one.skin_overruns);
 }
+
+TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels", "[multirate]") {
+  // Two dust sizes, both fast: 0.1 mm against 0.1 mm (and 0.1 against 0.5) needs the inner
+  // sub-step, 0.5 against 0.5 only the coarse one. Disk B1 (0.5 mm) touches a small disk, so it
+  // is on the inner level; B2 (0.5 mm) touches only B1. Their pair is of a coarse kind between
+  // an inner-level body and a coarse-level one: each level's gather must find both sides among
+  // its own slots, and no contact impulse may go astray (momentum, no gravity, no damping).
+  const test::ScopedThreads threads(1);
+  WorldDef def = paper_materials_def(0.0, true);
+  def.templates.push_back(test::disk_template("coarse dust", "dust", 0.5e-3, "dust"));
+  def.templates[1].pebbles[0].radius = 0.1e-3;  // the small dust
+  def.gravity = {0.0, 0.0};
+  def.domain_min = {-0.02, -0.02};
+  def.domain_max = {0.02, 0.02};
+  World w = build_world(def);
+  REQUIRE(w.rates.active);
+  REQUIRE(w.rates.inner_substeps > 1);
+  const std::size_t kinds = w.templates.size();
+  REQUIRE(w.rates.template_fast[1] != 0);
+  REQUIRE(w.rates.template_fast[2] != 0);
+  REQUIRE(w.rates.fine_pair_kind[1 * kinds + 1] == 1);
+  REQUIRE(w.rates.fine_pair_kind[1 * kinds + 2] == 1);
+  REQUIRE(w.rates.fine_pair_kind[2 * kinds + 2] == 0);
+  add_body(w, 0, 0.01, 0.01, 0.0);                  // id 0: a grain far away
+  add_body(w, 2, 0.0, 0.0, 0.0, 0.05, 0.0);         // id 1: B1
+  add_body(w, 2, 0.00099, 0.0, 0.0, -0.05, 0.01);   // id 2: B2, 10 um into B1
+  add_body(w, 1, -0.00059, 0.0, 0.0, 0.02, -0.03);  // id 3: the small disk, 10 um into B1
+  const double px0 = total_momentum(w, 0), py0 = total_momentum(w, 1);
+  for (int k = 0; k < 20; ++k) {
+    step(w);
+    const RateClasses& rc = w.rates;
+    std::vector<std::uint8_t> fine_slot(w.bodies.size(), 0), coarse_slot(w.bodies.size(), 0);
+    for (const std::uint32_t b : rc.fine_slot_body)
+      fine_slot[b] = 1;
+    for (const std::uint32_t b : rc.coarse_slot_body)
+      coarse_slot[b] = 1;
+    for (const std::uint32_t c : rc.fine_pairs) {
+      CHECK(fine_slot[w.pairs.body_a[c]] == 1);
+      CHECK(fine_slot[w.pairs.body_b[c]] == 1);
+    }
+    for (const std::uint32_t c : rc.coarse_pairs) {
+      CHECK(coarse_slot[w.pairs.body_a[c]] == 1);
+      CHECK(coarse_slot[w.pairs.body_b[c]] == 1);
+    }
+  }
+  // Tolerance: a few ulp of the momenta exchanged (about 1e-6 N s/m here); one side of one
+  // contact's impulse lost would be ~1e-9 or more.
+  CHECK(std::abs(total_momentum(w, 0) - px0) < 1e-15);
+  CHECK(std::abs(total_momentum(w, 1) - py0) < 1e-15);
+  // B2 met B1 head on at 0.1 m/s for about 70 us (its contact's half period) and so left along
+  // +x. (The slot check above is what failed before the fix, on the step whose list build had
+  // B1 on the inner level and B2 on the coarse one; momentum balanced even then, as B1 took
+  // both sides of their impulse.)
+  for (std::size_t b = 0; b < w.bodies.size(); ++b)
+    if (w.bodies.id[b] == 2) CHECK(w.bodies.vx[b] > 0.0);
+}
