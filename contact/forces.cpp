@@ -741,6 +741,30 @@ void build_nested_lists(World& world) {
   list_level(rc.coarse_slot_body, rc.coarse_pairs, rc.coarse_wall_pairs, rc.coarse_start,
              rc.coarse_entries);
   list_level(rc.fine_slot_body, rc.fine_pairs, rc.fine_wall_pairs, rc.fine_start, rc.fine_entries);
+  // The pebbles each slot's sub-steps place: a fast body's all, a partner's listed ones.
+  std::vector<std::uint8_t>& listed = rc.pebble_listed;
+  listed.assign(world.pebbles.size(), 0);
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k)
+    listed[pl.pebble_a[k]] = listed[pl.pebble_b[k]] = 1;
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    listed[pl.wall_pebble[k]] = 1;
+  auto list_pebbles = [&](const std::vector<std::uint32_t>& slot_body,
+                          const std::vector<std::uint32_t>& slot_partner,
+                          std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& pebbles) {
+    start.resize(slot_body.size() + 1);
+    pebbles.clear();
+    for (std::size_t i = 0; i < slot_body.size(); ++i) {
+      start[i] = static_cast<std::uint32_t>(pebbles.size());
+      const std::uint32_t k = slot_body[i];
+      const bool partner = slot_partner[i] != RateClasses::kNotPartner;
+      for (std::uint32_t q = b.first_pebble[k]; q < b.first_pebble[k] + b.pebble_count[k]; ++q)
+        if (!partner || listed[q]) pebbles.push_back(q);
+    }
+    start[slot_body.size()] = static_cast<std::uint32_t>(pebbles.size());
+  };
+  list_pebbles(rc.coarse_slot_body, rc.coarse_slot_partner, rc.coarse_pebble_start,
+               rc.coarse_pebbles);
+  list_pebbles(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
 }
 
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in

@@ -552,6 +552,26 @@ inline __attribute__((always_inline)) void place_body_pebbles(const Bodies& b, P
   }
 }
 
+// Places the pebbles pebbles[begin .. end) of one body at its pose (a nested level's listed ones).
+template <bool Clumps>
+inline __attribute__((always_inline)) void place_listed_pebbles(const Bodies& b, Pebbles& p,
+                                                                std::uint32_t body,
+                                                                const std::uint32_t* pebbles,
+                                                                std::uint32_t begin,
+                                                                std::uint32_t end) {
+  if constexpr (Clumps) {
+    const double c = b.cos_angle[body], s = b.sin_angle[body];
+    for (std::uint32_t i = begin; i < end; ++i) {
+      const std::uint32_t q = pebbles[i];
+      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
+      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
+    }
+  } else {
+    p.x[body] = b.x[body];
+    p.y[body] = b.y[body];
+  }
+}
+
 // At the step's end: a pebble of the fast set beyond its halo counts one skin overrun. The
 // fast bodies, then the partners, as one range shared by the team (on one thread it was 2 % of
 // the clump pack's step while the other waited). Orphaned loop; ends with a barrier.
@@ -719,18 +739,26 @@ void advance_nested_sub_step(World& world, int substep) {
   // One slot of either level by its own step dt_level and force share. Inlined: as a call it
   // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples); inlined,
   // the clump pack's median rose 275 -> 282 steps/s at 2 threads, 169 -> 172 at 1 (same bits).
+  // A partner places only its listed pebbles (RateClasses::coarse_pebbles) but on its last move
+  // of the step (every_pebble), when it places them all.
   auto advance_slot = [&](std::uint32_t k, std::uint32_t partner, double dt_level,
-                          double level_share) __attribute__((always_inline)) {
+                          double level_share, const std::uint32_t* pebble_start,
+                          const std::uint32_t* pebbles, std::size_t slot, bool every_pebble)
+      __attribute__((always_inline)) {
     if (partner == RateClasses::kNotPartner) {
       const double speed2 = advance_body<Mode, DampGravity, Clumps>(a, k, dt_level);
       fast_speed2 = std::max(fast_speed2, speed2);
       travel = std::max(travel, std::sqrt(speed2) * dt_level);
-    } else {
-      kick_partner(a, rc, partner, k, level_share, dt_level);
-      drift<Clumps>(a, k, dt_level);
-      partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
+      place_body_pebbles<Clumps>(b, p, k);
+      return;
     }
-    place_body_pebbles<Clumps>(b, p, k);
+    kick_partner(a, rc, partner, k, level_share, dt_level);
+    drift<Clumps>(a, k, dt_level);
+    partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
+    if (every_pebble)
+      place_body_pebbles<Clumps>(b, p, k);
+    else
+      place_listed_pebbles<Clumps>(b, p, k, pebbles, pebble_start[slot], pebble_start[slot + 1]);
   };
   // The inner level runs with the whole team, before the coarse motion. Run on one thread
   // beside the coarse motion (shared out dynamically), as small ones were until session 13, it
@@ -739,19 +767,23 @@ void advance_nested_sub_step(World& world, int substep) {
   // session 13).
   const auto slots = static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size());
   const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
+  const bool last_coarse = substep + 1 == rc.substeps;
   for (int sub = 0; sub < inner; ++sub) {
     compute_fine_contact_forces_in_team(world);
+    const bool last_move = last_coarse && sub + 1 == inner;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t j = 0; j < fine; ++j) {
       const auto slot = static_cast<std::size_t>(j);
-      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share);
+      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share,
+                   rc.fine_pebble_start.data(), rc.fine_pebbles.data(), slot, last_move);
     }
     team_barrier();
   }
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
     const auto slot = static_cast<std::size_t>(j);
-    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share);
+    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share,
+                 rc.coarse_pebble_start.data(), rc.coarse_pebbles.data(), slot, last_coarse);
   }
 #pragma omp critical(gf_fast_speeds)
   {
@@ -760,7 +792,7 @@ void advance_nested_sub_step(World& world, int substep) {
     rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
   }
   team_barrier();
-  if (substep + 1 == rc.substeps) count_fast_set_overrun(world);
+  if (last_coarse) count_fast_set_overrun(world);
 }
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).

@@ -210,6 +210,13 @@ struct RateClasses {
   std::size_t coarse_kick_only = 0;
   std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
   std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
+  // Per slot of each level, the pebbles its sub-steps place (coarse_pebble_start[i] ..
+  // coarse_pebble_start[i + 1] index coarse_pebbles): a fast body's all, a partner's those that a
+  // fast pair or fast wall pair lists (of a grain touching dust, usually one of three). The other
+  // pebbles of a partner are read by no sub-step; its last sub-step places them all, for the
+  // fast set's halo check and for anything that reads pebbles after the step.
+  std::vector<std::uint32_t> coarse_pebble_start, coarse_pebbles, fine_pebble_start, fine_pebbles;
+  std::vector<std::uint8_t> pebble_listed;  // scratch of the build: in a fast pair or wall pair
   // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
   // per coarse sub-step at the last list build (mark_fast_movers), so on the inner level until
   // the next. State: a restore or a refresh after removals must not re-derive it from the

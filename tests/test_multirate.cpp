@@ -819,3 +819,51 @@ TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels
   for (std::size_t b = 0; b < w.bodies.size(); ++b)
     if (w.bodies.id[b] == 2) CHECK(w.bodies.vx[b] > 0.0);
 }
+
+TEST_CASE("multi-rate: each nested level places a partner's listed pebbles and a fast body's all",
+          "[multirate]") {
+  // The sub-steps move a grain touching dust but place only its pebbles that a fast pair or fast
+  // wall pair lists (the others are read by no sub-step; the last sub-step places them all, and
+  // the test "every pebble at its body's pose" checks the step's end). Here the lists: for every
+  // slot of both levels, exactly those pebbles of a partner, every pebble of a fast body.
+  const test::ScopedThreads threads(1);
+  World w = grain_and_dust_box(true);
+  run_for(w, 0.01);
+  const RateClasses& rc = w.rates;
+  REQUIRE(rc.inner_substeps > 1);
+  const PairList& pl = w.pairs;
+  std::vector<std::uint8_t> listed(w.pebbles.size(), 0);
+  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k)
+    listed[pl.pebble_a[k]] = listed[pl.pebble_b[k]] = 1;
+  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
+    listed[pl.wall_pebble[k]] = 1;
+  std::size_t partner_pebbles = 0, placed_partner_pebbles = 0;
+  auto check_level = [&](const std::vector<std::uint32_t>& slot_body,
+                         const std::vector<std::uint32_t>& slot_partner,
+                         const std::vector<std::uint32_t>& start,
+                         const std::vector<std::uint32_t>& pebbles) {
+    REQUIRE(start.size() == slot_body.size() + 1);
+    for (std::size_t i = 0; i < slot_body.size(); ++i) {
+      const std::uint32_t body = slot_body[i];
+      const bool partner = slot_partner[i] != RateClasses::kNotPartner;
+      std::vector<std::uint32_t> expected;
+      for (std::uint32_t q = w.bodies.first_pebble[body];
+           q < w.bodies.first_pebble[body] + w.bodies.pebble_count[body]; ++q)
+        if (!partner || listed[q]) expected.push_back(q);
+      const std::vector<std::uint32_t> got(pebbles.begin() + start[i],
+                                           pebbles.begin() + start[i + 1]);
+      CHECK(got == expected);
+      if (partner) {
+        partner_pebbles += w.bodies.pebble_count[body];
+        placed_partner_pebbles += got.size();
+        CHECK_FALSE(got.empty());  // a partner is in the set through a listed pebble
+      }
+    }
+  };
+  check_level(rc.coarse_slot_body, rc.coarse_slot_partner, rc.coarse_pebble_start,
+              rc.coarse_pebbles);
+  check_level(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
+  // The saving the lists are for: grains touching dust list fewer than their three pebbles.
+  CHECK(partner_pebbles > 0);
+  CHECK(placed_partner_pebbles < partner_pebbles);
+}
