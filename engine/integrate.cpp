@@ -31,6 +31,14 @@ inline __attribute__((always_inline)) void turn(double& c, double& s, double d) 
   s = ns * correction;
 }
 
+// Places pebble q of body `body` at its pose, (c, s) = (cos, sin) of the body's angle.
+inline __attribute__((always_inline)) void place_pebble(const Bodies& b, Pebbles& p,
+                                                        std::uint32_t body, double c, double s,
+                                                        std::size_t q) {
+  p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
+  p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
+}
+
 // The body arrays one integration kernel touches.
 struct BodyArrays {
   double *x, *y, *angle, *cos_angle, *sin_angle, *vx, *vy, *omega, *fx, *fy, *torque;
@@ -147,9 +155,8 @@ double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
   for (std::ptrdiff_t k = 0; k < n; ++k) {
     if constexpr (Clumps) {
       const std::uint32_t owner = p.body[k];
-      const double c = b.cos_angle[owner], s = b.sin_angle[owner];
-      p.x[k] = b.x[owner] + c * p.offset_x[k] - s * p.offset_y[k];
-      p.y[k] = b.y[owner] + s * p.offset_x[k] + c * p.offset_y[k];
+      place_pebble(b, p, owner, b.cos_angle[owner], b.sin_angle[owner],
+                   static_cast<std::size_t>(k));
     } else {
       p.x[k] = b.x[k];
       p.y[k] = b.y[k];
@@ -542,10 +549,8 @@ inline __attribute__((always_inline)) void place_body_pebbles(const Bodies& b, P
   if constexpr (Clumps) {
     const double c = b.cos_angle[body], s = b.sin_angle[body];
     for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-         ++q) {
-      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
-      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
-    }
+         ++q)
+      place_pebble(b, p, body, c, s, q);
   } else {
     p.x[body] = b.x[body];
     p.y[body] = b.y[body];
@@ -561,11 +566,8 @@ inline __attribute__((always_inline)) void place_listed_pebbles(const Bodies& b,
                                                                 std::uint32_t end) {
   if constexpr (Clumps) {
     const double c = b.cos_angle[body], s = b.sin_angle[body];
-    for (std::uint32_t i = begin; i < end; ++i) {
-      const std::uint32_t q = pebbles[i];
-      p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
-      p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
-    }
+    for (std::uint32_t i = begin; i < end; ++i)
+      place_pebble(b, p, body, c, s, pebbles[i]);
   } else {
     p.x[body] = b.x[body];
     p.y[body] = b.y[body];
