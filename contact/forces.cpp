@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <stdexcept>
 
 #include "contact/kinematics.h"
@@ -653,25 +654,17 @@ void build_nested_lists(World& world) {
     }
   }
   if (!joined.empty()) {
-    // Each body's fast pairs (counting sort), then the spread from the bodies that joined.
-    std::vector<std::uint32_t> first(b.size() + 1, 0), pair_of;
-    for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
-      ++first[pl.body_a[k] + 1];
-      ++first[pl.body_b[k] + 1];
-    }
-    for (std::size_t i = 1; i <= b.size(); ++i)
-      first[i] += first[i - 1];
-    pair_of.resize(first[b.size()]);
-    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
-    for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
-      pair_of[fill[pl.body_a[k]]++] = static_cast<std::uint32_t>(k);
-      pair_of[fill[pl.body_b[k]]++] = static_cast<std::uint32_t>(k);
-    }
+    // Each body's fast pairs (build_body_lists, every body its own slot), then the spread from
+    // the bodies that joined.
+    std::vector<std::uint32_t> own_slot(b.size()), first, entries, cursor;
+    std::iota(own_slot.begin(), own_slot.end(), 0u);
+    build_body_lists(pl, pl.fast_pair_begin, pl.pair_count(), 0, 0, own_slot, b.size(), first,
+                     entries, cursor);
     while (!joined.empty()) {
       const std::uint32_t body = joined.back();
       joined.pop_back();
       for (std::uint32_t e = first[body]; e < first[body + 1]; ++e) {
-        const std::uint32_t k = pair_of[e];
+        const std::uint32_t k = entries[e] >> 1;  // entries are 2 k + side
         const std::uint32_t other = pl.body_a[k] == body ? pl.body_b[k] : pl.body_a[k];
         if (level[other] == kFine || !fast(other)) continue;
         level[other] = kFine;
