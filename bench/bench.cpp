@@ -68,7 +68,8 @@ benchmarks (default: ball flow clump):
 options:
   --steps N          steps timed per run (default 2000; scaling: 2e7 / bodies, at least 50)
   --threads LIST     thread counts, e.g. 1,2 (default 1,2)
-  --strategy LIST    force strategies: gather,colored,atomic,per_thread (default gather,colored);
+  --strategy LIST    force strategies: gather,colored,atomic,per_thread,full_list
+                     (default gather,colored);
                      gather+select: gather with the multi-rate fast-pair selection
                      (integration.select_fast_pairs; one level of sub-steps);
                      gather+flat: multi-rate with one level of sub-steps
@@ -101,6 +102,8 @@ const char* strategy_name(ForceStrategy s) {
       return "atomic";
     case ForceStrategy::per_thread:
       return "per_thread";
+    case ForceStrategy::full_list:
+      return "full_list";
   }
   return "?";
 }
@@ -489,6 +492,8 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::atomic});
           else if (n == "per_thread")
             strategies.push_back({0, ForceStrategy::per_thread});
+          else if (n == "full_list")
+            strategies.push_back({0, ForceStrategy::full_list});
           else
             throw std::invalid_argument("unknown strategy " + n);
         }
@@ -671,8 +676,8 @@ int bench_main(const std::vector<std::string>& args) {
         std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
             "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
-            "contacts); %.0f of %.0f fast pairs in them on the last step, %llu of %llu "
-            "steps fell back to all\n",
+            "contacts and every level's sums); %.0f of %.0f fast pairs in them on the last "
+            "step, %llu of %llu steps fell back to all\n",
             r.bench.c_str(), r.threads, r.substeps, r.inner_substeps,
             100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
             100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,

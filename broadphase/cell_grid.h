@@ -64,6 +64,7 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
   std::vector<std::uint16_t> canonical_wall;
   std::vector<double> thread_forces;  // per_thread force strategy
+  std::vector<double> shear_before;   // full_list force strategy: the history at the step's start
   // Per place in cell order (CellGrid::cell_pebbles): the pebble's position (m), reach (radius +
   // halo, m), body and wide flag (reach above half a cell), copied once per rebuild so that the
   // candidate search reads contiguous memory instead of going through the pebble index for

@@ -51,17 +51,23 @@ struct ContactForce {
   bool touching = false;
 };
 
-// One pebble-pebble candidate k: geometry, kinematics, the linear law; updates its history.
+// A pebble pair's history after one evaluation (PairList: shear, normal_force, sliding).
+struct PairHistory {
+  double shear = 0.0, normal = 0.0;  // N/m
+  std::uint8_t sliding = 0;
+};
+
+// One pebble-pebble candidate k from the shear history `shear_before` (N/m): geometry,
+// kinematics, the linear law; its new history in `history` (apart: dropped, all zero).
 template <bool Viscous>
-inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
+inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& pl, std::size_t k,
+                                           double shear_before, PairHistory& history) {
   const std::uint32_t a = pl.pebble_a[k], b = pl.pebble_b[k];
   const double dx = v.px[b] - v.px[a], dy = v.py[b] - v.py[a];
   const double radius_sum = v.radius[a] + v.radius[b];
   const double distance2 = dx * dx + dy * dy;
   if (distance2 >= radius_sum * radius_sum) {  // apart: the history is dropped
-    pl.shear[k] = 0.0;
-    pl.normal_force[k] = 0.0;
-    pl.sliding[k] = 0;
+    history = {};
     return {};
   }
   const std::uint32_t body_a = pl.body_a[k], body_b = pl.body_b[k];
@@ -82,10 +88,8 @@ inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::siz
   if constexpr (Viscous) effective_mass = 1.0 / (v.inv_mass[body_a] + v.inv_mass[body_b]);
   const contact::LinearContactForce f =
       contact::linear_contact<Viscous>(v.pair_params[pl.params[k]], overlap, rv.normal,
-                                       rv.tangential, pl.shear[k], v.dt, effective_mass);
-  pl.shear[k] = f.shear_spring;
-  pl.normal_force[k] = f.normal;
-  pl.sliding[k] = f.sliding;
+                                       rv.tangential, shear_before, v.dt, effective_mass);
+  history = {f.shear_spring, f.normal, f.sliding};
   // Force on a: pushed back along -n, shear along t = (-ny, nx); b gets the opposite.
   ContactForce out;
   out.fx = -f.normal * nx - f.shear * ny;
@@ -94,6 +98,17 @@ inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::siz
   out.torque_b = -(lever_b.x() * out.fy - lever_b.y() * out.fx);
   out.touching = true;
   return out;
+}
+
+// One pebble-pebble candidate k, its history updated in the pair list.
+template <bool Viscous>
+inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
+  PairHistory history;
+  const ContactForce f = pebble_pair_force_from<Viscous>(v, pl, k, pl.shear[k], history);
+  pl.shear[k] = history.shear;
+  pl.normal_force[k] = history.normal;
+  pl.sliding[k] = history.sliding;
+  return f;
 }
 
 // One pebble-wall candidate k. The wall is side b; its point velocity is v_w + omega_w x r_w.
@@ -268,37 +283,6 @@ void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& wa
   team_barrier();
 }
 
-// The sum of one body's contacts, in the order of its list (entries as in PairList).
-struct BodySum {
-  double fx = 0.0, fy = 0.0, torque = 0.0;
-};
-// The pebble pairs' entries come first (they are below 2P, the walls' base) and are summed
-// without a branch on the side: a side-b entry adds the force times -1 (the same bits as
-// subtracting it) and its own torque column.
-inline BodySum sum_entries(const PairList& pl, const std::uint32_t* entries, std::uint32_t begin,
-                           std::uint32_t end) {
-  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
-  const ContactResult* const result = pl.contact_result.data();
-  BodySum sum;
-  std::uint32_t e = begin;
-  for (; e < end && entries[e] < wall_base; ++e) {
-    const std::uint32_t entry = entries[e];
-    const std::uint32_t k = entry >> 1, side = entry & 1u;
-    const double sign = side ? -1.0 : 1.0;
-    const ContactResult& r = result[k];
-    sum.fx += sign * r.force_x;
-    sum.fy += sign * r.force_y;
-    sum.torque += r.torque[side];
-  }
-  for (; e < end; ++e) {
-    const std::uint32_t j = entries[e] - wall_base;
-    sum.fx -= pl.wall_force_x[j];
-    sum.fy -= pl.wall_force_y[j];
-    sum.torque += pl.wall_contact_torque[j];
-  }
-  return sum;
-}
-
 // Every body of a set sums its own contacts in the order of its list and adds them to its
 // accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its entries are
 // entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the bits are the
@@ -310,7 +294,7 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = 0; i < count; ++i) {
     const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
-    const BodySum sum = sum_entries(pl, entries, start[i], start[i + 1]);
+    const ContactSum sum = sum_contacts(pl, entries, start[i], start[i + 1]);
     view.fx[b] += sum.fx;
     view.fy[b] += sum.fy;
     view.torque[b] += sum.torque;
@@ -385,6 +369,61 @@ void gathered_forces(World& world) {
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 
+// For comparison: every body evaluates its own side of each of its pairs (a full list: every pair
+// twice, once for each side) and sums them in the order of its list, with nothing stored for a
+// gather and nothing scattered. Both evaluations of a pair read the shear history the step found
+// (a copy, since side a writes the update while side b may still read it), so both compute the
+// same force; the sums are gather's, in the same order: the same bits as gather. One team.
+template <bool Viscous>
+void full_list_forces(World& world) {
+  PairList& pl = world.pairs;
+  const ForceView view = make_view(world);
+  const Walls& walls = world.walls;
+  std::vector<double>& shear_before = world.scratch.shear_before;
+  shear_before.resize(pl.pair_count());
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+  const std::uint32_t* const start = pl.body_start.data();
+  const std::uint32_t* const entries = pl.body_entries.data();
+#pragma omp parallel
+  {
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t k = 0; k < pairs; ++k)
+      shear_before[static_cast<std::size_t>(k)] = pl.shear[static_cast<std::size_t>(k)];
+#pragma omp for schedule(static)
+    for (std::ptrdiff_t i = 0; i < bodies; ++i) {
+      ContactSum sum;
+      std::uint32_t e = start[i];
+      for (; e < start[i + 1] && entries[e] < wall_base; ++e) {
+        const std::uint32_t k = entries[e] >> 1, side = entries[e] & 1u;
+        PairHistory history;
+        const ContactForce f =
+            pebble_pair_force_from<Viscous>(view, pl, k, shear_before[k], history);
+        if (side == 0) {  // side a keeps the history
+          pl.shear[k] = history.shear;
+          pl.normal_force[k] = history.normal;
+          pl.sliding[k] = history.sliding;
+        }
+        const double sign = side ? -1.0 : 1.0;
+        sum.fx += sign * f.fx;
+        sum.fy += sign * f.fy;
+        sum.torque += side ? f.torque_b : f.torque_a;
+      }
+      for (; e < start[i + 1]; ++e) {  // a wall pair has one side: evaluated once
+        const std::size_t j = entries[e] - wall_base;
+        const double torque = wall_pair_force<Viscous>(view, walls, pl, j).torque_a;
+        sum.fx -= pl.wall_force_x[j];
+        sum.fy -= pl.wall_force_y[j];
+        sum.torque += torque;
+      }
+      view.fx[i] += sum.fx;
+      view.fy[i] += sum.fy;
+      view.torque[i] += sum.torque;
+    }
+  }
+}
+
 // One sub-step of the fast set: the contacts that involve a fast body and can touch within the
 // step (select_fast_contacts), with dt / substeps for the shear increment, gathered onto the fast
 // bodies and their slow partners. Team-callable (the sub-steps run in one team: engine/step.cpp).
@@ -401,24 +440,20 @@ void fast_gathered_forces(World& world) {
       rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
-// Nested sub-steps (RateClasses::inner_substeps): one level's contacts (pairs and wall_pairs, by
-// index) with dt for the shear increment, gathered onto its slots (slot_body, with their entries
-// at start / entries). Team-callable. The coarse level: the fast pairs that involve no fine body,
-// gathered onto the fine partners they touch and the coarse fast bodies and partners; the inner
-// level: those that involve a fine body, gathered onto the fine bodies and partners.
+// Nested sub-steps (RateClasses::inner_substeps): one level's contacts, pairs and wall_pairs (by
+// index), with dt for the shear increment, each storing its result; the slots sum their own as
+// they move (integrate_nested_sub_step), so no gather pass of its own. Team-callable; ends with
+// a barrier.
 template <bool Viscous>
-void level_gathered_forces(World& world, double dt, const std::vector<std::uint32_t>& pairs,
-                           const std::vector<std::uint32_t>& wall_pairs,
-                           const std::vector<std::uint32_t>& slot_body,
-                           const std::vector<std::uint32_t>& start,
-                           const std::vector<std::uint32_t>& entries) {
+void evaluate_level_contacts(World& world, double dt, const std::vector<std::uint32_t>& pairs,
+                             const std::vector<std::uint32_t>& wall_pairs) {
   ForceView view = make_view(world);
   view.dt = dt;
-  evaluate_and_gather_in_team<Viscous, true>(
-      world, view, PairKernel::scalar, 0, static_cast<std::ptrdiff_t>(pairs.size()), 0,
-      static_cast<std::ptrdiff_t>(wall_pairs.size()), slot_body.data(),
-      static_cast<std::ptrdiff_t>(slot_body.size()), start.data(), entries.data(), pairs.data(),
-      wall_pairs.data());
+  evaluate_pair_set<Viscous>(world, view, PairKernel::scalar, 0,
+                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data());
+  evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, 0,
+                                  static_cast<std::ptrdiff_t>(wall_pairs.size()),
+                                  wall_pairs.data());
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
@@ -758,6 +793,40 @@ void build_nested_lists(World& world) {
   list_pebbles(rc.coarse_slot_body, rc.coarse_slot_partner, rc.coarse_pebble_start,
                rc.coarse_pebbles);
   list_pebbles(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
+  // The compact copy of the coarse level's moving slots: their constants and listed pebbles.
+  RateClasses::CoarseMotion& m = rc.coarse_motion;
+  const std::size_t first = rc.coarse_kick_only, moving = rc.coarse_slot_body.size() - first;
+  m.body.assign(rc.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first),
+                rc.coarse_slot_body.end());
+  m.partner.assign(rc.coarse_slot_partner.begin() + static_cast<std::ptrdiff_t>(first),
+                   rc.coarse_slot_partner.end());
+  for (auto* v : {&m.is_partner, &m.inv_mass, &m.inv_inertia, &m.mass, &m.alpha, &m.x, &m.y,
+                  &m.angle, &m.cos_angle, &m.sin_angle, &m.vx, &m.vy, &m.omega, &m.fx, &m.fy,
+                  &m.torque, &m.share_fx, &m.share_fy, &m.share_torque})
+    v->resize(moving);
+  m.pebble_start.resize(moving + 1);
+  m.pebble.clear();
+  m.pebble_entry.clear();
+  m.offset_x.clear();
+  m.offset_y.clear();
+  for (std::size_t i = 0; i < moving; ++i) {
+    const std::uint32_t k = m.body[i];
+    m.is_partner[i] = m.partner[i] != RateClasses::kNotPartner ? 1.0 : 0.0;
+    m.inv_mass[i] = b.inv_mass[k];
+    m.inv_inertia[i] = b.inv_inertia[k];
+    m.mass[i] = b.mass[k];
+    m.alpha[i] = b.local_damping[k];
+    m.pebble_start[i] = static_cast<std::uint32_t>(m.pebble.size());
+    for (std::uint32_t j = rc.coarse_pebble_start[first + i];
+         j < rc.coarse_pebble_start[first + i + 1]; ++j) {
+      const std::uint32_t q = rc.coarse_pebbles[j];
+      m.pebble.push_back(q);
+      m.pebble_entry.push_back(static_cast<std::uint32_t>(i));
+      m.offset_x.push_back(world.pebbles.offset_x[q]);
+      m.offset_y.push_back(world.pebbles.offset_y[q]);
+    }
+  }
+  m.pebble_start[moving] = static_cast<std::uint32_t>(m.pebble.size());
 }
 
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
@@ -842,7 +911,8 @@ void build_own_body_lists(World& world) {
 
 void prepare_force_accumulation(World& world) {
   world.accumulation_ready = true;
-  if (world.settings.force_strategy != ForceStrategy::gather) return;
+  const ForceStrategy strategy = world.settings.force_strategy;
+  if (strategy != ForceStrategy::gather && strategy != ForceStrategy::full_list) return;
   // Every body's contacts of the slow set (single rate: all of them), in increasing order.
   build_own_body_lists(world);
   if (world.rates.active) prepare_rate_lists(world);
@@ -870,6 +940,9 @@ void compute_contact_forces(World& world) {
       break;
     case ForceStrategy::per_thread:
       viscous ? per_thread_forces<true>(world) : per_thread_forces<false>(world);
+      break;
+    case ForceStrategy::full_list:
+      viscous ? full_list_forces<true>(world) : full_list_forces<false>(world);
       break;
   }
   Walls& walls = world.walls;
@@ -957,10 +1030,9 @@ void compute_coarse_contact_forces(World& world) {
   if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   const RateClasses& rc = world.rates;
   const double h = world.settings.dt / rc.substeps;
-  (world.settings.viscous ? level_gathered_forces<true>
-                          : level_gathered_forces<false>)(world, h, rc.coarse_pairs,
-                                                          rc.coarse_wall_pairs, rc.coarse_slot_body,
-                                                          rc.coarse_start, rc.coarse_entries);
+  (world.settings.viscous
+       ? evaluate_level_contacts<true>
+       : evaluate_level_contacts<false>)(world, h, rc.coarse_pairs, rc.coarse_wall_pairs);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
                 rc.coarse_wall_pairs.data());
@@ -969,10 +1041,9 @@ void compute_coarse_contact_forces(World& world) {
 void compute_fine_contact_forces_in_team(World& world) {
   const RateClasses& rc = world.rates;
   const double h_inner = world.settings.dt / (rc.substeps * rc.inner_substeps);
-  (world.settings.viscous ? level_gathered_forces<true>
-                          : level_gathered_forces<false>)(world, h_inner, rc.fine_pairs,
-                                                          rc.fine_wall_pairs, rc.fine_slot_body,
-                                                          rc.fine_start, rc.fine_entries);
+  (world.settings.viscous
+       ? evaluate_level_contacts<true>
+       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
                 rc.fine_wall_pairs.data());

@@ -3,6 +3,8 @@
 //   colored     colour by colour in parallel, no atomics (a colour never holds a body twice),
 //               then the serial overflow colour;
 //   gather      every contact stores its force, then every body sums its own list;
+//   full_list   every body evaluates its own side of each of its contacts (each pair twice) and
+//               sums them: gather's bits, kept for the benchmark's comparison;
 //   atomic, per_thread   kept for the benchmark's comparison; not bitwise reproducible.
 // Then the per-wall sums, in the fixed order of the list.
 #pragma once
@@ -39,14 +41,50 @@ void activate_every_fast_pair(World& world);
 void compute_fast_contact_forces(World& world);
 
 // Nested sub-steps (RateClasses::inner_substeps > 1), once per coarse sub-step: the coarse fast
-// pairs with dt / substeps, added to the coarse slots' bodies, and 1/substeps of them to the
-// walls' sums. Team-callable, as compute_fast_contact_forces.
+// pairs and wall pairs with dt / substeps, each storing its result for the slots that sum them
+// as they move (integrate_nested_sub_step), and 1/substeps of them added to the walls' sums.
+// Team-callable, as compute_fast_contact_forces; ends at a barrier (the walls' sums excepted:
+// one thread adds them without one).
 void compute_coarse_contact_forces(World& world);
 
 // Nested sub-steps, once per inner sub-step, called by every thread of a team: the fine pairs
-// and wall pairs with dt / (substeps x inner_substeps), added to the fine bodies and partners
-// and, with that weight, to the walls' sums. Ends at a barrier (the walls' sums excepted: one
-// thread adds them without one).
+// and wall pairs with dt / (substeps x inner_substeps), stored for the fine bodies and partners
+// that sum them as they move, and with that weight added to the walls' sums. Ends at a barrier
+// (the walls' sums excepted, as above).
 void compute_fine_contact_forces_in_team(World& world);
+
+// The sum of one body's contacts from their stored results, in the order of its list:
+// entries[begin .. end) of a gather list (PairList::body_entries' form: 2 k + side for pebble pair
+// k, its force counted with the sign of the side; 2 P + j for wall pair j, the force the wall
+// receives counted against the body). Every gather sums this way, so a contact's force reaches a
+// body with the same bits whichever loop sums it.
+struct ContactSum {
+  double fx = 0.0, fy = 0.0, torque = 0.0;  // N/m, N m/m
+};
+inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
+                               std::uint32_t begin, std::uint32_t end) {
+  // The pebble pairs' entries come first (they are below 2P, the walls' base); a side-b entry
+  // adds the force times -1 (the same bits as subtracting it) and its own torque column.
+  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+  const ContactResult* const result = pl.contact_result.data();
+  ContactSum sum;
+  std::uint32_t e = begin;
+  for (; e < end && entries[e] < wall_base; ++e) {
+    const std::uint32_t entry = entries[e];
+    const std::uint32_t k = entry >> 1, side = entry & 1u;
+    const double sign = side ? -1.0 : 1.0;
+    const ContactResult& r = result[k];
+    sum.fx += sign * r.force_x;
+    sum.fy += sign * r.force_y;
+    sum.torque += r.torque[side];
+  }
+  for (; e < end; ++e) {
+    const std::uint32_t j = entries[e] - wall_base;
+    sum.fx -= pl.wall_force_x[j];
+    sum.fy -= pl.wall_force_y[j];
+    sum.torque += pl.wall_contact_torque[j];
+  }
+  return sum;
+}
 
 }  // namespace gf

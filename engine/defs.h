@@ -94,6 +94,7 @@ enum class ForceStrategy : std::uint8_t {
   gather,      // each contact stores its force; each body sums its own contacts in a fixed order
   atomic,      // each contact adds to both bodies with atomic adds (order varies: not bitwise)
   per_thread,  // per-thread force buffers summed at the end (grouping depends on thread count)
+  full_list,   // each body evaluates its side of every contact it is in (each pair twice), no store
 };
 
 // Everything the engine needs to build a world; particles are added by the scenario.

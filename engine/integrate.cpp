@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "contact/forces.h"
 #include "engine/parallel.h"
@@ -11,24 +12,38 @@ namespace gf {
 
 namespace {
 
-// Turns (c, s) = (cos, sin) of a body's angle by the small increment d (rad). A Taylor series is
-// exact to rounding for |d| < 0.05 (the first omitted term is d^8/8! < 1e-15) and far cheaper
-// than sin and cos; larger turns take the library functions. The pair is renormalised so that
+// The cos and sin of a body's turn d (rad) in one step. A Taylor series is exact to rounding for
+// |d| < 0.05 (the first omitted term is d^8/8! < 1e-15) and far cheaper than sin and cos; larger
+// turns take the library functions. Apart from turn() so that a vector loop can take the series
+// in every lane and the library for the rare large turn after it (move_coarse_slots).
+inline __attribute__((always_inline)) void turn_series(double d, double& cd, double& sd) {
+  const double d2 = d * d;
+  cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+  sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+}
+inline bool turn_needs_library(double d) {
+  return !(std::abs(d) < 0.05);
+}
+
+// (c, s) turned by the angle whose cos and sin are (cd, sd). The pair is renormalised so that
 // rounding never accumulates into a scaling of the body.
-inline __attribute__((always_inline)) void turn(double& c, double& s, double d) {
-  double cd, sd;
-  if (std::abs(d) < 0.05) {
-    const double d2 = d * d;
-    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
-    sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
-  } else {
-    cd = std::cos(d);
-    sd = std::sin(d);
-  }
+inline __attribute__((always_inline)) void rotate(double& c, double& s, double cd, double sd) {
   const double nc = c * cd - s * sd, ns = s * cd + c * sd;
   const double correction = 1.5 - 0.5 * (nc * nc + ns * ns);  // one Newton step to |(c, s)| = 1
   c = nc * correction;
   s = ns * correction;
+}
+
+// Turns (c, s) = (cos, sin) of a body's angle by the small increment d (rad).
+inline __attribute__((always_inline)) void turn(double& c, double& s, double d) {
+  double cd, sd;
+  if (turn_needs_library(d)) {
+    cd = std::cos(d);
+    sd = std::sin(d);
+  } else {
+    turn_series(d, cd, sd);
+  }
+  rotate(c, s, cd, sd);
 }
 
 // Places pebble q of body `body` at its pose, (c, s) = (cos, sin) of the body's angle.
@@ -64,31 +79,46 @@ struct BodyArrays {
         gy(world.settings.gravity.y()) {}
 };
 
-// Body k by dt: damped kick, drift, accumulators zeroed. Returns its squared speed (m^2/s^2).
-template <DampingMode Mode, bool DampGravity, bool Clumps>
-inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
-                                                          double dt) {
-  double force_x = a.fx[k], force_y = a.fy[k];
+// The force that kicks a body (N/m): its contact force (fx, fy) and its weight (mass, gravity
+// gx, gy in m/s^2) under PFC local damping against its velocity (vx, vy) with coefficient alpha,
+// per component or on the vector (Mode); the weight inside the damped force if DampGravity (PFC).
+struct KickForce {
+  double x, y;
+};
+template <DampingMode Mode, bool DampGravity>
+inline __attribute__((always_inline)) KickForce damped_force(double fx, double fy, double vx,
+                                                             double vy, double mass, double alpha,
+                                                             double gx, double gy) {
+  double force_x = fx, force_y = fy;
   if constexpr (DampGravity) {
-    force_x += a.mass[k] * a.gx;
-    force_y += a.mass[k] * a.gy;
+    force_x += mass * gx;
+    force_y += mass * gy;
   }
   if constexpr (Mode == DampingMode::per_component) {
-    force_x = local_damping(force_x, a.vx[k], a.alpha[k]);
-    force_y = local_damping(force_y, a.vy[k], a.alpha[k]);
+    force_x = local_damping(force_x, vx, alpha);
+    force_y = local_damping(force_y, vy, alpha);
   } else {
-    const double power = force_x * a.vx[k] + force_y * a.vy[k];
-    const double factor = 1.0 - a.alpha[k] * ((power > 0.0) - (power < 0.0));
+    const double power = force_x * vx + force_y * vy;
+    const double factor = 1.0 - alpha * ((power > 0.0) - (power < 0.0));
     force_x *= factor;
     force_y *= factor;
   }
   if constexpr (!DampGravity) {
-    force_x += a.mass[k] * a.gx;
-    force_y += a.mass[k] * a.gy;
+    force_x += mass * gx;
+    force_y += mass * gy;
   }
+  return {force_x, force_y};
+}
+
+// Body k by dt: damped kick, drift, accumulators zeroed. Returns its squared speed (m^2/s^2).
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
+                                                          double dt) {
+  const KickForce force = damped_force<Mode, DampGravity>(a.fx[k], a.fy[k], a.vx[k], a.vy[k],
+                                                          a.mass[k], a.alpha[k], a.gx, a.gy);
   const double moment = local_damping(a.torque[k], a.omega[k], a.alpha[k]);
-  a.vx[k] += force_x * a.inv_mass[k] * dt;
-  a.vy[k] += force_y * a.inv_mass[k] * dt;
+  a.vx[k] += force.x * a.inv_mass[k] * dt;
+  a.vy[k] += force.y * a.inv_mass[k] * dt;
   a.omega[k] += moment * a.inv_inertia[k] * dt;
   a.x[k] += a.vx[k] * dt;
   a.y[k] += a.vy[k] * dt;
@@ -234,6 +264,12 @@ Kernel select_kernel(const World& world) {
   return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
 }
 
+// |(x, y)| for the margins: sqrt of the sum of squares, not std::hypot, which guards against an
+// overflow no speed here comes near and was 1.4 % of the clump pack's samples (perf, 2 threads).
+inline double speed(double x, double y) {
+  return std::sqrt(x * x + y * y);
+}
+
 // RateClasses::body_margin, at the step's end: what can move each fast body within the next
 // step. The passes over the fast pairs (15000 on the settled paper_clump pack) are serial: each
 // writes both sides of a pair.
@@ -263,7 +299,7 @@ void update_travel_margins(World& world) {
       const std::uint32_t k = rc.fast_bodies[i];
       bound[k] = std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
                  std::abs(b.omega[k]) * lever(k) +
-                 std::hypot(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
+                 speed(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
       margin[k] = bound[k];
     } else {
       const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
@@ -336,9 +372,10 @@ double fast_halo_excess(const World& world) {
       // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
       const std::uint32_t body = rc.partner_candidates[static_cast<std::size_t>(i - fast)];
       const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
-      excess = std::max(excess, body_excess(body, 2.0 * dt *
-                                                      (std::hypot(b.vx[body], b.vy[body]) +
-                                                       std::abs(b.omega[body]) * lever)));
+      excess = std::max(
+          excess,
+          body_excess(
+              body, 2.0 * dt * (speed(b.vx[body], b.vy[body]) + std::abs(b.omega[body]) * lever)));
     }
   }
   return excess;
@@ -436,6 +473,35 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
   b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
 }
 
+// Nested sub-steps, after the partners' slow kick: the coarse level's moving slots into their
+// compact copy (RateClasses::CoarseMotion). This thread's share (thread_share, as the moves take
+// it); no barrier.
+void load_coarse_motion(World& world) {
+  RateClasses& rc = world.rates;
+  RateClasses::CoarseMotion& m = rc.coarse_motion;
+  Bodies& b = world.bodies;
+  const auto [begin, end] = thread_share(m.size());
+  for (std::size_t i = begin; i < end; ++i) {
+    const std::uint32_t k = m.body[i], partner = m.partner[i];
+    m.x[i] = b.x[k];
+    m.y[i] = b.y[k];
+    m.angle[i] = b.angle[k];
+    m.cos_angle[i] = b.cos_angle[k];
+    m.sin_angle[i] = b.sin_angle[k];
+    m.vx[i] = b.vx[k];
+    m.vy[i] = b.vy[k];
+    m.omega[i] = b.omega[k];
+    m.fx[i] = b.fx[k];
+    m.fy[i] = b.fy[k];
+    m.torque[i] = b.torque[k];
+    b.fx[k] = b.fy[k] = b.torque[k] = 0.0;  // as a move leaves them: the copy accumulates
+    const bool is_partner = partner != RateClasses::kNotPartner;
+    m.share_fx[i] = is_partner ? rc.partner_fx[partner] : 0.0;
+    m.share_fy[i] = is_partner ? rc.partner_fy[partner] : 0.0;
+    m.share_torque[i] = is_partner ? rc.partner_torque[partner] : 0.0;
+  }
+}
+
 }  // namespace
 
 void kick_slow_partners(World& world) {
@@ -469,6 +535,10 @@ void kick_slow_partners(World& world) {
   for (std::ptrdiff_t j = 0; j < n; ++j)
     start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity);
   team_barrier();
+  if (rc.inner_substeps > 1) {
+    load_coarse_motion(world);
+    team_barrier();
+  }
 }
 
 void damp_slow_partners(World& world) {
@@ -713,12 +783,147 @@ void advance_fast_set(World& world, int substep) {
   count_fast_set_overrun(world);
 }
 
+// The speed maxima of a coarse move (m^2/s^2, m), merged by the caller.
+struct CoarseMaxima {
+  double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
+};
+
+// The coarse level's moving slots by h, on their compact copy (RateClasses::CoarseMotion): each
+// sums its coarse contacts, then a fast body's damped kick and drift (advance_body), a partner's
+// undamped kick of its coarse contacts and drift (kick_partner, drift), in the same order in vector
+// loops (this file builds without contraction: the lanes round as the scalar code does). Then
+// the values the next coarse contacts read go back to the body arrays, the listed pebbles are
+// placed, and on the step's last move (last) the pose, the force shares and every pebble of a
+// partner. This thread's share of the entries only; no barrier.
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) {
+  RateClasses& rc = world.rates;
+  RateClasses::CoarseMotion& m = rc.coarse_motion;
+  Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  // Not a structured binding: clang 14 refuses one inside an OpenMP loop.
+  const std::pair<std::size_t, std::size_t> range = thread_share(m.size());
+  const std::size_t begin = range.first, end = range.second;
+  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
+  double* const __restrict x = m.x.data();
+  double* const __restrict y = m.y.data();
+  double* const __restrict angle = m.angle.data();
+  double* const __restrict vx = m.vx.data();
+  double* const __restrict vy = m.vy.data();
+  double* const __restrict omega = m.omega.data();
+  double* const __restrict fx = m.fx.data();
+  double* const __restrict fy = m.fy.data();
+  double* const __restrict torque = m.torque.data();
+  double* const __restrict share_fx = m.share_fx.data();
+  double* const __restrict share_fy = m.share_fy.data();
+  double* const __restrict share_torque = m.share_torque.data();
+  double* const __restrict cos_angle = m.cos_angle.data();
+  double* const __restrict sin_angle = m.sin_angle.data();
+  const double* const __restrict is_partner = m.is_partner.data();
+  const double* const __restrict inv_mass = m.inv_mass.data();
+  const double* const __restrict inv_inertia = m.inv_inertia.data();
+  const double* const __restrict mass = m.mass.data();
+  const double* const __restrict alpha = m.alpha.data();
+  // Each entry's coarse contacts, summed in the order of its list (as every gather sums).
+  const PairList& pl = world.pairs;
+  const std::uint32_t* const start = rc.coarse_start.data() + rc.coarse_kick_only;
+  for (std::size_t i = begin; i < end; ++i) {
+    const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), start[i], start[i + 1]);
+    fx[i] += sum.fx;
+    fy[i] += sum.fy;
+    torque[i] += sum.torque;
+  }
+  double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
+  int large_turns = 0;  // lanes whose turn needs the library's cos and sin
+#pragma omp simd reduction(max : fast_speed2, partner_speed2, travel) reduction(+ : large_turns)
+  for (std::size_t i = begin; i < end; ++i) {
+    const bool partner = is_partner[i] != 0.0;
+    // A fast body's force is advance_body's; a partner's, its contacts' alone (undamped).
+    const KickForce damped =
+        damped_force<Mode, DampGravity>(fx[i], fy[i], vx[i], vy[i], mass[i], alpha[i], gx, gy);
+    const double moment = partner ? torque[i] : local_damping(torque[i], omega[i], alpha[i]);
+    const double force_x = partner ? fx[i] : damped.x;
+    const double force_y = partner ? fy[i] : damped.y;
+    share_fx[i] += share * fx[i];  // read for partners only
+    share_fy[i] += share * fy[i];
+    share_torque[i] += share * torque[i];
+    vx[i] += force_x * inv_mass[i] * h;
+    vy[i] += force_y * inv_mass[i] * h;
+    omega[i] += moment * inv_inertia[i] * h;
+    fx[i] = 0.0;
+    fy[i] = 0.0;
+    torque[i] = 0.0;
+    x[i] += vx[i] * h;
+    y[i] += vy[i] * h;
+    angle[i] += omega[i] * h;
+    if constexpr (Clumps) {
+      // The series for every lane; a large turn keeps (cos, sin) for the library below.
+      const double d = omega[i] * h;
+      double turn_cos, turn_sin;
+      turn_series(d, turn_cos, turn_sin);
+      double c = cos_angle[i], s = sin_angle[i];
+      rotate(c, s, turn_cos, turn_sin);
+      const bool library = turn_needs_library(d);
+      large_turns += library ? 1 : 0;
+      cos_angle[i] = library ? cos_angle[i] : c;
+      sin_angle[i] = library ? sin_angle[i] : s;
+    }
+    const double speed2 = vx[i] * vx[i] + vy[i] * vy[i];
+    const double fast_only = partner ? 0.0 : speed2, partner_only = partner ? speed2 : 0.0;
+    const double step_travel = partner ? 0.0 : std::sqrt(speed2) * h;
+    fast_speed2 = fast_speed2 > fast_only ? fast_speed2 : fast_only;
+    partner_speed2 = partner_speed2 > partner_only ? partner_speed2 : partner_only;
+    travel = travel > step_travel ? travel : step_travel;
+  }
+  if (large_turns > 0) [[unlikely]] {
+    for (std::size_t i = begin; i < end; ++i) {
+      const double d = omega[i] * h;  // the increment of the loop above, bit for bit
+      if (turn_needs_library(d)) turn(cos_angle[i], sin_angle[i], d);
+    }
+  }
+  // The listed pebbles (a fast body's all), then what the next coarse contacts read.
+  for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
+    const std::uint32_t i = m.pebble_entry[j], q = m.pebble[j];
+    if constexpr (Clumps) {
+      p.x[q] = x[i] + cos_angle[i] * m.offset_x[j] - sin_angle[i] * m.offset_y[j];
+      p.y[q] = y[i] + sin_angle[i] * m.offset_x[j] + cos_angle[i] * m.offset_y[j];
+    } else {
+      p.x[q] = x[i];
+      p.y[q] = y[i];
+    }
+  }
+  for (std::size_t i = begin; i < end; ++i) {
+    const std::uint32_t k = m.body[i];
+    b.x[k] = x[i];
+    b.y[k] = y[i];
+    b.vx[k] = vx[i];
+    b.vy[k] = vy[i];
+    b.omega[k] = omega[i];
+  }
+  if (last) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const std::uint32_t k = m.body[i];
+      b.angle[k] = angle[i];
+      b.cos_angle[k] = cos_angle[i];
+      b.sin_angle[k] = sin_angle[i];
+      const std::uint32_t partner = m.partner[i];
+      if (partner == RateClasses::kNotPartner) continue;
+      rc.partner_fx[partner] = share_fx[i];
+      rc.partner_fy[partner] = share_fy[i];
+      rc.partner_torque[partner] = share_torque[i];
+      place_body_pebbles<Clumps>(b, p, k);
+    }
+  }
+  return {fast_speed2, partner_speed2, travel};
+}
+
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
 // contacts (compute_coarse_contact_forces). The fine partners first take the kick of their
-// coarse contacts; then the inner sub-steps (the fine contacts, the fine bodies' damped kick and
-// drift, the fine partners' undamped kick and drift by h / inner_substeps) and the coarse fast
-// bodies' and partners' kick and drift by h. The two sets share no body and no pair
-// (build_nested_lists); the team runs the inner level first, then the coarse motion (below).
+// coarse contacts and the coarse fast bodies and partners kick and drift by h on their compact
+// copy (move_coarse_slots); then the inner sub-steps (the fine contacts, the fine bodies' damped
+// kick and drift, the fine partners' undamped kick and drift by h / inner_substeps). The two
+// sets share no body and no pair (build_nested_lists), so the coarse motion need not wait for
+// the inner level.
 // Each body's arithmetic is the same whichever thread does it, and the maxima are exact in any
 // order: the bits do not depend on the threads.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
@@ -730,62 +935,70 @@ void advance_nested_sub_step(World& world, int substep) {
   const int inner = rc.inner_substeps;
   const double h = world.settings.dt / rc.substeps, h_inner = h / inner;
   const double share = 1.0 / rc.substeps, inner_share = share / inner;
-  double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
+  double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;  // this thread's maxima
+  const PairList& pl = world.pairs;
+  const bool last_coarse = substep + 1 == rc.substeps;
+  // The fine partners sum their coarse contacts and take them as one kick; the coarse fast bodies
+  // and partners sum theirs and move by h (this thread's share of each; the inner level touches
+  // neither their bodies nor their pairs, so they move first, while their sums are in cache).
   const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < kick_only; ++j) {
     const auto slot = static_cast<std::size_t>(j);
-    kick_partner(a, rc, rc.coarse_slot_partner[slot], rc.coarse_slot_body[slot], share, h);
+    const std::uint32_t k = rc.coarse_slot_body[slot];
+    const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), rc.coarse_start[slot],
+                                        rc.coarse_start[slot + 1]);
+    a.fx[k] += sum.fx;
+    a.fy[k] += sum.fy;
+    a.torque[k] += sum.torque;
+    kick_partner(a, rc, rc.coarse_slot_partner[slot], k, share, h);
   }
+  const CoarseMaxima coarse =
+      move_coarse_slots<Mode, DampGravity, Clumps>(world, h, share, last_coarse);
+  fast_speed2 = coarse.fast_speed2;
+  partner_speed2 = coarse.partner_speed2;
+  travel = coarse.travel;
   team_barrier();
-  // One slot of either level by its own step dt_level and force share. Inlined: as a call it
-  // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples); inlined,
-  // the clump pack's median rose 275 -> 282 steps/s at 2 threads, 169 -> 172 at 1 (same bits).
-  // A partner places only its listed pebbles (RateClasses::coarse_pebbles) but on its last move
-  // of the step (every_pebble), when it places them all.
-  auto advance_slot = [&](std::uint32_t k, std::uint32_t partner, double dt_level,
-                          double level_share, const std::uint32_t* pebble_start,
-                          const std::uint32_t* pebbles, std::size_t slot, bool every_pebble)
-      __attribute__((always_inline)) {
+  // One slot of the inner level by h_inner, after summing its contacts. Inlined: as a call it
+  // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples);
+  // inlined, the clump pack's median rose 275 -> 282 steps/s at 2 threads, 169 -> 172 at 1 (same
+  // bits). A partner places only its listed pebbles (RateClasses::fine_pebbles) but on its last
+  // move of the step (every_pebble), when it places them all.
+  auto advance_slot = [&](std::size_t slot, bool every_pebble) __attribute__((always_inline)) {
+    const std::uint32_t k = rc.fine_slot_body[slot], partner = rc.fine_slot_partner[slot];
+    const ContactSum sum =
+        sum_contacts(pl, rc.fine_entries.data(), rc.fine_start[slot], rc.fine_start[slot + 1]);
+    a.fx[k] += sum.fx;
+    a.fy[k] += sum.fy;
+    a.torque[k] += sum.torque;
     if (partner == RateClasses::kNotPartner) {
-      const double speed2 = advance_body<Mode, DampGravity, Clumps>(a, k, dt_level);
+      const double speed2 = advance_body<Mode, DampGravity, Clumps>(a, k, h_inner);
       fast_speed2 = std::max(fast_speed2, speed2);
-      travel = std::max(travel, std::sqrt(speed2) * dt_level);
+      travel = std::max(travel, std::sqrt(speed2) * h_inner);
       place_body_pebbles<Clumps>(b, p, k);
       return;
     }
-    kick_partner(a, rc, partner, k, level_share, dt_level);
-    drift<Clumps>(a, k, dt_level);
+    kick_partner(a, rc, partner, k, inner_share, h_inner);
+    drift<Clumps>(a, k, h_inner);
     partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
     if (every_pebble)
       place_body_pebbles<Clumps>(b, p, k);
     else
-      place_listed_pebbles<Clumps>(b, p, k, pebbles, pebble_start[slot], pebble_start[slot + 1]);
+      place_listed_pebbles<Clumps>(b, p, k, rc.fine_pebbles.data(), rc.fine_pebble_start[slot],
+                                   rc.fine_pebble_start[slot + 1]);
   };
-  // The inner level runs with the whole team, before the coarse motion. Run on one thread
-  // beside the coarse motion (shared out dynamically), as small ones were until session 13, it
-  // took 1.7x its one-thread time and made each coarse move 2x slower, with the team's spinning
-  // barrier in place: the clump pack ran 271 against 285 steps/s (bench/RESULTS.md, section 3,
-  // session 13).
-  const auto slots = static_cast<std::ptrdiff_t>(rc.coarse_slot_body.size());
+  // The inner level runs with the whole team. Run on one thread beside the coarse motion
+  // (shared out dynamically), as small ones were until session 13, it took 1.7x its one-thread
+  // time and made each coarse move 2x slower, with the team's spinning barrier in place: the
+  // clump pack ran 271 against 285 steps/s (bench/RESULTS.md, section 3, session 13).
   const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
-  const bool last_coarse = substep + 1 == rc.substeps;
   for (int sub = 0; sub < inner; ++sub) {
     compute_fine_contact_forces_in_team(world);
     const bool last_move = last_coarse && sub + 1 == inner;
 #pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t j = 0; j < fine; ++j) {
-      const auto slot = static_cast<std::size_t>(j);
-      advance_slot(rc.fine_slot_body[slot], rc.fine_slot_partner[slot], h_inner, inner_share,
-                   rc.fine_pebble_start.data(), rc.fine_pebbles.data(), slot, last_move);
-    }
+    for (std::ptrdiff_t j = 0; j < fine; ++j)
+      advance_slot(static_cast<std::size_t>(j), last_move);
     team_barrier();
-  }
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t j = kick_only; j < slots; ++j) {
-    const auto slot = static_cast<std::size_t>(j);
-    advance_slot(rc.coarse_slot_body[slot], rc.coarse_slot_partner[slot], h, share,
-                 rc.coarse_pebble_start.data(), rc.coarse_pebbles.data(), slot, last_coarse);
   }
 #pragma omp critical(gf_fast_speeds)
   {

@@ -19,7 +19,9 @@ namespace gf {
 double integrate(World& world);
 
 // Multi-rate, before the sub-steps: kicks the slow partners of the fast set by dt with their
-// slow contact force and gravity, undamped (they drift on the sub-steps).
+// slow contact force and gravity, undamped (they drift on the sub-steps). With nested sub-steps,
+// then loads the coarse level's moving bodies into the compact copy that the coarse gather and
+// moves use (RateClasses::CoarseMotion). Team-callable; ends with a barrier.
 void kick_slow_partners(World& world);
 
 // Multi-rate, after the sub-steps: PFC local damping of the partners' total force over the step

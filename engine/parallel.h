@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #ifndef GRAINFLOW_PARALLEL_MINIMUM
@@ -22,6 +23,14 @@ namespace gf {
 // on every sub-step; `grainflow bench clump --threads 2`, same run): 80-81 steps/s with 8192,
 // which left those lists on one thread, 114-120 with 1024.
 inline constexpr std::ptrdiff_t kParallelMinimum = GRAINFLOW_PARALLEL_MINIMUM;
+
+// This thread's share [first, second) of n items in a static split of its team (outside a team
+// the whole range): the same share whenever the same team splits the same n.
+inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
+  const auto team = static_cast<std::size_t>(omp_get_num_threads());
+  const auto me = static_cast<std::size_t>(omp_get_thread_num());
+  return {n * me / team, n * (me + 1) / team};
+}
 
 // A barrier for the threads of the current OpenMP team that waits by spinning. libgomp ends
 // every barrier with a futex wake, a system call even when every other thread is spinning on
@@ -133,7 +142,8 @@ void fill_in_thread_order(std::size_t items, std::size_t slots, std::vector<std:
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
     const auto team = static_cast<std::size_t>(omp_get_num_threads());
-    const std::size_t k0 = items * t / team, k1 = items * (t + 1) / team;
+    const std::pair<std::size_t, std::size_t> share = thread_share(items);
+    const std::size_t k0 = share.first, k1 = share.second;
     std::uint32_t* const mine = fill.data() + t * slots;
     for (std::size_t k = k0; k < k1; ++k)
       count(k, mine);

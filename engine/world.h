@@ -217,6 +217,31 @@ struct RateClasses {
   // fast set's halo check and for anything that reads pebbles after the step.
   std::vector<std::uint32_t> coarse_pebble_start, coarse_pebbles, fine_pebble_start, fine_pebbles;
   std::vector<std::uint8_t> pebble_listed;  // scratch of the build: in a fast pair or wall pair
+  // The coarse level's moving slots [coarse_kick_only, coarse_slot_body.size()) as a compact
+  // copy that the coarse sub-steps advance in vector loops (engine/integrate.cpp,
+  // move_coarse_slots): slot coarse_kick_only + i is entry i. Their bodies are scattered over the
+  // pack (the dust and about every fifth grain), so that each of the ~20 values a move reads or
+  // writes came in on a cache line of its own. Each move sums the entries' coarse contacts into
+  // fx, fy, torque here; after it the positions and velocities that the coarse contacts read go
+  // back to the body arrays, with the listed pebbles' positions; the rest (pose, force shares)
+  // at the step's last move. The same operations in the same order as a move on the body
+  // arrays: same bits.
+  struct CoarseMotion {
+    // Made at each list build: per entry its body, partner index (kNotPartner: a fast body) and
+    // 1.0 for a partner, 0.0 for a fast body (a select mask for the vector loop), the body's
+    // constants; per listed pebble of the entries (in entry order, entry i's at pebble_start[i]
+    // .. pebble_start[i + 1]), its index, entry and offset (m).
+    std::vector<std::uint32_t> body, partner;
+    std::vector<double> is_partner, inv_mass, inv_inertia, mass, alpha;
+    std::vector<std::uint32_t> pebble_start, pebble, pebble_entry;
+    std::vector<double> offset_x, offset_y;
+    // Over a step (loaded after the partners' slow kick): the pose, velocity, the coarse
+    // contacts' accumulated force (N/m, N m/m) and a partner's force share to damp.
+    std::vector<double> x, y, angle, cos_angle, sin_angle, vx, vy, omega, fx, fy, torque;
+    std::vector<double> share_fx, share_fy, share_torque;
+    std::size_t size() const { return body.size(); }
+  };
+  CoarseMotion coarse_motion;
   // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
   // per coarse sub-step at the last list build (mark_fast_movers), so on the inner level until
   // the next. State: a restore or a refresh after removals must not re-derive it from the

@@ -1045,7 +1045,8 @@ class CaseParser {
                                  {{"colored", ForceStrategy::colored},
                                   {"gather", ForceStrategy::gather},
                                   {"atomic", ForceStrategy::atomic},
-                                  {"per_thread", ForceStrategy::per_thread}},
+                                  {"per_thread", ForceStrategy::per_thread},
+                                  {"full_list", ForceStrategy::full_list}},
                                  w.force_strategy);
     w.multi_rate = in.opt_bool("multi_rate").value_or(w.multi_rate);
     w.select_fast_pairs = in.opt_bool("select_fast_pairs").value_or(w.select_fast_pairs);

@@ -55,14 +55,15 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
               "SiloScenario changed: update SiloScenario::visit_state and this size");
 // RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
 // a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
-// fine_wall_kind) comes from the case, their lists (coarse_pairs .. pebble_listed) from each list
+// fine_wall_kind) comes from the case, their lists (coarse_pairs .. coarse_motion) from each list
 // build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
 // body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step.
 // fine_by_speed (the inner level's members by speed at the last build) is written.
-// BroadphaseScratch::thread_fill and placed_* are scratch of a list build; settings.pair_kernel
-// a choice of the benchmark's (a restored world takes the automatic choice, the default);
+// BroadphaseScratch::thread_fill and placed_* are scratch of a list build, shear_before of a
+// step (full_list); settings.pair_kernel a choice of the benchmark's (a restored world takes
+// the automatic choice, the default);
 // kernel_choice a timing that changes no number (a restored world probes again from its start).
-static_assert(sizeof(World) == 4896, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 5552, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

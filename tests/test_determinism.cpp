@@ -1,6 +1,6 @@
 // Bitwise reproducibility across thread counts: the same 500-body settling pack (clumps, disks,
 // dust, walls) run with 1 and with 2 OpenMP threads from the same start must give identical
-// bits, for the deterministic force strategies (gather, the default, and colored).
+// bits, for the deterministic force strategies (gather, the default, colored and full_list).
 //
 // Tolerance: none, exact. What is compared: a hash of the bit patterns of every body's
 // position, angle, (cos, sin), velocity and spin, and the ids; and, element by element, the
@@ -175,6 +175,18 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (colored strategy)",
   compare(one, two);
 }
 
+TEST_CASE("determinism: the full-list strategy gives the gather strategy's bits", "[determinism]") {
+  // Each body evaluating its own side of every pair (each pair twice, from the history the step
+  // found) and summing in the order of its list is gather's arithmetic: the same kernel as
+  // gather's scalar and vector pebble kernels (the pack has clumps, so no disk kernel), the same
+  // sums in the same order. At 1 and 2 threads.
+  const World gather = run(ForceStrategy::gather, 2, 1000);
+  const World full_one = run(ForceStrategy::full_list, 1, 1000);
+  const World full_two = run(ForceStrategy::full_list, 2, 1000);
+  compare(gather, full_one);
+  compare(full_one, full_two);
+}
+
 TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, multi-rate dust)",
           "[determinism]") {
   // The same pack with the dust sub-stepped: fast and partner lists, sub-step gathers and the
@@ -232,6 +244,19 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   CHECK(touching > 1600);
   CHECK(one.rebuild_count - start.rebuild_count > 5);
   compare(one, two);
+  // The full-list strategy on disks: the scalar general kernel's arithmetic, so the bits of gather
+  // with that kernel (gather itself takes the disk kernel, which rounds differently).
+  auto run_with = [&](ForceStrategy strategy, PairKernel kernel) {
+    test::ScopedThreads scoped(2);
+    World w = start;
+    w.settings.force_strategy = strategy;
+    w.settings.pair_kernel = kernel;
+    w.rebuild_needed = true;
+    advance(w, 600);
+    return w;
+  };
+  compare(run_with(ForceStrategy::gather, PairKernel::scalar),
+          run_with(ForceStrategy::full_list, PairKernel::automatic));
 }
 
 TEST_CASE("determinism: the same run twice gives identical bits", "[determinism]") {
