@@ -4,6 +4,9 @@
 // STREAM counts it), on arrays far larger than the caches and on arrays that fit in L2; the
 // arithmetic peak is a loop of independent fused multiply-adds the compiler vectorizes. Both at
 // each thread count asked for; the best of several repeats (a peak is what the machine can do).
+// Then the triad over working sets from L2's size to far beyond the last-level cache, at each
+// thread count side by side: the bandwidth a memory-bound step of that size can have, and the
+// speed-up that bandwidth allows a second thread (the bound on a pack's 2-thread speed-up).
 #include "bench/machine.h"
 
 #include <omp.h>
@@ -81,6 +84,31 @@ void probe_machine(const std::vector<int>& threads) {
     const double cache = triad_bandwidth(std::size_t{8192} * static_cast<std::size_t>(t), 4000, 5);
     const double peak = fma_peak(5);
     std::printf("  %3d %22.1f %22.1f %16.1f\n", t, dram, cache, peak);
+  }
+  // Working sets of the three arrays together, in MiB: the ball pack's is about 13 MB, the
+  // 1M-body scaling pack's about 570 MB (bench/RESULTS.md, section 3).
+  constexpr double kWorkingSetMiB[] = {0.75, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0, 384.0};
+  std::printf("triad by working set (GB/s, best of 5%s):\n",
+              threads.size() > 1 ? "; last column: last thread count over first" : "");
+  std::printf("  %14s", "working set");
+  for (const int t : threads)
+    std::printf(" %9d thr", t);
+  if (threads.size() > 1) std::printf(" %10s", "ratio");
+  std::printf("\n");
+  for (const double mib : kWorkingSetMiB) {
+    const auto elements = static_cast<std::size_t>(mib * 1024.0 * 1024.0 / 24.0);
+    // Passes for about 2 GB moved per repeat: long enough to time, short enough for the table.
+    const int passes = std::max(3, static_cast<int>(2e9 / (24.0 * static_cast<double>(elements))));
+    std::printf("  %10.2f MiB", mib);
+    double first = 0.0, last = 0.0;
+    for (const int t : threads) {
+      omp_set_num_threads(t);
+      last = triad_bandwidth(elements, passes, 5);
+      if (first == 0.0) first = last;
+      std::printf(" %13.1f", last);
+    }
+    if (threads.size() > 1) std::printf(" %10.2f", last / first);
+    std::printf("\n");
   }
 }
 
