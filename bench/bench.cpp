@@ -78,7 +78,9 @@ options:
                      for every step, instead of the disk kernel (disks) or the timed
                      choice between it and the scalar one (clumps);
                      gather+scalar: the scalar general kernel (contact/forces.cpp)
-                     for every step
+                     for every step;
+                     gather+equal: the threads' shares fixed equal, instead of moved
+                     towards each core's measured speed (TeamBalance, engine/parallel.h)
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -264,9 +266,10 @@ struct Config {
   bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
   bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
   PairKernel pair_kernel = PairKernel::automatic;  // WorldSettings::pair_kernel
-  int skin_steps = -1;     // WorldSettings::adaptive_skin_steps; -1: the pack's own
-  int sort_interval = -1;  // WorldSettings::sort_interval; -1: the pack's own
-  double skin = -1.0;      // m, WorldSettings::skin; -1: the pack's own
+  int skin_steps = -1;        // WorldSettings::adaptive_skin_steps; -1: the pack's own
+  int sort_interval = -1;     // WorldSettings::sort_interval; -1: the pack's own
+  double skin = -1.0;         // m, WorldSettings::skin; -1: the pack's own
+  bool equal_shares = false;  // the threads' shares fixed equal (no TeamBalance)
 };
 
 struct Result {
@@ -301,6 +304,7 @@ struct Tally {
   double contacts = 0.0, pairs = 0.0, active_fast_pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
   int substeps = 0, inner_substeps = 1;
+  std::vector<double> shares;  // the threads' work shares at the end of the last run
 };
 
 // One timed run of `steps` steps from a copy of the start state.
@@ -312,6 +316,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
     configure_fast_levels(world, 1);  // the selection works on one level
   world.settings.select_fast_pairs = config.select_fast_pairs;
   world.settings.pair_kernel = config.pair_kernel;
+  world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
   if (config.skin > 0.0) {
@@ -346,6 +351,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   tally.pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
                 static_cast<double>(world.pebbles.size());
   tally.bytes = world_bytes(world);
+  tally.shares = world.balance.shares();
 }
 
 Result summarize(const std::string& name, const World& start, const Config& config,
@@ -361,6 +367,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.one_level                         ? "+flat"
                   : config.pair_kernel == PairKernel::pebble ? "+general"
                   : config.pair_kernel == PairKernel::scalar ? "+scalar"
+                  : config.equal_shares                      ? "+equal"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -486,7 +493,11 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::pebble});
           else if (n == "gather+scalar")
             strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::scalar});
-          else if (n == "colored")
+          else if (n == "gather+equal") {
+            Config equal{0, ForceStrategy::gather};
+            equal.equal_shares = true;
+            strategies.push_back(equal);
+          } else if (n == "colored")
             strategies.push_back({0, ForceStrategy::colored});
           else if (n == "atomic")
             strategies.push_back({0, ForceStrategy::atomic});
@@ -664,6 +675,13 @@ int bench_main(const std::vector<std::string>& args) {
           r.spread_low, r.spread_high, r.ns_per_pebble_step, 100 * r.stage_fraction[0],
           100 * r.stage_fraction[1], 100 * r.stage_fraction[2], 100 * r.other_fraction,
           r.contacts_per_pebble, r.pairs_per_pebble, r.steps_per_rebuild, r.bytes_per_body);
+      if (job.tally.shares.size() > 1) {
+        std::string shares;
+        for (const double share : job.tally.shares)
+          shares += fmt::format("{}{:.3f}", shares.empty() ? "" : " / ", share);
+        std::printf("  %s %d thr %s: the threads' work shares at the end: %s\n", r.bench.c_str(),
+                    r.threads, r.strategy.c_str(), shares.c_str());
+      }
       const std::uint64_t* kernel_steps = job.tally.kernel_steps;
       if (kernel_steps[0] + kernel_steps[1] > 0)
         std::printf(

@@ -239,14 +239,24 @@ inline void store_result(ContactResult* result, const ContactForce& f, std::size
   result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
 }
 
+// This thread's run [first, second) of the items [begin, end): balance's share, or an equal one.
+inline std::pair<std::ptrdiff_t, std::ptrdiff_t> run_of(const TeamBalance* balance,
+                                                        std::ptrdiff_t begin, std::ptrdiff_t end) {
+  const auto n = static_cast<std::size_t>(std::max<std::ptrdiff_t>(end - begin, 0));
+  const std::pair<std::size_t, std::size_t> share = balance ? balance->share(n) : thread_share(n);
+  return {begin + static_cast<std::ptrdiff_t>(share.first),
+          begin + static_cast<std::ptrdiff_t>(share.second)};
+}
+
 // Evaluates pebble pairs [begin, end) (or, given pair_index, pairs pair_index[i] for i in that
-// range) with the scalar kernel. Orphaned loop, no barrier.
+// range) with the scalar kernel. Orphaned loop, no barrier; each thread its run (run_of).
 template <bool Viscous>
 void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t begin,
-                           std::ptrdiff_t end, const std::uint32_t* pair_index) {
+                           std::ptrdiff_t end, const std::uint32_t* pair_index,
+                           const TeamBalance* balance) {
   ContactResult* const result = pl.contact_result.data();
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t i = begin; i < end; ++i) {
+  const auto [first, last] = run_of(balance, begin, end);
+  for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
     store_result(result, pebble_pair_force<Viscous>(view, pl, k), k);
   }
@@ -258,54 +268,64 @@ void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t b
 // of indexed pairs (bench/RESULTS.md, section 3, session 11). Orphaned loop, no barrier.
 template <bool Viscous>
 void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, std::ptrdiff_t begin,
-                       std::ptrdiff_t end, const std::uint32_t* pair_index) {
+                       std::ptrdiff_t end, const std::uint32_t* pair_index,
+                       const TeamBalance* balance = nullptr) {
   if (pair_index || kernel == PairKernel::scalar)
-    evaluate_scalar_pairs<Viscous>(view, world.pairs, begin, end, pair_index);
+    evaluate_scalar_pairs<Viscous>(view, world.pairs, begin, end, pair_index, balance);
   else if (kernel == PairKernel::automatic)
-    evaluate_disk_pairs(world, view.dt, begin, end);
+    evaluate_disk_pairs(world, view.dt, begin, end, balance);
   else
-    evaluate_pebble_pairs(world, view.dt, begin, end);
+    evaluate_pebble_pairs(world, view.dt, begin, end, balance);
 }
 
 // Evaluates wall pairs [wall_begin, wall_end) (or, given wall_index, pairs wall_index[i] for i in
 // that range); each stores the torque on its body for the gather (its force is stored with the
-// pair). Orphaned loop, ends with a barrier.
+// pair). Orphaned loop without a barrier; each thread its run (run_of).
+template <bool Viscous>
+void evaluate_wall_pairs(const ForceView& view, PairList& pl, const Walls& walls,
+                         std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                         const std::uint32_t* wall_index, const TeamBalance* balance) {
+  double* const wall_torque = pl.wall_contact_torque.data();
+  const auto [first, last] = run_of(balance, wall_begin, wall_end);
+  for (std::ptrdiff_t i = first; i < last; ++i) {
+    const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
+    wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
+  }
+}
+
+// evaluate_wall_pairs with an equal split, then a barrier.
 template <bool Viscous>
 void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& walls,
                             std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
                             const std::uint32_t* wall_index = nullptr) {
-  double* const wall_torque = pl.wall_contact_torque.data();
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t i = wall_begin; i < wall_end; ++i) {
-    const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
-    wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
-  }
+  evaluate_wall_pairs<Viscous>(view, pl, walls, wall_begin, wall_end, wall_index, nullptr);
   team_barrier();
 }
 
 // Every body of a set sums its own contacts in the order of its list and adds them to its
 // accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its entries are
 // entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the bits are the
-// same at any thread count. Orphaned loop, ends with a barrier.
+// same at any thread count (and any split: each thread its run, run_of). Orphaned loop without
+// a barrier.
 template <bool Listed>
 void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32_t* bodies,
-                    std::ptrdiff_t count, const std::uint32_t* start,
-                    const std::uint32_t* entries) {
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t i = 0; i < count; ++i) {
+                    std::ptrdiff_t count, const std::uint32_t* start, const std::uint32_t* entries,
+                    const TeamBalance* balance) {
+  const auto [first, last] = run_of(balance, 0, count);
+  for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
     const ContactSum sum = sum_contacts(pl, entries, start[i], start[i + 1]);
     view.fx[b] += sum.fx;
     view.fy[b] += sum.fy;
     view.torque[b] += sum.torque;
   }
-  team_barrier();
 }
 
 // Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,
 // wall_end); given pair_index and wall_index, the pairs they list at those places), then every body
 // of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
-// team, or by one thread outside a parallel region; ends with a barrier.
+// team, or by one thread outside a parallel region; ends with a barrier. With balance, each
+// thread takes its runs from it and reports the time it spent in them (TeamBalance::add_busy).
 template <bool Viscous, bool Listed>
 void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
                                  std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
@@ -313,10 +333,18 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
                                  const std::uint32_t* bodies, std::ptrdiff_t count,
                                  const std::uint32_t* start, const std::uint32_t* entries,
                                  const std::uint32_t* pair_index = nullptr,
-                                 const std::uint32_t* wall_index = nullptr) {
-  evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index);
-  evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index);
-  gather_in_team<Listed>(view, world.pairs, bodies, count, start, entries);
+                                 const std::uint32_t* wall_index = nullptr,
+                                 TeamBalance* balance = nullptr) {
+  const double evaluate_start = balance ? omp_get_wtime() : 0.0;
+  evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index, balance);
+  evaluate_wall_pairs<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index,
+                               balance);
+  if (balance) balance->add_busy(omp_get_wtime() - evaluate_start);
+  team_barrier();
+  const double gather_start = balance ? omp_get_wtime() : 0.0;
+  gather_in_team<Listed>(view, world.pairs, bodies, count, start, entries, balance);
+  if (balance) balance->add_busy(omp_get_wtime() - gather_start);
+  team_barrier();
 }
 
 // The kernel for this step's slow pebble pairs: the disk kernel is automatic's for disks
@@ -365,7 +393,7 @@ void gathered_forces(World& world) {
       world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
       static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
       static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
-      pl.body_entries.data());
+      pl.body_entries.data(), nullptr, nullptr, &world.balance);
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <utility>
 
 #include "contact/linear.h"
+#include "engine/parallel.h"
 #include "engine/world.h"
 
 namespace gf {
@@ -133,7 +135,7 @@ enum class Shape { disk, pebble };
 
 template <Shape S, bool Viscous, bool OneMaterial>
 void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
-                    std::ptrdiff_t begin, std::ptrdiff_t end) {
+                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
   // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
   // alias the caller's struct.
   const PairColumns c = columns;
@@ -143,8 +145,12 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
   // spilled its registers.
   constexpr std::ptrdiff_t kChunk = 256;
   const std::ptrdiff_t chunks = (end - begin + kChunk - 1) / kChunk;
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t chunk = 0; chunk < chunks; ++chunk) {
+  // This thread's run of chunks (TeamBalance's, or an equal split).
+  const std::pair<std::size_t, std::size_t> share =
+      balance ? balance->share(static_cast<std::size_t>(chunks))
+              : thread_share(static_cast<std::size_t>(chunks));
+  for (auto chunk = static_cast<std::ptrdiff_t>(share.first);
+       chunk < static_cast<std::ptrdiff_t>(share.second); ++chunk) {
     const std::ptrdiff_t first_pair = begin + chunk * kChunk;
     const std::ptrdiff_t count = std::min(kChunk, end - first_pair);
     std::int32_t sliding[kChunk];
@@ -159,7 +165,8 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
 }
 
 template <Shape S>
-void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
+void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+              const TeamBalance* balance) {
   PairList& pl = world.pairs;
   const Bodies& bodies = world.bodies;
   const Pebbles& pebbles = world.pebbles;
@@ -179,21 +186,23 @@ void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end)
   const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
   // Chosen once per call: no branch on a feature inside the loop.
   if (world.settings.viscous)
-    one_material ? evaluate_pairs<S, true, true>(columns, common, dt, begin, end)
-                 : evaluate_pairs<S, true, false>(columns, common, dt, begin, end);
+    one_material ? evaluate_pairs<S, true, true>(columns, common, dt, begin, end, balance)
+                 : evaluate_pairs<S, true, false>(columns, common, dt, begin, end, balance);
   else
-    one_material ? evaluate_pairs<S, false, true>(columns, common, dt, begin, end)
-                 : evaluate_pairs<S, false, false>(columns, common, dt, begin, end);
+    one_material ? evaluate_pairs<S, false, true>(columns, common, dt, begin, end, balance)
+                 : evaluate_pairs<S, false, false>(columns, common, dt, begin, end, balance);
 }
 
 }  // namespace
 
-void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
-  dispatch<Shape::disk>(world, dt, begin, end);
+void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+                         const TeamBalance* balance) {
+  dispatch<Shape::disk>(world, dt, begin, end, balance);
 }
 
-void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end) {
-  dispatch<Shape::pebble>(world, dt, begin, end);
+void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+                           const TeamBalance* balance) {
+  dispatch<Shape::pebble>(world, dt, begin, end, balance);
 }
 
 }  // namespace gf

@@ -132,16 +132,24 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
 
 // Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt. A scene of disks on one rate
 // takes advance_disks instead, which places their pebbles in the same vector loop.
+// Each thread advances its run of the list (world.balance's share) and reports its time there.
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
   // A local copy: the column pointers stay loop-invariant (the stores could alias the world).
   const BodyArrays arrays(world);
+  TeamBalance& balance = world.balance;
   double max_speed2 = 0.0;
   // Short lists run on one thread (engine/parallel.h).
-#pragma omp parallel for schedule(static) reduction(max : max_speed2) if (n > kParallelMinimum)
-  for (std::ptrdiff_t i = 0; i < n; ++i) {
-    const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
-    max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
+#pragma omp parallel reduction(max : max_speed2) if (n > kParallelMinimum)
+  {
+    const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
+    const double start = omp_get_wtime();
+    for (auto i = static_cast<std::ptrdiff_t>(run.first);
+         i < static_cast<std::ptrdiff_t>(run.second); ++i) {
+      const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
+      max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
+    }
+    balance.add_busy(omp_get_wtime() - start);
   }
   return std::sqrt(max_speed2);
 }
@@ -215,20 +223,29 @@ DiskPass advance_disks(World& world, double dt) {
   const double* const y_at_build = p.y_at_build.data();
   const double* const halo = p.halo.data();
   const auto n = static_cast<std::ptrdiff_t>(world.bodies.size());
+  TeamBalance& balance = world.balance;
   double max_speed2 = 0.0;
   double max_excess = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for simd schedule(simd                                          \
-                                       : static) reduction(max                       \
-                                                           : max_speed2, max_excess) \
+  // Each thread its run (world.balance's share), timed for the balance.
+#pragma omp parallel reduction(max                       \
+                               : max_speed2, max_excess) \
     firstprivate(arrays) if (n > kParallelMinimum)
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
-    const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
-    max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
-    px[k] = arrays.x[k];
-    py[k] = arrays.y[k];
-    const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
-    const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
-    max_excess = excess > max_excess ? excess : max_excess;
+  {
+    const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
+    const auto first = static_cast<std::ptrdiff_t>(run.first);
+    const auto last = static_cast<std::ptrdiff_t>(run.second);
+    const double start = omp_get_wtime();
+#pragma omp simd reduction(max : max_speed2, max_excess)
+    for (std::ptrdiff_t k = first; k < last; ++k) {
+      const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
+      max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
+      px[k] = arrays.x[k];
+      py[k] = arrays.y[k];
+      const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
+      const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
+      max_excess = excess > max_excess ? excess : max_excess;
+    }
+    balance.add_busy(omp_get_wtime() - start);
   }
   return {std::sqrt(max_speed2), max_excess};
 }

@@ -4,6 +4,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -31,6 +32,131 @@ inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
   const auto me = static_cast<std::size_t>(omp_get_thread_num());
   return {n * me / team, n * (me + 1) / team};
 }
+
+// Work shares for a team whose cores do not run at one speed: a laptop's performance and
+// efficiency cores, or the vCPUs of a shared host (on this project's VM one core ran the ball
+// pack alone 1.37x slower than the other, and with equal halves the fast thread waited a sixth of
+// the step: bench/RESULTS.md, section 3, session 16). The loops that take their ranges from it
+// split them in proportion to the speed each thread showed in those loops; a dynamic schedule
+// would balance too, but interleaves the threads' items and lost half the speed to cache lines
+// moving between the cores. Each thread keeps one contiguous range, in the same place in every
+// loop, so its bodies, pebbles and pairs stay in its own cache. Which thread computes an item
+// changes no bit: every balanced loop computes each item alone, and their reductions are
+// maxima (exact in any order).
+class TeamBalance {
+ public:
+  // This thread's range [first, second) of n items; outside a team, or for a team of another
+  // size than the one measured, thread_share's equal split.
+  std::pair<std::size_t, std::size_t> share(std::size_t n) const {
+    const int team = omp_get_num_threads();
+    if (team != team_ || team == 1) return thread_share(n);
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    return {cut_index(n, t), cut_index(n, t + 1)};
+  }
+  // This thread's time (s) in balanced loops since the last rebalance().
+  void add_busy(double seconds) {
+    const int t = omp_get_thread_num();
+    if (omp_get_num_threads() == team_ && t < team_)
+      busy_[static_cast<std::size_t>(t)].seconds += seconds;
+  }
+  // Between steps, outside a team. Every kPeriod calls each thread's time per unit of work in
+  // that window is recorded; its speed is the best of its last kWindows windows, since a thread
+  // the system preempted (another program on its core) loses whole time slices, longer than a
+  // window, and the best window is its core's own speed. Each share then moves half way towards
+  // its speed's fraction. A new team size starts from equal shares.
+  void rebalance() {
+    if (!enabled_) return;
+    const int team = omp_get_max_threads();
+    if (team != team_) {
+      reset(team);
+      return;
+    }
+    if (team == 1 || ++calls_ < kPeriod) return;
+    calls_ = 0;
+    const auto threads = static_cast<std::size_t>(team);
+    for (std::size_t t = 0; t < threads; ++t) {
+      // A thread that saw no balanced work in the window: nothing to measure.
+      if (busy_[t].seconds <= 0.0) return clear_busy();
+    }
+    for (std::size_t t = 0; t < threads; ++t)
+      unit_time_[t * kWindows + window_] = busy_[t].seconds / (cut_[t + 1] - cut_[t]);
+    window_ = (window_ + 1) % kWindows;
+    filled_ = std::min(filled_ + 1, kWindows);
+    clear_busy();
+    std::vector<double>& share = scratch_;
+    share.assign(threads, 0.0);
+    double total_speed = 0.0;
+    for (std::size_t t = 0; t < threads; ++t) {
+      const double* const mine = unit_time_.data() + t * kWindows;
+      share[t] = 1.0 / *std::min_element(mine, mine + filled_);  // work per second
+      total_speed += share[t];
+    }
+    const double floor_share = kMinimumShare / team;
+    double sum = 0.0;
+    for (std::size_t t = 0; t < threads; ++t) {
+      share[t] = std::max(floor_share, 0.5 * ((cut_[t + 1] - cut_[t]) + share[t] / total_speed));
+      sum += share[t];
+    }
+    for (std::size_t t = 0; t < threads; ++t)
+      cut_[t + 1] = t + 1 == threads ? 1.0 : cut_[t] + share[t] / sum;
+  }
+  // Fixed shares (fractions of the work, one per thread, summing to 1), kept until
+  // set_enabled(true): for tests, and for a comparison of splits.
+  void set_shares(const std::vector<double>& shares) {
+    reset(static_cast<int>(shares.size()));
+    for (std::size_t t = 0; t < shares.size(); ++t)
+      cut_[t + 1] = t + 1 == shares.size() ? 1.0 : cut_[t] + shares[t];
+    enabled_ = false;
+  }
+  // Off: equal shares from now on (the benchmark's `gather+equal`); on: measured again.
+  void set_enabled(bool enabled) {
+    enabled_ = enabled;
+    reset(0);
+  }
+  // The current shares (empty before the first step with a team).
+  std::vector<double> shares() const {
+    std::vector<double> out;
+    for (int t = 0; t + 1 < static_cast<int>(cut_.size()); ++t)
+      out.push_back(cut_[static_cast<std::size_t>(t) + 1] - cut_[static_cast<std::size_t>(t)]);
+    return out;
+  }
+
+ private:
+  static constexpr int kPeriod = 8;              // steps in a window: a step's timing is noisy
+  static constexpr int kWindows = 8;             // windows a thread's speed is the best of
+  static constexpr double kMinimumShare = 0.25;  // of an equal share: a stalled core keeps some
+  struct alignas(64) Busy {  // one cache line per thread: no false sharing of the clocks
+    double seconds = 0.0;
+  };
+  std::size_t cut_index(std::size_t n, std::size_t t) const {
+    if (t == 0) return 0;
+    if (t == static_cast<std::size_t>(team_)) return n;
+    return std::min(n, static_cast<std::size_t>(cut_[t] * static_cast<double>(n)));
+  }
+  void reset(int team) {
+    team_ = team;
+    calls_ = 0;
+    cut_.assign(team > 0 ? static_cast<std::size_t>(team) + 1 : 0, 0.0);
+    for (int t = 1; t <= team; ++t)
+      cut_[static_cast<std::size_t>(t)] = static_cast<double>(t) / team;
+    busy_.assign(static_cast<std::size_t>(team), Busy{});
+    unit_time_.assign(static_cast<std::size_t>(team) * kWindows, 0.0);
+    window_ = filled_ = 0;
+  }
+  void clear_busy() {
+    for (Busy& b : busy_)
+      b.seconds = 0.0;
+  }
+  bool enabled_ = true;
+  int team_ = 0;             // the team size the shares are for (0: none yet)
+  int calls_ = 0;            // rebalance() calls since the last move
+  std::vector<double> cut_;  // team + 1 cumulative fractions, 0 ... 1
+  std::vector<Busy> busy_;
+  // Per thread, its last kWindows windows' time per unit of work (s), a ring at window_.
+  std::vector<double> unit_time_;
+  int window_ = 0, filled_ = 0;
+  std::vector<double> scratch_;
+};
 
 // A barrier for the threads of the current OpenMP team that waits by spinning. libgomp ends
 // every barrier with a futex wake, a system call even when every other thread is spinning on

@@ -107,6 +107,7 @@ StepReport step(World& world, StepProfile* profile) {
     StageTimer timer(profile, Stage::integrate);
     report.max_speed = integrate(world);
   }
+  world.balance.rebalance();  // the threads' shares of the next steps, from this one's clocks
   const RateClasses& rc = world.rates;
   report.travel_per_radius =
       rc.active

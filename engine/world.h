@@ -325,6 +325,9 @@ struct World {
   WorldConditions conditions;
   RateClasses rates;
   PairKernelChoice kernel_choice;
+  // The threads' shares of the balanced loops (the slow contacts and the integration), moved
+  // between steps towards each core's measured speed; changes no number.
+  TeamBalance balance;
   double time = 0.0;  // s
   std::uint64_t step_count = 0;
   std::uint32_t next_body_id = 0;

@@ -62,8 +62,9 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // BroadphaseScratch::thread_fill and placed_* are scratch of a list build, shear_before of a
 // step (full_list); settings.pair_kernel a choice of the benchmark's (a restored world takes
 // the automatic choice, the default);
-// kernel_choice a timing that changes no number (a restored world probes again from its start).
-static_assert(sizeof(World) == 5552, "World changed: update io/checkpoint.cpp");
+// kernel_choice a timing that changes no number (a restored world probes again from its start),
+// balance the threads' shares, which change no number either (a restored world starts equal).
+static_assert(sizeof(World) == 5664, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

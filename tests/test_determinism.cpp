@@ -6,7 +6,9 @@
 // position, angle, (cos, sin), velocity and spin, and the ids; and, element by element, the
 // pair list (pebble pairs, wall pairs, shear history, normal forces), its colour ranges and the
 // wall forces. Body re-sorting (every 10 rebuilds here) and many pair-list rebuilds happen
-// during the run, so the structural changes are covered as well.
+// during the run, so the structural changes are covered as well. The threads' work shares
+// (TeamBalance, engine/parallel.h) are checked here too: uneven shares give the same bits, and
+// the shares follow a thread that is made slower.
 
 #include <catch2/catch.hpp>
 
@@ -14,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "broadphase/broadphase.h"
@@ -109,9 +112,12 @@ const World& settled_start(bool multi_rate = false) {
   return multi_rate ? multi : single;
 }
 
-World run(ForceStrategy strategy, int threads, int steps, bool multi_rate = false) {
+// shares: the threads' fixed work shares (TeamBalance::set_shares); empty, the measured ones.
+World run(ForceStrategy strategy, int threads, int steps, bool multi_rate = false,
+          const std::vector<double>& shares = {}) {
   test::ScopedThreads scoped(threads);
   World w = settled_start(multi_rate);  // a copy: same bits for every run
+  if (!shares.empty()) w.balance.set_shares(shares);
   w.settings.force_strategy = strategy;
   w.rebuild_needed = true;  // rebuild (and prepare the strategy) before the first step
   advance(w, static_cast<std::uint64_t>(steps));
@@ -228,14 +234,18 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
     while (start.time < 0.1)
       step(start);
   }
-  auto run_disks = [&](int threads) {
+  auto run_disks = [&](int threads, const std::vector<double>& shares = {}) {
     test::ScopedThreads scoped(threads);
     World w = start;
+    if (!shares.empty()) w.balance.set_shares(shares);
     advance(w, 600);
     return w;
   };
   const World one = run_disks(1);
   const World two = run_disks(2);
+  // The disk kernel's vector loop and the integrator's split wherever the shares put the cut.
+  const World uneven = run_disks(2, {0.137, 0.863});
+  const World reversed = run_disks(2, {0.791, 0.209});
   REQUIRE_FALSE(one.has_clumps);
   REQUIRE(one.bodies.size() == 1600);
   std::size_t touching = 0;
@@ -244,6 +254,8 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   CHECK(touching > 1600);
   CHECK(one.rebuild_count - start.rebuild_count > 5);
   compare(one, two);
+  compare(one, uneven);
+  compare(one, reversed);
   // The full-list strategy on disks: the scalar general kernel's arithmetic, so the bits of gather
   // with that kernel (gather itself takes the disk kernel, which rounds differently).
   auto run_with = [&](ForceStrategy strategy, PairKernel kernel) {
@@ -257,6 +269,84 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   };
   compare(run_with(ForceStrategy::gather, PairKernel::scalar),
           run_with(ForceStrategy::full_list, PairKernel::automatic));
+}
+
+TEST_CASE("determinism: uneven thread shares give the bits of one thread", "[determinism]") {
+  // The slow contacts, the gather and the integration split where TeamBalance says; a body's
+  // or a pair's result must not depend on which thread computes it. Single rate and multi-rate.
+  compare(run(ForceStrategy::gather, 1, 600),
+          run(ForceStrategy::gather, 2, 600, false, {0.2, 0.8}));
+  compare(run(ForceStrategy::gather, 1, 300, true),
+          run(ForceStrategy::gather, 2, 300, true, {0.85, 0.15}));
+}
+
+TEST_CASE("parallel: each thread's run covers its part of a range once, for any shares",
+          "[determinism]") {
+  for (const std::vector<double>& shares :
+       std::vector<std::vector<double>>{{0.5, 0.5}, {0.1, 0.9}, {0.999, 0.001}, {0.2, 0.3, 0.5}}) {
+    TeamBalance balance;
+    balance.set_shares(shares);
+    const int team = static_cast<int>(shares.size());
+    for (const std::size_t n : {0, 1, 2, 3, 7, 1000, 1023}) {
+      std::vector<std::pair<std::size_t, std::size_t>> runs(shares.size());
+      int seen_team = 0;
+#pragma omp parallel num_threads(team)
+      {
+        runs[static_cast<std::size_t>(omp_get_thread_num())] = balance.share(n);
+#pragma omp single
+        seen_team = omp_get_num_threads();
+      }
+      if (seen_team != team) continue;  // the runtime gave a smaller team: nothing to check
+      INFO("n " << n << ", shares " << shares.size());
+      CHECK(runs.front().first == 0);
+      CHECK(runs.back().second == n);
+      for (std::size_t t = 0; t + 1 < runs.size(); ++t)
+        CHECK(runs[t].second == runs[t + 1].first);
+      for (std::size_t t = 0; t < runs.size(); ++t) {
+        CHECK(runs[t].first <= runs[t].second);
+        // Within one item of the asked share (the cut is rounded down).
+        const double asked = shares[t] * static_cast<double>(n);
+        CHECK(std::abs(static_cast<double>(runs[t].second - runs[t].first) - asked) <= 1.0);
+      }
+    }
+  }
+  // Outside a team: the whole range.
+  TeamBalance balance;
+  balance.set_shares({0.3, 0.7});
+  CHECK(balance.share(10) == std::pair<std::size_t, std::size_t>{0, 10});
+}
+
+TEST_CASE("parallel: the shares follow a thread that runs at half the speed", "[determinism]") {
+  // Two threads take their runs of 600 items; an item costs thread 0 twice the arithmetic it
+  // costs thread 1, as on a core at half the clock. Each thread's speed is then half the other's,
+  // so its share should go to 1/3: each window moves it half way, and after 12 windows it is
+  // within 0.001 of that. Tolerance 0.05: the clocks on a shared machine are noisy (a thread
+  // preempted in every window would slow the move; the best window of eight is used).
+  test::ScopedThreads scoped(2);
+  TeamBalance balance;
+  balance.rebalance();  // takes the team size: equal shares
+  double sink = 0.0;    // the chains' results, kept so that the arithmetic is done
+  for (int step = 0; step < 12 * 8; ++step) {
+#pragma omp parallel num_threads(2)
+    {
+      const std::pair<std::size_t, std::size_t> run = balance.share(600);
+      const double start = omp_get_wtime();
+      const int cost = omp_get_thread_num() == 0 ? 2 : 1;
+      double x = 1.0;
+      for (std::size_t i = run.first; i < run.second; ++i)
+        for (int k = 0; k < 400 * cost; ++k)
+          x = x * 0.999999 + 1e-7;  // a dependent chain: the same time per item every time
+      balance.add_busy(omp_get_wtime() - start);
+#pragma omp atomic
+      sink += x;
+    }
+    balance.rebalance();
+  }
+  const std::vector<double> shares = balance.shares();
+  REQUIRE(shares.size() == 2);
+  CHECK(shares[0] == Approx(1.0 / 3.0).margin(0.05));
+  CHECK(shares[0] + shares[1] == Approx(1.0));
+  CHECK(sink > 0.0);
 }
 
 TEST_CASE("determinism: the same run twice gives identical bits", "[determinism]") {
