@@ -471,14 +471,16 @@ void fast_gathered_forces(World& world) {
 // Nested sub-steps (RateClasses::inner_substeps): one level's contacts, pairs and wall_pairs (by
 // index), with dt for the shear increment, each storing its result; the slots sum their own as
 // they move (integrate_nested_sub_step), so no gather pass of its own. Team-callable; ends with
-// a barrier.
+// a barrier. With balance, the pebble pairs split by its shares and the time is reported there.
 template <bool Viscous>
 void evaluate_level_contacts(World& world, double dt, const std::vector<std::uint32_t>& pairs,
-                             const std::vector<std::uint32_t>& wall_pairs) {
+                             const std::vector<std::uint32_t>& wall_pairs, TeamBalance* balance) {
   ForceView view = make_view(world);
   view.dt = dt;
+  const double start = balance ? omp_get_wtime() : 0.0;
   evaluate_pair_set<Viscous>(world, view, PairKernel::scalar, 0,
-                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data());
+                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data(), balance);
+  if (balance) balance->add_busy(omp_get_wtime() - start);
   evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, 0,
                                   static_cast<std::ptrdiff_t>(wall_pairs.size()),
                                   wall_pairs.data());
@@ -1058,9 +1060,9 @@ void compute_coarse_contact_forces(World& world) {
   if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   const RateClasses& rc = world.rates;
   const double h = world.settings.dt / rc.substeps;
-  (world.settings.viscous
-       ? evaluate_level_contacts<true>
-       : evaluate_level_contacts<false>)(world, h, rc.coarse_pairs, rc.coarse_wall_pairs);
+  (world.settings.viscous ? evaluate_level_contacts<true>
+                          : evaluate_level_contacts<false>)(world, h, rc.coarse_pairs,
+                                                            rc.coarse_wall_pairs, &world.balance);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
                 rc.coarse_wall_pairs.data());
@@ -1071,7 +1073,8 @@ void compute_fine_contact_forces_in_team(World& world) {
   const double h_inner = world.settings.dt / (rc.substeps * rc.inner_substeps);
   (world.settings.viscous
        ? evaluate_level_contacts<true>
-       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs);
+       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs,
+                                         nullptr);  // a few hundred pairs: equal halves
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
                 rc.fine_wall_pairs.data());

@@ -491,13 +491,13 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
 }
 
 // Nested sub-steps, after the partners' slow kick: the coarse level's moving slots into their
-// compact copy (RateClasses::CoarseMotion). This thread's share (thread_share, as the moves take
-// it); no barrier.
+// compact copy (RateClasses::CoarseMotion). This thread's share (world.balance's, as the moves
+// take it; the shares change only between steps); no barrier.
 void load_coarse_motion(World& world) {
   RateClasses& rc = world.rates;
   RateClasses::CoarseMotion& m = rc.coarse_motion;
   Bodies& b = world.bodies;
-  const auto [begin, end] = thread_share(m.size());
+  const auto [begin, end] = world.balance.share(m.size());
   for (std::size_t i = begin; i < end; ++i) {
     const std::uint32_t k = m.body[i], partner = m.partner[i];
     m.x[i] = b.x[k];
@@ -818,8 +818,9 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   RateClasses::CoarseMotion& m = rc.coarse_motion;
   Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
-  // Not a structured binding: clang 14 refuses one inside an OpenMP loop.
-  const std::pair<std::size_t, std::size_t> range = thread_share(m.size());
+  // Not a structured binding: clang 14 refuses one inside an OpenMP loop. The share
+  // load_coarse_motion took.
+  const std::pair<std::size_t, std::size_t> range = world.balance.share(m.size());
   const std::size_t begin = range.first, end = range.second;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
   double* const __restrict x = m.x.data();
@@ -958,10 +959,10 @@ void advance_nested_sub_step(World& world, int substep) {
   // The fine partners sum their coarse contacts and take them as one kick; the coarse fast bodies
   // and partners sum theirs and move by h (this thread's share of each; the inner level touches
   // neither their bodies nor their pairs, so they move first, while their sums are in cache).
-  const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
-#pragma omp for schedule(static) nowait
-  for (std::ptrdiff_t j = 0; j < kick_only; ++j) {
-    const auto slot = static_cast<std::size_t>(j);
+  // Both by world.balance's shares, timed for it.
+  const double coarse_start = omp_get_wtime();
+  const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.coarse_kick_only);
+  for (std::size_t slot = kick_run.first; slot < kick_run.second; ++slot) {
     const std::uint32_t k = rc.coarse_slot_body[slot];
     const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), rc.coarse_start[slot],
                                         rc.coarse_start[slot + 1]);
@@ -972,6 +973,7 @@ void advance_nested_sub_step(World& world, int substep) {
   }
   const CoarseMaxima coarse =
       move_coarse_slots<Mode, DampGravity, Clumps>(world, h, share, last_coarse);
+  world.balance.add_busy(omp_get_wtime() - coarse_start);
   fast_speed2 = coarse.fast_speed2;
   partner_speed2 = coarse.partner_speed2;
   travel = coarse.travel;

@@ -736,9 +736,12 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     std::uint64_t skin_overruns = 0;
     std::size_t team_work = 0;
   };
-  auto run = [scheme](int thread_count) {
+  // shares: the threads' fixed work shares (TeamBalance), which split the coarse level's
+  // contacts and moves and the slow step's stages; empty, the measured ones.
+  auto run = [scheme](int thread_count, const std::vector<double>& shares) {
     const test::ScopedThreads threads(thread_count);
     World w = large_grain_and_dust_box(scheme);
+    if (!shares.empty()) w.balance.set_shares(shares);
     advance(w, 150);
     Outcome out;
     out.team_work = w.rates.active_fast_pairs.size() + w.rates.fast_gather_bodies.size();
@@ -753,15 +756,18 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     out.hash = state_hash(w);
     return out;
   };
-  const Outcome one = run(1);
+  const Outcome one = run(1, {});
   INFO("fast-set work " << one.team_work << ", overruns " << one.skin_overruns);
   CHECK(one.team_work > static_cast<std::size_t>(kParallelMinimum));
   // One pass of the fast set's check saw pebbles beyond their halos; the selection's end-of-step
   // check of left-out pairs may add its own.
   CHECK(one.skin_overruns >= 1);
-  const Outcome two = run(2);
+  const Outcome two = run(2, {});
   CHECK(two.hash == one.hash);
   CHECK(two.skin_overruns == one.skin_overruns);
+  const Outcome uneven = run(2, {0.23, 0.77});
+  CHECK(uneven.hash == one.hash);
+  CHECK(uneven.skin_overruns == one.skin_overruns);
 }
 
 TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels", "[multirate]") {
