@@ -76,7 +76,10 @@ class TeamBalance {
     const auto threads = static_cast<std::size_t>(team);
     for (std::size_t t = 0; t < threads; ++t) {
       // A thread that saw no balanced work in the window: nothing to measure.
-      if (busy_[t].seconds <= 0.0) return clear_busy();
+      if (busy_[t].seconds <= 0.0) {
+        clear_busy();
+        return;
+      }
     }
     for (std::size_t t = 0; t < threads; ++t)
       unit_time_[t * kWindows + window_] = busy_[t].seconds / (cut_[t + 1] - cut_[t]);
