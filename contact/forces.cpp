@@ -239,11 +239,11 @@ inline void store_result(ContactResult* result, const ContactForce& f, std::size
   result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
 }
 
-// This thread's run [first, second) of the items [begin, end): balance's share, or an equal one.
+// This thread's run [first, second) of the items [begin, end) (thread_run, engine/parallel.h).
 inline std::pair<std::ptrdiff_t, std::ptrdiff_t> run_of(const TeamBalance* balance,
                                                         std::ptrdiff_t begin, std::ptrdiff_t end) {
   const auto n = static_cast<std::size_t>(std::max<std::ptrdiff_t>(end - begin, 0));
-  const std::pair<std::size_t, std::size_t> share = balance ? balance->share(n) : thread_share(n);
+  const std::pair<std::size_t, std::size_t> share = thread_run(balance, n);
   return {begin + static_cast<std::ptrdiff_t>(share.first),
           begin + static_cast<std::ptrdiff_t>(share.second)};
 }

@@ -147,8 +147,7 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
   const std::ptrdiff_t chunks = (end - begin + kChunk - 1) / kChunk;
   // This thread's run of chunks (TeamBalance's, or an equal split).
   const std::pair<std::size_t, std::size_t> share =
-      balance ? balance->share(static_cast<std::size_t>(chunks))
-              : thread_share(static_cast<std::size_t>(chunks));
+      thread_run(balance, static_cast<std::size_t>(chunks));
   for (auto chunk = static_cast<std::ptrdiff_t>(share.first);
        chunk < static_cast<std::ptrdiff_t>(share.second); ++chunk) {
     const std::ptrdiff_t first_pair = begin + chunk * kChunk;

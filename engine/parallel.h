@@ -161,6 +161,12 @@ class TeamBalance {
   std::vector<double> scratch_;
 };
 
+// This thread's run of n items in a team: balance's share, or thread_share's equal split
+// without one (the loops that take an optional balance).
+inline std::pair<std::size_t, std::size_t> thread_run(const TeamBalance* balance, std::size_t n) {
+  return balance ? balance->share(n) : thread_share(n);
+}
+
 // A barrier for the threads of the current OpenMP team that waits by spinning. libgomp ends
 // every barrier with a futex wake, a system call even when every other thread is spinning on
 // the flag (about 4 us on the VM of bench/RESULTS.md); the dust's sub-steps cross about 110
