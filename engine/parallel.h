@@ -119,8 +119,8 @@ class TeamBalance {
   // The current shares (empty before the first step with a team).
   std::vector<double> shares() const {
     std::vector<double> out;
-    for (int t = 0; t + 1 < static_cast<int>(cut_.size()); ++t)
-      out.push_back(cut_[static_cast<std::size_t>(t) + 1] - cut_[static_cast<std::size_t>(t)]);
+    for (std::size_t t = 1; t < cut_.size(); ++t)
+      out.push_back(cut_[t] - cut_[t - 1]);
     return out;
   }
 
