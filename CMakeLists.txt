@@ -42,9 +42,13 @@ endif()
 # branched around.
 set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
   PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
-# The integrator's loop over all bodies of a disk scene vectorizes too (its sqrt without errno).
+# The integrator's loop over all bodies of a disk scene vectorizes too (its sqrt without errno),
+# and so does the coarse sub-steps' move of their compact copy (move_coarse_slots): its selects
+# between a fast body's and a partner's force need the arithmetic of both sides, which GCC
+# computes unconditionally only without trap semantics (with them the loop ran scalar, branch by
+# branch; bench/RESULTS.md, section 3, session 17).
 set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS
-  "-ffp-contract=off;-fno-math-errno")
+  "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 # Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise
 # reproducibility and IEEE results are part of the contract).
 
