@@ -7,11 +7,14 @@
 // Then the triad over working sets from L2's size to far beyond the last-level cache, at each
 // thread count side by side: the bandwidth a memory-bound step of that size can have, and the
 // speed-up that bandwidth allows a second thread (the bound on a pack's 2-thread speed-up).
+// Last, scattered reads of one word per random cache line over the same working sets: the rate
+// at which a stage whose bodies lie scattered over the pack can fetch their lines.
 #include "bench/machine.h"
 
 #include <omp.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <vector>
 
@@ -72,6 +75,44 @@ double fma_peak(int repeats) {
   return best;
 }
 
+// Scattered reads: one 8-byte word from each of `reads` cache lines picked at random from a
+// working set of `lines` lines, the line indices read from a list as a pair kernel reads its
+// pebble indices (independent loads, so the core can keep several misses in flight). Returns the
+// best million lines per second over `repeats`, all threads together, each its own part of the
+// list. What a stage that touches scattered bodies (the dust's sub-steps) can get per line.
+double scattered_lines(std::size_t lines, std::size_t reads, int repeats) {
+  constexpr std::size_t kWordsPerLine = 8;
+  std::vector<double> data(lines * kWordsPerLine, 1.0);
+  std::vector<std::uint32_t> index(reads / 4 * 4);
+  std::uint64_t state = 0x2545f4914f6cdd1dull;
+  for (std::uint32_t& i : index) {  // xorshift: a fixed, cheap sequence
+    state ^= state << 13;
+    state ^= state >> 7;
+    state ^= state << 17;
+    i = static_cast<std::uint32_t>(state % lines);
+  }
+  reads = index.size();
+  const auto n = static_cast<std::ptrdiff_t>(reads);
+  double best = 0.0, total = 0.0;
+  for (int r = 0; r < repeats; ++r) {
+    double sum = 0.0;
+    const double start = omp_get_wtime();
+    // Four reads per add into the sum, so that its latency does not bound the loads.
+#pragma omp parallel for schedule(static) reduction(+ : sum)
+    for (std::ptrdiff_t i = 0; i < n; i += 4) {
+      const std::uint32_t* const at = index.data() + i;
+      const double s0 = data[at[0] * kWordsPerLine], s1 = data[at[1] * kWordsPerLine];
+      const double s2 = data[at[2] * kWordsPerLine], s3 = data[at[3] * kWordsPerLine];
+      sum += (s0 + s1) + (s2 + s3);
+    }
+    const double seconds = omp_get_wtime() - start;
+    total += sum;
+    best = std::max(best, static_cast<double>(reads) / seconds / 1e6);
+  }
+  if (total != static_cast<double>(reads) * repeats) std::fprintf(stderr, "scattered: wrong sum\n");
+  return best;
+}
+
 }  // namespace
 
 void probe_machine(const std::vector<int>& threads) {
@@ -85,31 +126,41 @@ void probe_machine(const std::vector<int>& threads) {
     const double peak = fma_peak(5);
     std::printf("  %3d %22.1f %22.1f %16.1f\n", t, dram, cache, peak);
   }
-  // Working sets of the three arrays together, in MiB: the ball pack's is about 13 MB, the
-  // 1M-body scaling pack's about 570 MB (bench/RESULTS.md, section 3).
+  // Working sets in MiB: the ball pack's arrays are about 11 MB, the clump pack's 26 MB, the
+  // 1M-body scaling pack's about 490 MB (bench/RESULTS.md, section 3).
   constexpr double kWorkingSetMiB[] = {0.75, 3.0, 6.0, 12.0, 24.0, 48.0, 96.0, 384.0};
-  std::printf("triad by working set (GB/s, best of 5%s):\n",
-              threads.size() > 1 ? "; last column: last thread count over first" : "");
-  std::printf("  %14s", "working set");
-  for (const int t : threads)
-    std::printf(" %9d thr", t);
-  if (threads.size() > 1) std::printf(" %10s", "ratio");
-  std::printf("\n");
-  for (const double mib : kWorkingSetMiB) {
-    const auto elements = static_cast<std::size_t>(mib * 1024.0 * 1024.0 / 24.0);
+  // One table: a row per working set, a column per thread count, and the last over the first.
+  auto by_working_set = [&](const char* title, auto measure) {
+    std::printf("%s (best of 5%s):\n", title,
+                threads.size() > 1 ? "; last column: last thread count over first" : "");
+    std::printf("  %14s", "working set");
+    for (const int t : threads)
+      std::printf(" %9d thr", t);
+    if (threads.size() > 1) std::printf(" %10s", "ratio");
+    std::printf("\n");
+    for (const double mib : kWorkingSetMiB) {
+      std::printf("  %10.2f MiB", mib);
+      double first = 0.0, last = 0.0;
+      for (const int t : threads) {
+        omp_set_num_threads(t);
+        last = measure(mib * 1024.0 * 1024.0);
+        if (first == 0.0) first = last;
+        std::printf(" %13.1f", last);
+      }
+      if (threads.size() > 1) std::printf(" %10.2f", last / first);
+      std::printf("\n");
+    }
+  };
+  by_working_set("triad by working set, GB/s", [](double bytes) {
+    const auto elements = static_cast<std::size_t>(bytes / 24.0);  // the three arrays together
     // Passes for about 2 GB moved per repeat: long enough to time, short enough for the table.
     const int passes = std::max(3, static_cast<int>(2e9 / (24.0 * static_cast<double>(elements))));
-    std::printf("  %10.2f MiB", mib);
-    double first = 0.0, last = 0.0;
-    for (const int t : threads) {
-      omp_set_num_threads(t);
-      last = triad_bandwidth(elements, passes, 5);
-      if (first == 0.0) first = last;
-      std::printf(" %13.1f", last);
-    }
-    if (threads.size() > 1) std::printf(" %10.2f", last / first);
-    std::printf("\n");
-  }
+    return triad_bandwidth(elements, passes, 5);
+  });
+  by_working_set("scattered line reads by working set, million lines/s", [](double bytes) {
+    return scattered_lines(static_cast<std::size_t>(bytes / 64.0), std::size_t{1} << 24,
+                           5);  // 16.8 M reads, ~0.1 s each
+  });
 }
 
 }  // namespace gf
