@@ -85,6 +85,16 @@ if(BUILD_TESTING)
       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
     set_tests_properties(${tag} PROPERTIES TIMEOUT 900 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
   endforeach()
+  # The engine's omp simd loops vectorize (GCC's report, tests/check_vector_loops.py): in an
+  # optimized, unsanitized GCC build, where the report means what the Release binary runs.
+  find_program(GRAINFLOW_PYTHON3 python3)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_BUILD_TYPE STREQUAL "Release"
+     AND NOT CMAKE_CXX_FLAGS MATCHES "sanitize" AND GRAINFLOW_PYTHON3)
+    add_test(NAME vector_loops COMMAND ${GRAINFLOW_PYTHON3}
+      ${CMAKE_CURRENT_SOURCE_DIR}/tests/check_vector_loops.py ${CMAKE_BINARY_DIR}
+      ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(vector_loops PROPERTIES TIMEOUT 600)
+  endif()
   # Every test case must carry one of the tags above, or it would run nowhere.
   add_test(NAME untagged COMMAND grainflow_tests
     "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[multirate]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
