@@ -8,7 +8,8 @@
 // thread count side by side: the bandwidth a memory-bound step of that size can have, and the
 // speed-up that bandwidth allows a second thread (the bound on a pack's 2-thread speed-up).
 // Last, scattered reads of one word per random cache line over the same working sets: the rate
-// at which a stage whose bodies lie scattered over the pack can fetch their lines.
+// at which a stage whose bodies lie scattered over the pack can fetch their lines; and what a
+// barrier of the team costs.
 #include "bench/machine.h"
 
 #include <omp.h>
@@ -17,6 +18,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <vector>
+
+#include "engine/parallel.h"
 
 namespace gf {
 
@@ -113,6 +116,34 @@ double scattered_lines(std::size_t lines, std::size_t reads, int repeats) {
   return best;
 }
 
+// Nanoseconds per barrier of a team of the current size: the engine's spinning barrier (the dust
+// sub-steps' stages wait at it, engine/parallel.h) and OpenMP's; the best of `repeats` runs of
+// `count` barriers each.
+struct BarrierCost {
+  double spin_ns, openmp_ns;
+};
+BarrierCost barrier_cost(int count, int repeats) {
+  BarrierCost best{1e30, 1e30};
+  for (int r = 0; r < repeats; ++r) {
+    SpinBarrier barrier;
+    double start = omp_get_wtime();
+#pragma omp parallel
+    {
+      ScopedSpinBarrier waits_at(barrier);
+      for (int i = 0; i < count; ++i)
+        team_barrier();
+    }
+    best.spin_ns = std::min(best.spin_ns, (omp_get_wtime() - start) / count * 1e9);
+    start = omp_get_wtime();
+#pragma omp parallel
+    for (int i = 0; i < count; ++i) {
+#pragma omp barrier
+    }
+    best.openmp_ns = std::min(best.openmp_ns, (omp_get_wtime() - start) / count * 1e9);
+  }
+  return best;
+}
+
 }  // namespace
 
 void probe_machine(const std::vector<int>& threads) {
@@ -157,6 +188,14 @@ void probe_machine(const std::vector<int>& threads) {
     const int passes = std::max(3, static_cast<int>(2e9 / (24.0 * static_cast<double>(elements))));
     return triad_bandwidth(elements, passes, 5);
   });
+  for (const int t : threads) {
+    if (t < 2) continue;
+    omp_set_num_threads(t);
+    const BarrierCost cost = barrier_cost(100000, 5);
+    std::printf(
+        "barrier of %d threads (best of 5 runs of 100000): spinning %.0f ns, OpenMP's %.0f ns\n", t,
+        cost.spin_ns, cost.openmp_ns);
+  }
   by_working_set("scattered line reads by working set, million lines/s", [](double bytes) {
     return scattered_lines(static_cast<std::size_t>(bytes / 64.0), std::size_t{1} << 24,
                            5);  // 16.8 M reads, ~0.1 s each
