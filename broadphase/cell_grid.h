@@ -56,8 +56,9 @@ struct BroadphaseScratch {
   std::vector<std::uint64_t> body_colors;  // colour bitmask per body
   std::vector<std::uint8_t> pair_color, wall_color;
   std::vector<std::uint32_t> color_fill;
-  std::vector<std::uint32_t> pair_slot;  // per canonical pair: its place in the list
-  std::vector<std::uint32_t> body_slot;  // per body: its slot in a gather list
+  std::vector<std::uint32_t> pair_slot;    // per canonical pair: its place in the list
+  std::vector<std::uint32_t> body_slot;    // per body: its slot in a gather list
+  std::vector<std::uint32_t> pebble_slot;  // per pebble: its place in a compact copy
   std::vector<std::uint8_t> body_flag;
   std::vector<double> body_reach;  // m, multi-rate: how far a body of the fast set moves in a step
   std::vector<double> canonical_shear, canonical_wall_shear;

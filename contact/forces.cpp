@@ -59,10 +59,13 @@ struct PairHistory {
 
 // One pebble-pebble candidate k from the shear history `shear_before` (N/m): geometry,
 // kinematics, the linear law; its new history in `history` (apart: dropped, all zero).
+// With the pebbles a, b and bodies body_a, body_b as indices into the view's columns (the pair
+// list's own, or a compact copy's: RateClasses::CoarseMotion).
 template <bool Viscous>
-inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& pl, std::size_t k,
-                                           double shear_before, PairHistory& history) {
-  const std::uint32_t a = pl.pebble_a[k], b = pl.pebble_b[k];
+inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl, std::size_t k,
+                                         std::uint32_t a, std::uint32_t b, std::uint32_t body_a,
+                                         std::uint32_t body_b, double shear_before,
+                                         PairHistory& history) {
   const double dx = v.px[b] - v.px[a], dy = v.py[b] - v.py[a];
   const double radius_sum = v.radius[a] + v.radius[b];
   const double distance2 = dx * dx + dy * dy;
@@ -70,7 +73,6 @@ inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& p
     history = {};
     return {};
   }
-  const std::uint32_t body_a = pl.body_a[k], body_b = pl.body_b[k];
   const double distance = std::sqrt(distance2);
   // Coincident centres have no direction; any unit normal keeps the force finite.
   const double nx = distance > 0.0 ? dx / distance : 1.0;
@@ -100,6 +102,13 @@ inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& p
   return out;
 }
 
+template <bool Viscous>
+inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& pl, std::size_t k,
+                                           double shear_before, PairHistory& history) {
+  return pebble_pair_force_at<Viscous>(v, pl, k, pl.pebble_a[k], pl.pebble_b[k], pl.body_a[k],
+                                       pl.body_b[k], shear_before, history);
+}
+
 // One pebble-pebble candidate k, its history updated in the pair list.
 template <bool Viscous>
 inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
@@ -113,10 +122,10 @@ inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::siz
 
 // One pebble-wall candidate k. The wall is side b; its point velocity is v_w + omega_w x r_w.
 // Stores the force the wall receives and the contact point for the per-wall sums.
+// With pebble a and its body as indices into the view's columns (as pebble_pair_force_at).
 template <bool Viscous>
-inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl,
-                                    std::size_t k) {
-  const std::uint32_t a = pl.wall_pebble[k];
+inline ContactForce wall_pair_force_at(const ForceView& v, const Walls& walls, PairList& pl,
+                                       std::size_t k, std::uint32_t a, std::uint32_t body) {
   const std::uint16_t wall = pl.wall_index[k];
   const double ex = walls.x1[wall] - walls.x0[wall], ey = walls.y1[wall] - walls.y0[wall];
   const double px = v.px[a], py = v.py[a], radius = v.radius[a];
@@ -136,7 +145,6 @@ inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, Pair
     pl.wall_force_y[k] = 0.0;
     return {};
   }
-  const std::uint32_t body = pl.wall_body[k];
   const double distance = std::sqrt(distance2);
   double nx, ny;
   if (distance > 0.0) {
@@ -173,6 +181,12 @@ inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, Pair
   pl.wall_point_x[k] = cx;
   pl.wall_point_y[k] = cy;
   return out;
+}
+
+template <bool Viscous>
+inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl,
+                                    std::size_t k) {
+  return wall_pair_force_at<Viscous>(v, walls, pl, k, pl.wall_pebble[k], pl.wall_body[k]);
 }
 
 inline void add_pair(const ForceView& v, const PairList& pl, std::size_t k, const ContactForce& f) {
@@ -484,6 +498,57 @@ void evaluate_level_contacts(World& world, double dt, const std::vector<std::uin
   evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, 0,
                                   static_cast<std::ptrdiff_t>(wall_pairs.size()),
                                   wall_pairs.data());
+}
+
+// Nested sub-steps: the coarse level's contacts, reading positions and velocities from the compact
+// copy of its bodies and pebbles (RateClasses::CoarseMotion) instead of the body and pebble arrays
+// they lie scattered in; the same values, so the same bits as evaluate_level_contacts over
+// coarse_pairs and coarse_wall_pairs. Team-callable; ends with a barrier. The pebble pairs split
+// by balance's shares (their time reported there), the wall pairs in equal halves.
+template <bool Viscous>
+void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
+  const RateClasses& rc = world.rates;
+  const RateClasses::CoarseMotion& m = rc.coarse_motion;
+  ForceView view = make_view(world);
+  view.dt = dt;
+  view.px = m.pebble_x.data();
+  view.py = m.pebble_y.data();
+  view.radius = m.pebble_radius.data();
+  view.bx = m.x.data();
+  view.by = m.y.data();
+  view.bvx = m.vx.data();
+  view.bvy = m.vy.data();
+  view.bomega = m.omega.data();
+  view.inv_mass = m.inv_mass.data();
+  PairList& pl = world.pairs;
+  ContactResult* const result = pl.contact_result.data();
+  const double start = balance ? omp_get_wtime() : 0.0;
+  const auto [first, last] =
+      run_of(balance, 0, static_cast<std::ptrdiff_t>(rc.coarse_pairs.size()));
+  for (std::ptrdiff_t j = first; j < last; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const std::uint32_t k = rc.coarse_pairs[i];
+    PairHistory history;
+    const ContactForce f =
+        pebble_pair_force_at<Viscous>(view, pl, k, m.pair_pebble_a[i], m.pair_pebble_b[i],
+                                      m.pair_body_a[i], m.pair_body_b[i], pl.shear[k], history);
+    pl.shear[k] = history.shear;
+    pl.normal_force[k] = history.normal;
+    pl.sliding[k] = history.sliding;
+    store_result(result, f, k);
+  }
+  if (balance) balance->add_busy(omp_get_wtime() - start);
+  double* const wall_torque = pl.wall_contact_torque.data();
+  const auto [wall_first, wall_last] =
+      run_of(nullptr, 0, static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()));
+  for (std::ptrdiff_t j = wall_first; j < wall_last; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const std::uint32_t k = rc.coarse_wall_pairs[i];
+    wall_torque[k] =
+        wall_pair_force_at<Viscous>(view, world.walls, pl, k, m.wall_pebble[i], m.wall_body[i])
+            .torque_a;
+  }
+  team_barrier();
 }
 
 // For comparison only: atomic adds (the order of adds into a body varies from run to run).
@@ -830,10 +895,12 @@ void build_nested_lists(World& world) {
                 rc.coarse_slot_body.end());
   m.partner.assign(rc.coarse_slot_partner.begin() + static_cast<std::ptrdiff_t>(first),
                    rc.coarse_slot_partner.end());
-  for (auto* v : {&m.is_partner, &m.inv_mass, &m.inv_inertia, &m.mass, &m.alpha, &m.x, &m.y,
-                  &m.angle, &m.cos_angle, &m.sin_angle, &m.vx, &m.vy, &m.omega, &m.fx, &m.fy,
-                  &m.torque, &m.share_fx, &m.share_fy, &m.share_torque})
+  for (auto* v : {&m.is_partner, &m.inv_inertia, &m.mass, &m.alpha, &m.angle, &m.cos_angle,
+                  &m.sin_angle, &m.fx, &m.fy, &m.torque, &m.share_fx, &m.share_fy, &m.share_torque})
     v->resize(moving);
+  // The columns the coarse contacts read also hold the kick-only slots (the tail).
+  for (auto* v : {&m.inv_mass, &m.x, &m.y, &m.vx, &m.vy, &m.omega})
+    v->resize(moving + first);
   m.pebble_start.resize(moving + 1);
   m.pebble.clear();
   m.pebble_entry.clear();
@@ -857,6 +924,46 @@ void build_nested_lists(World& world) {
     }
   }
   m.pebble_start[moving] = static_cast<std::uint32_t>(m.pebble.size());
+  // The tail (the kick-only slots) and every body's and pebble's place in the copy.
+  m.tail_body.assign(rc.coarse_slot_body.begin(),
+                     rc.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first));
+  m.tail_pebble.assign(rc.coarse_pebbles.begin(),
+                       rc.coarse_pebbles.begin() + rc.coarse_pebble_start[first]);
+  for (std::size_t t = 0; t < first; ++t)
+    m.inv_mass[moving + t] = b.inv_mass[m.tail_body[t]];
+  std::vector<std::uint32_t>& body_place = world.scratch.body_slot;
+  std::vector<std::uint32_t>& pebble_place = world.scratch.pebble_slot;
+  pebble_place.resize(world.pebbles.size());
+  for (std::size_t i = 0; i < moving; ++i)
+    body_place[m.body[i]] = static_cast<std::uint32_t>(i);
+  for (std::size_t t = 0; t < first; ++t)
+    body_place[m.tail_body[t]] = static_cast<std::uint32_t>(moving + t);
+  const std::size_t listed_count = m.pebble.size();
+  m.pebble_radius.resize(listed_count + m.tail_pebble.size());
+  m.pebble_x.resize(m.pebble_radius.size());
+  m.pebble_y.resize(m.pebble_radius.size());
+  for (std::size_t j = 0; j < m.pebble_radius.size(); ++j) {
+    const std::uint32_t q = j < listed_count ? m.pebble[j] : m.tail_pebble[j - listed_count];
+    pebble_place[q] = static_cast<std::uint32_t>(j);
+    m.pebble_radius[j] = world.pebbles.radius[q];
+  }
+  const std::size_t coarse = rc.coarse_pairs.size();
+  for (auto* v : {&m.pair_pebble_a, &m.pair_pebble_b, &m.pair_body_a, &m.pair_body_b})
+    v->resize(coarse);
+  for (std::size_t i = 0; i < coarse; ++i) {
+    const std::uint32_t k = rc.coarse_pairs[i];
+    m.pair_pebble_a[i] = pebble_place[pl.pebble_a[k]];
+    m.pair_pebble_b[i] = pebble_place[pl.pebble_b[k]];
+    m.pair_body_a[i] = body_place[pl.body_a[k]];
+    m.pair_body_b[i] = body_place[pl.body_b[k]];
+  }
+  m.wall_pebble.resize(rc.coarse_wall_pairs.size());
+  m.wall_body.resize(rc.coarse_wall_pairs.size());
+  for (std::size_t i = 0; i < rc.coarse_wall_pairs.size(); ++i) {
+    const std::uint32_t k = rc.coarse_wall_pairs[i];
+    m.wall_pebble[i] = pebble_place[pl.wall_pebble[k]];
+    m.wall_body[i] = body_place[pl.wall_body[k]];
+  }
 }
 
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
@@ -1060,9 +1167,8 @@ void compute_coarse_contact_forces(World& world) {
   if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   const RateClasses& rc = world.rates;
   const double h = world.settings.dt / rc.substeps;
-  (world.settings.viscous ? evaluate_level_contacts<true>
-                          : evaluate_level_contacts<false>)(world, h, rc.coarse_pairs,
-                                                            rc.coarse_wall_pairs, &world.balance);
+  (world.settings.viscous ? coarse_contacts_on_copy<true>
+                          : coarse_contacts_on_copy<false>)(world, h, &world.balance);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
                 rc.coarse_wall_pairs.data());

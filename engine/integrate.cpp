@@ -490,9 +490,37 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
   b.fx[k] = b.fy[k] = b.torque[k] = 0.0;
 }
 
+// The kick-only slots (the fine partners) and their listed pebbles into the tail of the compact
+// copy, where the coarse contacts read them: after the partners' slow kick, and after each coarse
+// sub-step's inner sub-steps moved them. An equal split of the team; no barrier.
+void load_coarse_tail(World& world) {
+  RateClasses::CoarseMotion& m = world.rates.coarse_motion;
+  const Bodies& b = world.bodies;
+  const Pebbles& p = world.pebbles;
+  const std::size_t moving = m.size(), listed = m.pebble.size();
+  const auto bodies = static_cast<std::ptrdiff_t>(m.tail_body.size());
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t t = 0; t < bodies; ++t) {
+    const std::uint32_t k = m.tail_body[static_cast<std::size_t>(t)];
+    const std::size_t i = moving + static_cast<std::size_t>(t);
+    m.x[i] = b.x[k];
+    m.y[i] = b.y[k];
+    m.vx[i] = b.vx[k];
+    m.vy[i] = b.vy[k];
+    m.omega[i] = b.omega[k];
+  }
+  const auto pebbles = static_cast<std::ptrdiff_t>(m.tail_pebble.size());
+#pragma omp for schedule(static) nowait
+  for (std::ptrdiff_t t = 0; t < pebbles; ++t) {
+    const std::uint32_t q = m.tail_pebble[static_cast<std::size_t>(t)];
+    m.pebble_x[listed + static_cast<std::size_t>(t)] = p.x[q];
+    m.pebble_y[listed + static_cast<std::size_t>(t)] = p.y[q];
+  }
+}
+
 // Nested sub-steps, after the partners' slow kick: the coarse level's moving slots into their
-// compact copy (RateClasses::CoarseMotion). This thread's share (world.balance's, as the moves
-// take it; the shares change only between steps); no barrier.
+// compact copy (RateClasses::CoarseMotion), with their listed pebbles and the tail. This thread's
+// share (world.balance's, as the moves take it; the shares change only between steps); no barrier.
 void load_coarse_motion(World& world) {
   RateClasses& rc = world.rates;
   RateClasses::CoarseMotion& m = rc.coarse_motion;
@@ -517,6 +545,13 @@ void load_coarse_motion(World& world) {
     m.share_fy[i] = is_partner ? rc.partner_fy[partner] : 0.0;
     m.share_torque[i] = is_partner ? rc.partner_torque[partner] : 0.0;
   }
+  // The entries' listed pebbles, where the coarse contacts read them.
+  const Pebbles& p = world.pebbles;
+  for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
+    m.pebble_x[j] = p.x[m.pebble[j]];
+    m.pebble_y[j] = p.y[m.pebble[j]];
+  }
+  load_coarse_tail(world);
 }
 
 }  // namespace
@@ -809,9 +844,10 @@ struct CoarseMaxima {
 // sums its coarse contacts, then a fast body's damped kick and drift (advance_body), a partner's
 // undamped kick of its coarse contacts and drift (kick_partner, drift), in the same order in vector
 // loops (this file builds without contraction: the lanes round as the scalar code does). Then
-// the values the next coarse contacts read go back to the body arrays, the listed pebbles are
-// placed, and on the step's last move (last) the pose, the force shares and every pebble of a
-// partner. This thread's share of the entries only; no barrier.
+// the listed pebbles are placed in the copy, where the next coarse contacts read them; on the
+// step's last move (last) everything goes back instead: the listed pebbles, the bodies' state,
+// the force shares and every pebble of a partner. This thread's share of the entries only; no
+// barrier.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) {
   RateClasses& rc = world.rates;
@@ -899,28 +935,30 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
       if (turn_needs_library(d)) turn(cos_angle[i], sin_angle[i], d);
     }
   }
-  // The listed pebbles (a fast body's all), then what the next coarse contacts read.
+  // The listed pebbles (a fast body's all): in the copy, where the next coarse contacts read
+  // them (coarse_contacts_on_copy); after the step's last move, in the pebble arrays.
+  double* const pebble_x = last ? p.x.data() : m.pebble_x.data();
+  double* const pebble_y = last ? p.y.data() : m.pebble_y.data();
   for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
-    const std::uint32_t i = m.pebble_entry[j], q = m.pebble[j];
+    const std::uint32_t i = m.pebble_entry[j];
+    const std::size_t place = last ? m.pebble[j] : j;
     if constexpr (Clumps) {
-      p.x[q] = x[i] + cos_angle[i] * m.offset_x[j] - sin_angle[i] * m.offset_y[j];
-      p.y[q] = y[i] + sin_angle[i] * m.offset_x[j] + cos_angle[i] * m.offset_y[j];
+      pebble_x[place] = x[i] + cos_angle[i] * m.offset_x[j] - sin_angle[i] * m.offset_y[j];
+      pebble_y[place] = y[i] + sin_angle[i] * m.offset_x[j] + cos_angle[i] * m.offset_y[j];
     } else {
-      p.x[q] = x[i];
-      p.y[q] = y[i];
+      pebble_x[place] = x[i];
+      pebble_y[place] = y[i];
     }
   }
-  for (std::size_t i = begin; i < end; ++i) {
-    const std::uint32_t k = m.body[i];
-    b.x[k] = x[i];
-    b.y[k] = y[i];
-    b.vx[k] = vx[i];
-    b.vy[k] = vy[i];
-    b.omega[k] = omega[i];
-  }
+  // The body arrays take the copy back after the step's last move only.
   if (last) {
     for (std::size_t i = begin; i < end; ++i) {
       const std::uint32_t k = m.body[i];
+      b.x[k] = x[i];
+      b.y[k] = y[i];
+      b.vx[k] = vx[i];
+      b.vy[k] = vy[i];
+      b.omega[k] = omega[i];
       b.angle[k] = angle[i];
       b.cos_angle[k] = cos_angle[i];
       b.sin_angle[k] = sin_angle[i];
@@ -1019,6 +1057,9 @@ void advance_nested_sub_step(World& world, int substep) {
       advance_slot(static_cast<std::size_t>(j), last_move);
     team_barrier();
   }
+  if (!last_coarse)
+    load_coarse_tail(world);  // the fine partners moved; the next coarse
+                              // contacts read them from the copy
 #pragma omp critical(gf_fast_speeds)
   {
     rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));

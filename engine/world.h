@@ -222,10 +222,9 @@ struct RateClasses {
   // move_coarse_slots): slot coarse_kick_only + i is entry i. Their bodies are scattered over the
   // pack (the dust and about every fifth grain), so that each of the ~20 values a move reads or
   // writes came in on a cache line of its own. Each move sums the entries' coarse contacts into
-  // fx, fy, torque here; after it the positions and velocities that the coarse contacts read go
-  // back to the body arrays, with the listed pebbles' positions; the rest (pose, force shares)
-  // at the step's last move. The same operations in the same order as a move on the body
-  // arrays: same bits.
+  // fx, fy, torque here and places the listed pebbles here; the coarse contacts read the copy
+  // too, so everything goes back to the body and pebble arrays at the step's last move only. The
+  // same operations in the same order as a move on the body arrays: same bits.
   struct CoarseMotion {
     // Made at each list build: per entry its body, partner index (kNotPartner: a fast body) and
     // 1.0 for a partner, 0.0 for a fast body (a select mask for the vector loop), the body's
@@ -239,6 +238,19 @@ struct RateClasses {
     // contacts' accumulated force (N/m, N m/m) and a partner's force share to damp.
     std::vector<double> x, y, angle, cos_angle, sin_angle, vx, vy, omega, fx, fy, torque;
     std::vector<double> share_fx, share_fy, share_torque;
+    // The coarse contacts read this copy, not the body arrays (contact/forces.cpp,
+    // coarse_contacts_on_copy), so that a move writes nothing back but on the step's last one:
+    // the columns x, y, vx, vy, omega and inv_mass hold after the moving entries [0, size()) the
+    // kick-only slots' bodies (tail_body: the fine partners, which move on the inner sub-steps and
+    // are copied in after them); pebble_x, pebble_y, pebble_radius hold the pebbles the coarse
+    // contacts read: the entries' listed ones (in the order of `pebble`), then the kick-only
+    // slots' listed ones (tail_pebble).
+    std::vector<std::uint32_t> tail_body, tail_pebble;
+    std::vector<double> pebble_x, pebble_y, pebble_radius;
+    // Per coarse pair (in coarse_pairs' order) and coarse wall pair: its pebbles and bodies as
+    // places in the copy.
+    std::vector<std::uint32_t> pair_pebble_a, pair_pebble_b, pair_body_a, pair_body_b;
+    std::vector<std::uint32_t> wall_pebble, wall_body;
     std::size_t size() const { return body.size(); }
   };
   CoarseMotion coarse_motion;

@@ -336,18 +336,27 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     // at most with the step) and the fast pairs selected for this step, or every fast pair from
     // the sub-step after the guard fell back (so the list is read before every sub-step).
     std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+    std::vector<double> px, py;  // the pebbles where the sub-steps see them
     auto check_pairs = [&] {
       listed.clear();
       for (std::size_t c = 0; c < w.pairs.fast_pair_begin; ++c)
         listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
       for (const std::uint32_t c : w.rates.active_fast_pairs)
         listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
+      px = p.x;
+      py = p.y;
+      if (nested) {  // the coarse level's moving pebbles are placed in its compact copy
+        const RateClasses::CoarseMotion& m = w.rates.coarse_motion;
+        for (std::size_t j = 0; j < m.pebble.size(); ++j) {
+          px[m.pebble[j]] = m.pebble_x[j];
+          py[m.pebble[j]] = m.pebble_y[j];
+        }
+      }
       for (std::uint32_t a = 0; a < p.size(); ++a)
         for (std::uint32_t b = a + 1; b < p.size(); ++b) {
           if (p.body[a] == p.body[b]) continue;
           const double reach = p.radius[a] + p.radius[b];
-          if (std::pow(p.x[b] - p.x[a], 2) + std::pow(p.y[b] - p.y[a], 2) >= reach * reach)
-            continue;
+          if (std::pow(px[b] - px[a], 2) + std::pow(py[b] - py[a], 2) >= reach * reach) continue;
           ++touching;
           missing += listed.count({a, b}) == 0;
         }
