@@ -502,9 +502,13 @@ void evaluate_level_contacts(World& world, double dt, const std::vector<std::uin
 
 // Nested sub-steps: the coarse level's contacts, reading positions and velocities from the compact
 // copy of its bodies and pebbles (RateClasses::CoarseMotion) instead of the body and pebble arrays
-// they lie scattered in; the same values, so the same bits as evaluate_level_contacts over
-// coarse_pairs and coarse_wall_pairs. Team-callable; ends with a barrier. The pebble pairs split
-// by balance's shares (their time reported there), the wall pairs in equal halves.
+// they lie scattered in: the pebble pairs with the vector pebble kernel over the fast block (its
+// fine pairs' lanes dropped), the wall pairs with the scalar kernel. The same values and
+// operations, so the same bits as the scalar kernel over coarse_pairs and coarse_wall_pairs on
+// the body arrays. Read from the scattered arrays, the vector kernel's gathers had made it
+// slower than the scalar one (bench/RESULTS.md, section 3, sessions 11 and 17). Team-callable;
+// ends with a barrier. The pebble pairs split by balance's shares (their time reported there),
+// the wall pairs in equal halves.
 template <bool Viscous>
 void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   const RateClasses& rc = world.rates;
@@ -521,22 +525,8 @@ void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   view.bomega = m.omega.data();
   view.inv_mass = m.inv_mass.data();
   PairList& pl = world.pairs;
-  ContactResult* const result = pl.contact_result.data();
   const double start = balance ? omp_get_wtime() : 0.0;
-  const auto [first, last] =
-      run_of(balance, 0, static_cast<std::ptrdiff_t>(rc.coarse_pairs.size()));
-  for (std::ptrdiff_t j = first; j < last; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.coarse_pairs[i];
-    PairHistory history;
-    const ContactForce f =
-        pebble_pair_force_at<Viscous>(view, pl, k, m.pair_pebble_a[i], m.pair_pebble_b[i],
-                                      m.pair_body_a[i], m.pair_body_b[i], pl.shear[k], history);
-    pl.shear[k] = history.shear;
-    pl.normal_force[k] = history.normal;
-    pl.sliding[k] = history.sliding;
-    store_result(result, f, k);
-  }
+  evaluate_coarse_pairs_on_copy(world, dt, balance);
   if (balance) balance->add_busy(omp_get_wtime() - start);
   double* const wall_torque = pl.wall_contact_torque.data();
   const auto [wall_first, wall_last] =
@@ -947,15 +937,17 @@ void build_nested_lists(World& world) {
     pebble_place[q] = static_cast<std::uint32_t>(j);
     m.pebble_radius[j] = world.pebbles.radius[q];
   }
-  const std::size_t coarse = rc.coarse_pairs.size();
-  for (auto* v : {&m.pair_pebble_a, &m.pair_pebble_b, &m.pair_body_a, &m.pair_body_b})
-    v->resize(coarse);
-  for (std::size_t i = 0; i < coarse; ++i) {
-    const std::uint32_t k = rc.coarse_pairs[i];
-    m.pair_pebble_a[i] = pebble_place[pl.pebble_a[k]];
-    m.pair_pebble_b[i] = pebble_place[pl.pebble_b[k]];
-    m.pair_body_a[i] = body_place[pl.body_a[k]];
-    m.pair_body_b[i] = body_place[pl.body_b[k]];
+  const std::size_t block = pl.pair_count() - pl.fast_pair_begin;
+  for (auto* v : {&m.block_pebble_a, &m.block_pebble_b, &m.block_body_a, &m.block_body_b})
+    v->assign(block, 0);
+  m.block_in_set.assign(block, 0.0);
+  for (const std::uint32_t k : rc.coarse_pairs) {
+    const std::size_t j = k - pl.fast_pair_begin;
+    m.block_pebble_a[j] = pebble_place[pl.pebble_a[k]];
+    m.block_pebble_b[j] = pebble_place[pl.pebble_b[k]];
+    m.block_body_a[j] = body_place[pl.body_a[k]];
+    m.block_body_b[j] = body_place[pl.body_b[k]];
+    m.block_in_set[j] = 1.0;
   }
   m.wall_pebble.resize(rc.coarse_wall_pairs.size());
   m.wall_body.resize(rc.coarse_wall_pairs.size());

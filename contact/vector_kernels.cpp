@@ -91,10 +91,14 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& 
 
 // One pair k of a scene with clumps: the levers from each body's centroid to the contact point.
 // OneMaterial as above. Returns the sliding flag, stored by the caller.
-template <bool Viscous, bool OneMaterial>
+// InSet: a pair whose in_set flag is false keeps its shear (its lane is computed and dropped);
+// its other outputs are overwritten with that lane's values, so the caller must recompute them
+// before anything reads them (the nested sub-steps' fine pairs: evaluate_coarse_pairs_on_copy).
+template <bool Viscous, bool OneMaterial, bool InSet = false>
 inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns& c,
                                                                const PairParams& first, double dt,
-                                                               std::ptrdiff_t k) {
+                                                               std::ptrdiff_t k,
+                                                               bool in_set = true) {
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const std::uint32_t body_a = c.body_a[k], body_b = c.body_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
@@ -121,21 +125,32 @@ inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns
   // their history and give nothing.
   const double force_x = -normal * nx - applied * ny;
   const double force_y = -normal * ny + applied * nx;
-  c.shear[k] = touching ? law.shear_spring : 0.0;
-  c.normal_force[k] = touching ? normal : 0.0;
+  const double shear = touching ? law.shear_spring : 0.0;
+  const double normal_force = touching ? normal : 0.0;
+  const double result_x = touching ? force_x : 0.0, result_y = touching ? force_y : 0.0;
+  const double torque_a = touching ? lever_ax * force_y - lever_ay * force_x : 0.0;
+  const double torque_b = touching ? -(lever_bx * force_y - lever_by * force_x) : 0.0;
   ContactResult& r = c.result[k];
-  r.force_x = touching ? force_x : 0.0;
-  r.force_y = touching ? force_y : 0.0;
-  r.torque[0] = touching ? lever_ax * force_y - lever_ay * force_x : 0.0;
-  r.torque[1] = touching ? -(lever_bx * force_y - lever_by * force_x) : 0.0;
+  if constexpr (InSet)
+    c.shear[k] = in_set ? shear : c.shear[k];
+  else
+    c.shear[k] = shear;
+  c.normal_force[k] = normal_force;
+  r.force_x = result_x;
+  r.force_y = result_y;
+  r.torque[0] = torque_a;
+  r.torque[1] = torque_b;
   return touching && law.sliding ? 1 : 0;
 }
 
 enum class Shape { disk, pebble };
 
-template <Shape S, bool Viscous, bool OneMaterial>
+// InSet (pebbles only): pair k stores its results only if in_set[k - begin] is 1.
+template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
 void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
-                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
+                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
+                    const double* __restrict in_set = nullptr) {
+  static_assert(!InSet || S == Shape::pebble);
   // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
   // alias the caller's struct.
   const PairColumns c = columns;
@@ -153,14 +168,46 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
     const std::ptrdiff_t first_pair = begin + chunk * kChunk;
     const std::ptrdiff_t count = std::min(kChunk, end - first_pair);
     std::int32_t sliding[kChunk];
+    if constexpr (InSet) {
+      const double* __restrict chunk_in_set = in_set + (first_pair - begin);
 #pragma omp simd
-    for (std::ptrdiff_t i = 0; i < count; ++i)
-      sliding[i] = S == Shape::disk
-                       ? disk_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i)
-                       : pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
-    for (std::ptrdiff_t i = 0; i < count; ++i)
-      c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
+      for (std::ptrdiff_t i = 0; i < count; ++i)
+        sliding[i] = pebble_pair<Viscous, OneMaterial, true>(c, first, dt, first_pair + i,
+                                                             chunk_in_set[i] != 0.0);
+      for (std::ptrdiff_t i = 0; i < count; ++i)
+        c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
+    } else {
+#pragma omp simd
+      for (std::ptrdiff_t i = 0; i < count; ++i)
+        sliding[i] = S == Shape::disk
+                         ? disk_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i)
+                         : pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
+      for (std::ptrdiff_t i = 0; i < count; ++i)
+        c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
+    }
   }
+}
+
+// The kernel for the scene's options over pairs [begin, end) of `columns`.
+template <Shape S, bool InSet = false>
+void dispatch_columns(const World& world, const PairColumns& columns, double dt,
+                      std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
+                      const double* in_set = nullptr) {
+  // Every body of one material (every template's): every pair has that material's parameters.
+  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
+  const bool one_material =
+      std::all_of(world.templates.begin(), world.templates.end(),
+                  [material](const Template& t) { return t.material == material; });
+  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
+  // Chosen once per call: no branch on a feature inside the loop.
+  if (world.settings.viscous)
+    one_material
+        ? evaluate_pairs<S, true, true, InSet>(columns, common, dt, begin, end, balance, in_set)
+        : evaluate_pairs<S, true, false, InSet>(columns, common, dt, begin, end, balance, in_set);
+  else
+    one_material
+        ? evaluate_pairs<S, false, true, InSet>(columns, common, dt, begin, end, balance, in_set)
+        : evaluate_pairs<S, false, false, InSet>(columns, common, dt, begin, end, balance, in_set);
 }
 
 template <Shape S>
@@ -177,19 +224,7 @@ void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
       bodies.omega.data(),     bodies.inv_mass.data(), world.materials.pairs.data(),
       pl.shear.data(),         pl.normal_force.data(), pl.sliding.data(),
       pl.contact_result.data()};
-  // Every body of one material (every template's): every pair has that material's parameters.
-  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
-  const bool one_material =
-      std::all_of(world.templates.begin(), world.templates.end(),
-                  [material](const Template& t) { return t.material == material; });
-  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
-  // Chosen once per call: no branch on a feature inside the loop.
-  if (world.settings.viscous)
-    one_material ? evaluate_pairs<S, true, true>(columns, common, dt, begin, end, balance)
-                 : evaluate_pairs<S, true, false>(columns, common, dt, begin, end, balance);
-  else
-    one_material ? evaluate_pairs<S, false, true>(columns, common, dt, begin, end, balance)
-                 : evaluate_pairs<S, false, false>(columns, common, dt, begin, end, balance);
+  dispatch_columns<S>(world, columns, dt, begin, end, balance);
 }
 
 }  // namespace
@@ -202,6 +237,36 @@ void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptr
 void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
                            const TeamBalance* balance) {
   dispatch<Shape::pebble>(world, dt, begin, end, balance);
+}
+
+void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance) {
+  PairList& pl = world.pairs;
+  const RateClasses::CoarseMotion& m = world.rates.coarse_motion;
+  if (world.rates.coarse_pairs.empty()) return;  // the copy may be empty
+  // The fast block's columns from its first pair on; the sides' places in the copy.
+  const std::size_t f = pl.fast_pair_begin;
+  const PairColumns columns{m.block_pebble_a.data(),
+                            m.block_pebble_b.data(),
+                            m.block_body_a.data(),
+                            m.block_body_b.data(),
+                            pl.params.data() + f,
+                            m.pebble_x.data(),
+                            m.pebble_y.data(),
+                            m.pebble_radius.data(),
+                            m.x.data(),
+                            m.y.data(),
+                            m.vx.data(),
+                            m.vy.data(),
+                            m.omega.data(),
+                            m.inv_mass.data(),
+                            world.materials.pairs.data(),
+                            pl.shear.data() + f,
+                            pl.normal_force.data() + f,
+                            pl.sliding.data() + f,
+                            pl.contact_result.data() + f};
+  dispatch_columns<Shape::pebble, true>(world, columns, dt, 0,
+                                        static_cast<std::ptrdiff_t>(pl.pair_count() - f), balance,
+                                        m.block_in_set.data());
 }
 
 }  // namespace gf

@@ -35,5 +35,10 @@ void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptr
                          const TeamBalance* balance = nullptr);
 void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
                            const TeamBalance* balance = nullptr);
+// Nested sub-steps: the coarse pairs with the pebble kernel over the whole fast block, reading
+// the compact copy (RateClasses::CoarseMotion: block_*); the same bits as the scalar kernel. The
+// fine pairs in the block keep their shear but their result, normal force and sliding flag are
+// overwritten: the inner sub-steps evaluate them again before anything reads those.
+void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance = nullptr);
 
 }  // namespace gf

@@ -247,9 +247,12 @@ struct RateClasses {
     // slots' listed ones (tail_pebble).
     std::vector<std::uint32_t> tail_body, tail_pebble;
     std::vector<double> pebble_x, pebble_y, pebble_radius;
-    // Per coarse pair (in coarse_pairs' order) and coarse wall pair: its pebbles and bodies as
-    // places in the copy.
-    std::vector<std::uint32_t> pair_pebble_a, pair_pebble_b, pair_body_a, pair_body_b;
+    // Per pair of the fast block (k - PairList::fast_pair_begin), its pebbles and bodies as
+    // places in the copy, and 1.0 for a coarse pair (0.0 and places 0 for a fine one: the coarse
+    // contacts' vector loop runs over the whole block and drops those lanes); per coarse wall
+    // pair (in coarse_wall_pairs' order), its pebble and body.
+    std::vector<std::uint32_t> block_pebble_a, block_pebble_b, block_body_a, block_body_b;
+    std::vector<double> block_in_set;
     std::vector<std::uint32_t> wall_pebble, wall_body;
     std::size_t size() const { return body.size(); }
   };
