@@ -1057,9 +1057,8 @@ void advance_nested_sub_step(World& world, int substep) {
       advance_slot(static_cast<std::size_t>(j), last_move);
     team_barrier();
   }
-  if (!last_coarse)
-    load_coarse_tail(world);  // the fine partners moved; the next coarse
-                              // contacts read them from the copy
+  // The fine partners moved: the next coarse contacts read them from the copy.
+  if (!last_coarse) load_coarse_tail(world);
 #pragma omp critical(gf_fast_speeds)
   {
     rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
