@@ -482,19 +482,18 @@ void fast_gathered_forces(World& world) {
       rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
 }
 
-// Nested sub-steps (RateClasses::inner_substeps): one level's contacts, pairs and wall_pairs (by
-// index), with dt for the shear increment, each storing its result; the slots sum their own as
-// they move (integrate_nested_sub_step), so no gather pass of its own. Team-callable; ends with
-// a barrier. With balance, the pebble pairs split by its shares and the time is reported there.
+// Nested sub-steps (RateClasses::inner_substeps): the inner level's contacts, pairs and
+// wall_pairs (by index), with dt for the shear increment, each storing its result; the slots sum
+// their own as they move (integrate_nested_sub_step), so no gather pass of its own. A few hundred
+// pairs: equal halves of the team. Team-callable; ends with a barrier. (The coarse level reads
+// its compact copy: coarse_contacts_on_copy.)
 template <bool Viscous>
 void evaluate_level_contacts(World& world, double dt, const std::vector<std::uint32_t>& pairs,
-                             const std::vector<std::uint32_t>& wall_pairs, TeamBalance* balance) {
+                             const std::vector<std::uint32_t>& wall_pairs) {
   ForceView view = make_view(world);
   view.dt = dt;
-  const double start = balance ? omp_get_wtime() : 0.0;
   evaluate_pair_set<Viscous>(world, view, PairKernel::scalar, 0,
-                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data(), balance);
-  if (balance) balance->add_busy(omp_get_wtime() - start);
+                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data());
   evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, 0,
                                   static_cast<std::ptrdiff_t>(wall_pairs.size()),
                                   wall_pairs.data());
@@ -1171,8 +1170,7 @@ void compute_fine_contact_forces_in_team(World& world) {
   const double h_inner = world.settings.dt / (rc.substeps * rc.inner_substeps);
   (world.settings.viscous
        ? evaluate_level_contacts<true>
-       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs,
-                                         nullptr);  // a few hundred pairs: equal halves
+       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs);
 #pragma omp single nowait
   add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
                 rc.fine_wall_pairs.data());
