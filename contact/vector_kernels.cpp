@@ -145,7 +145,7 @@ inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns
 
 enum class Shape { disk, pebble };
 
-// InSet (pebbles only): pair k stores its results only if in_set[k - begin] is 1.
+// InSet (pebbles only): pair k keeps its shear unless in_set[k - begin] is 1.0 (pebble_pair).
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
 void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
                     std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
@@ -174,17 +174,15 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
       for (std::ptrdiff_t i = 0; i < count; ++i)
         sliding[i] = pebble_pair<Viscous, OneMaterial, true>(c, first, dt, first_pair + i,
                                                              chunk_in_set[i] != 0.0);
-      for (std::ptrdiff_t i = 0; i < count; ++i)
-        c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
     } else {
 #pragma omp simd
       for (std::ptrdiff_t i = 0; i < count; ++i)
         sliding[i] = S == Shape::disk
                          ? disk_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i)
                          : pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
-      for (std::ptrdiff_t i = 0; i < count; ++i)
-        c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
     }
+    for (std::ptrdiff_t i = 0; i < count; ++i)
+      c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
   }
 }
 
