@@ -913,26 +913,23 @@ void build_nested_lists(World& world) {
     }
   }
   m.pebble_start[moving] = static_cast<std::uint32_t>(m.pebble.size());
-  // The tail (the kick-only slots) and every body's and pebble's place in the copy.
-  m.tail_body.assign(rc.coarse_slot_body.begin(),
-                     rc.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first));
-  m.tail_pebble.assign(rc.coarse_pebbles.begin(),
-                       rc.coarse_pebbles.begin() + rc.coarse_pebble_start[first]);
+  // The tail (the kick-only slots, coarse slots [0, first), and their listed pebbles) and every
+  // body's and pebble's place in the copy.
   for (std::size_t t = 0; t < first; ++t)
-    m.inv_mass[moving + t] = b.inv_mass[m.tail_body[t]];
+    m.inv_mass[moving + t] = b.inv_mass[rc.coarse_slot_body[t]];
   std::vector<std::uint32_t>& body_place = world.scratch.body_slot;
   std::vector<std::uint32_t>& pebble_place = world.scratch.pebble_slot;
   pebble_place.resize(world.pebbles.size());
   for (std::size_t i = 0; i < moving; ++i)
     body_place[m.body[i]] = static_cast<std::uint32_t>(i);
   for (std::size_t t = 0; t < first; ++t)
-    body_place[m.tail_body[t]] = static_cast<std::uint32_t>(moving + t);
+    body_place[rc.coarse_slot_body[t]] = static_cast<std::uint32_t>(moving + t);
   const std::size_t listed_count = m.pebble.size();
-  m.pebble_radius.resize(listed_count + m.tail_pebble.size());
+  m.pebble_radius.resize(listed_count + rc.coarse_pebble_start[first]);
   m.pebble_x.resize(m.pebble_radius.size());
   m.pebble_y.resize(m.pebble_radius.size());
   for (std::size_t j = 0; j < m.pebble_radius.size(); ++j) {
-    const std::uint32_t q = j < listed_count ? m.pebble[j] : m.tail_pebble[j - listed_count];
+    const std::uint32_t q = j < listed_count ? m.pebble[j] : rc.coarse_pebbles[j - listed_count];
     pebble_place[q] = static_cast<std::uint32_t>(j);
     m.pebble_radius[j] = world.pebbles.radius[q];
   }

@@ -494,14 +494,15 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
 // copy, where the coarse contacts read them: after the partners' slow kick, and after each coarse
 // sub-step's inner sub-steps moved them. An equal split of the team; no barrier.
 void load_coarse_tail(World& world) {
+  const RateClasses& rc = world.rates;
   RateClasses::CoarseMotion& m = world.rates.coarse_motion;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const std::size_t moving = m.size(), listed = m.pebble.size();
-  const auto bodies = static_cast<std::ptrdiff_t>(m.tail_body.size());
+  const auto bodies = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < bodies; ++t) {
-    const std::uint32_t k = m.tail_body[static_cast<std::size_t>(t)];
+    const std::uint32_t k = rc.coarse_slot_body[static_cast<std::size_t>(t)];
     const std::size_t i = moving + static_cast<std::size_t>(t);
     m.x[i] = b.x[k];
     m.y[i] = b.y[k];
@@ -509,10 +510,10 @@ void load_coarse_tail(World& world) {
     m.vy[i] = b.vy[k];
     m.omega[i] = b.omega[k];
   }
-  const auto pebbles = static_cast<std::ptrdiff_t>(m.tail_pebble.size());
+  const auto pebbles = static_cast<std::ptrdiff_t>(rc.coarse_pebble_start[rc.coarse_kick_only]);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < pebbles; ++t) {
-    const std::uint32_t q = m.tail_pebble[static_cast<std::size_t>(t)];
+    const std::uint32_t q = rc.coarse_pebbles[static_cast<std::size_t>(t)];
     m.pebble_x[listed + static_cast<std::size_t>(t)] = p.x[q];
     m.pebble_y[listed + static_cast<std::size_t>(t)] = p.y[q];
   }

@@ -241,11 +241,11 @@ struct RateClasses {
     // The coarse contacts read this copy, not the body arrays (contact/forces.cpp,
     // coarse_contacts_on_copy), so that a move writes nothing back but on the step's last one:
     // the columns x, y, vx, vy, omega and inv_mass hold after the moving entries [0, size()) the
-    // kick-only slots' bodies (tail_body: the fine partners, which move on the inner sub-steps and
-    // are copied in after them); pebble_x, pebble_y, pebble_radius hold the pebbles the coarse
-    // contacts read: the entries' listed ones (in the order of `pebble`), then the kick-only
-    // slots' listed ones (tail_pebble).
-    std::vector<std::uint32_t> tail_body, tail_pebble;
+    // kick-only slots' bodies (coarse slots [0, coarse_kick_only): the fine partners, which move
+    // on the inner sub-steps and are copied in after them); pebble_x, pebble_y, pebble_radius
+    // hold the pebbles the coarse contacts read: the entries' listed ones (in the order of
+    // `pebble`), then the kick-only slots' listed ones (coarse_pebbles up to
+    // coarse_pebble_start[coarse_kick_only]).
     std::vector<double> pebble_x, pebble_y, pebble_radius;
     // Per pair of the fast block (k - PairList::fast_pair_begin), its pebbles and bodies as
     // places in the copy, and 1.0 for a coarse pair (0.0 and places 0 for a fine one: the coarse

@@ -64,7 +64,7 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
 // restored world probes again from its start), balance the threads' shares, which change no number
 // either (a restored world starts equal).
-static_assert(sizeof(World) == 5984, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 5936, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
