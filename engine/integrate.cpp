@@ -697,9 +697,21 @@ inline __attribute__((always_inline)) void place_listed_pebbles(const Bodies& b,
   }
 }
 
+// True if a pebble of the body is further from where the list was built than its halo.
+inline bool beyond_halo(const Bodies& b, const Pebbles& p, std::uint32_t body) {
+  bool beyond = false;
+  for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
+       ++q) {
+    const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
+    beyond |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
+  }
+  return beyond;
+}
+
 // At the step's end: a pebble of the fast set beyond its halo counts one skin overrun. The
 // fast bodies, then the partners, as one range shared by the team (on one thread it was 2 % of
-// the clump pack's step while the other waited). Orphaned loop; ends with a barrier.
+// the clump pack's step while the other waited). Orphaned loop; ends with a barrier. (Nested
+// sub-steps check each body as its last move places its pebbles instead.)
 void count_fast_set_overrun(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -711,11 +723,7 @@ void count_fast_set_overrun(World& world) {
   for (std::ptrdiff_t i = 0; i < count; ++i) {
     const std::uint32_t body = i < fast ? rc.fast_bodies[static_cast<std::size_t>(i)]
                                         : rc.partner_bodies[static_cast<std::size_t>(i - fast)];
-    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-         ++q) {
-      const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-      overrun |= dx * dx + dy * dy > p.halo[q] * p.halo[q];
-    }
+    overrun |= beyond_halo(b, p, body);
   }
   if (overrun) {
 #pragma omp atomic write
@@ -839,6 +847,7 @@ void advance_fast_set(World& world, int substep) {
 // The speed maxima of a coarse move (m^2/s^2, m), merged by the caller.
 struct CoarseMaxima {
   double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;
+  bool overrun = false;  // the last move: a pebble beyond its halo (count_fast_set_overrun's test)
 };
 
 // The coarse level's moving slots by h, on their compact copy (RateClasses::CoarseMotion): each
@@ -951,7 +960,9 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
       pebble_y[place] = y[i];
     }
   }
-  // The body arrays take the copy back after the step's last move only.
+  // The body arrays take the copy back after the step's last move only; each body's pebbles, all
+  // placed now, are checked against their halos there.
+  bool overrun = false;
   if (last) {
     for (std::size_t i = begin; i < end; ++i) {
       const std::uint32_t k = m.body[i];
@@ -964,14 +975,16 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
       b.cos_angle[k] = cos_angle[i];
       b.sin_angle[k] = sin_angle[i];
       const std::uint32_t partner = m.partner[i];
-      if (partner == RateClasses::kNotPartner) continue;
-      rc.partner_fx[partner] = share_fx[i];
-      rc.partner_fy[partner] = share_fy[i];
-      rc.partner_torque[partner] = share_torque[i];
-      place_body_pebbles<Clumps>(b, p, k);
+      if (partner != RateClasses::kNotPartner) {
+        rc.partner_fx[partner] = share_fx[i];
+        rc.partner_fy[partner] = share_fy[i];
+        rc.partner_torque[partner] = share_torque[i];
+        place_body_pebbles<Clumps>(b, p, k);
+      }
+      overrun |= beyond_halo(b, p, k);
     }
   }
-  return {fast_speed2, partner_speed2, travel};
+  return {fast_speed2, partner_speed2, travel, overrun};
 }
 
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
@@ -1016,6 +1029,7 @@ void advance_nested_sub_step(World& world, int substep) {
   fast_speed2 = coarse.fast_speed2;
   partner_speed2 = coarse.partner_speed2;
   travel = coarse.travel;
+  bool overrun = coarse.overrun;  // this thread's: any pebble beyond its halo after its last move
   team_barrier();
   // One slot of the inner level by h_inner, after summing its contacts. Inlined: as a call it
   // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples);
@@ -1056,6 +1070,13 @@ void advance_nested_sub_step(World& world, int substep) {
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t j = 0; j < fine; ++j)
       advance_slot(static_cast<std::size_t>(j), last_move);
+    // After the last move, this thread's slots (the same static split) against their halos:
+    // apart from the move, whose loop ran slower with the test in it.
+    if (last_move) {
+#pragma omp for schedule(static) nowait
+      for (std::ptrdiff_t j = 0; j < fine; ++j)
+        overrun |= beyond_halo(b, p, rc.fine_slot_body[static_cast<std::size_t>(j)]);
+    }
     team_barrier();
   }
   // The fine partners moved: the next coarse contacts read them from the copy.
@@ -1065,9 +1086,19 @@ void advance_nested_sub_step(World& world, int substep) {
     rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
     rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
     rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
+    rc.fast_overrun_seen = rc.fast_overrun_seen || overrun;
   }
   team_barrier();
-  if (last_coarse) count_fast_set_overrun(world);
+  // At the step's end, as count_fast_set_overrun counts: the last moves checked every pebble of
+  // the fast set (the coarse slots and the fine ones are all of it). Nothing reads the count or
+  // the flag before the partners' damping ends at a barrier.
+  if (last_coarse) {
+#pragma omp single nowait
+    {
+      if (rc.fast_overrun_seen) ++world.conditions.skin_overruns;
+      rc.fast_overrun_seen = false;
+    }
+  }
 }
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).

@@ -779,6 +779,57 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
   CHECK(uneven.skin_overruns == one.skin_overruns);
 }
 
+TEST_CASE("multi-rate: nested sub-steps check every body of the fast set for a skin overrun",
+          "[multirate]") {
+  // The last moves check each body's pebbles against their halos as they place them (the
+  // coarse level's slots and the inner level's). One pebble of one body of each kind gets a zero
+  // halo after a step; the next step (whose start sees no excess, so does not rebuild) must count
+  // one overrun, and none without the zero halo. A check that skipped a kind would miss it.
+  const test::ScopedThreads threads(GENERATE(1, 2));
+  World base = large_grain_and_dust_box(Scheme::nested);
+  advance(base, 40);
+  const RateClasses& rc = base.rates;
+  REQUIRE(rc.inner_substeps > 1);
+  const std::uint64_t quiet_before = base.conditions.skin_overruns;
+  {
+    World quiet = base;
+    step(quiet);
+    REQUIRE(quiet.conditions.skin_overruns == quiet_before);
+  }
+  // One body of each kind: a coarse fast body, a coarse partner, an inner fast body, an inner
+  // partner (the kick-only coarse slots are the inner partners).
+  const RateClasses::CoarseMotion& m = rc.coarse_motion;
+  std::vector<std::pair<const char*, std::uint32_t>> picks;
+  auto pick_coarse = [&](bool partner, const char* what) {
+    for (std::size_t i = 0; i < m.size(); ++i)
+      if ((m.partner[i] != RateClasses::kNotPartner) == partner) {
+        picks.push_back({what, m.body[i]});
+        return;
+      }
+  };
+  auto pick_fine = [&](bool partner, const char* what) {
+    for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i)
+      if ((rc.fine_slot_partner[i] != RateClasses::kNotPartner) == partner) {
+        picks.push_back({what, rc.fine_slot_body[i]});
+        return;
+      }
+  };
+  pick_coarse(false, "coarse fast body");
+  pick_coarse(true, "coarse partner");
+  pick_fine(false, "inner fast body");
+  pick_fine(true, "inner partner");
+  REQUIRE(picks.size() == 4);
+  for (const auto& [what, body] : picks) {
+    INFO(what << " " << body);
+    World w = base;
+    // Its last pebble: a grain's end pebble moves with its turn as well.
+    const std::uint32_t q = w.bodies.first_pebble[body] + w.bodies.pebble_count[body] - 1;
+    w.pebbles.halo[q] = 0.0;
+    step(w);
+    CHECK(w.conditions.skin_overruns == quiet_before + 1);
+  }
+}
+
 TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels", "[multirate]") {
   // Two dust sizes, both fast: 0.1 mm against 0.1 mm (and 0.1 against 0.5) needs the inner
   // sub-step, 0.5 against 0.5 only the coarse one. Disk B1 (0.5 mm) touches a small disk, so it
