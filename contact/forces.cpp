@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 
@@ -979,6 +980,8 @@ void prepare_rate_lists(World& world) {
       (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
   rc.partner_means_valid = false;
+  // Only the fast set is checked with a margin (update_travel_margins sets its bodies').
+  rc.excess_margin.assign(bodies, -std::numeric_limits<double>::infinity());
   rc.fast_vx0.resize(rc.fast_bodies.size());
   rc.fast_vy0.resize(rc.fast_bodies.size());
   // Every fast pair and every candidate takes part: the lists hold until the next build.

@@ -182,17 +182,29 @@ void advance_walls(World& world) {
   world.max_wall_displacement = std::sqrt(max_move2);
 }
 
-// Pebble world positions; in a scene of disks only, pebble k is body k at offset zero.
-template <bool Clumps>
-double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
+// The largest halo excesses (m) at a step's end: over every pebble (distance moved since the
+// last build - halo), and, multi-rate, over the fast set's (the same + the body's margin:
+// RateClasses::excess_margin, -infinity for the other bodies).
+struct HaloExcess {
+  double all = -std::numeric_limits<double>::infinity();
+  double fast_set = -std::numeric_limits<double>::infinity();
+};
+
+// Pebble world positions; in a scene of disks only, pebble k is body k at offset zero. FastSet:
+// the fast set's excess too, in the same pass (it was one of its own over the fast bodies'
+// and partners' pebbles: 2.4 % of the clump pack's samples at 2 threads).
+template <bool Clumps, bool FastSet>
+HaloExcess refresh_pebbles(World& world) {
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
+  const double* const margin = world.rates.excess_margin.data();
   const auto n = static_cast<std::ptrdiff_t>(p.size());
   double max_excess = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for schedule(static) reduction(max : max_excess)
+  double fast_excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(max : max_excess, fast_excess)
   for (std::ptrdiff_t k = 0; k < n; ++k) {
+    const std::uint32_t owner = Clumps ? p.body[k] : static_cast<std::uint32_t>(k);
     if constexpr (Clumps) {
-      const std::uint32_t owner = p.body[k];
       place_pebble(b, p, owner, b.cos_angle[owner], b.sin_angle[owner],
                    static_cast<std::size_t>(k));
     } else {
@@ -200,9 +212,11 @@ double refresh_pebbles(World& world) {  // returns the largest halo excess (m)
       p.y[k] = b.y[k];
     }
     const double dx = p.x[k] - p.x_at_build[k], dy = p.y[k] - p.y_at_build[k];
-    max_excess = std::max(max_excess, std::sqrt(dx * dx + dy * dy) - p.halo[k]);
+    const double moved = std::sqrt(dx * dx + dy * dy);
+    max_excess = std::max(max_excess, moved - p.halo[k]);
+    if constexpr (FastSet) fast_excess = std::max(fast_excess, moved + margin[owner] - p.halo[k]);
   }
-  return max_excess;
+  return {max_excess, fast_excess};
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
@@ -287,6 +301,15 @@ inline double speed(double x, double y) {
   return std::sqrt(x * x + y * y);
 }
 
+// Only the fast bodies and their partners are seen between the checked positions; the other
+// slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
+// Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
+// N = 20: skin overruns 59 with one step's travel, 16 with two, at the same CPU time). The
+// fastest dust disk's margin applied to every pebble made the paper_clump fill rebuild on every
+// step (6.6 m/s: 0.83 mm against half a 1 mm skin); a dust disk's own speed alone missed
+// contacts (a disk at rest is hit within the step). Each fast body's margin is therefore its
+// own and its neighbours' (update_travel_margins). The check itself is taken where the pebbles are
+// placed (refresh_pebbles).
 // RateClasses::body_margin, at the step's end: what can move each fast body within the next
 // step. The passes over the fast pairs (15000 on the settled paper_clump pack) are serial: each
 // writes both sides of a pair.
@@ -304,6 +327,7 @@ void update_travel_margins(World& world) {
     return world.templates[b.template_id[k]].max_offset * b.scale[k];
   };
   auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
+  double* const excess_margin = rc.excess_margin.data();
   // A fast body's own bound: pebble speed now, plus the velocity change of the last step as the
   // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a paper
   // grain is 48 times heavier than a dust disk). One range for the team; each body its own.
@@ -322,6 +346,9 @@ void update_travel_margins(World& world) {
       const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
       bound[k] = 2.0 * (std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
                         std::abs(b.omega[k]) * lever(k));
+      // Its pebbles' check: twice its travel at its speed, turn times its largest lever.
+      const double reach = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
+      excess_margin[k] = 2.0 * dt * (speed(b.vx[k], b.vy[k]) + std::abs(b.omega[k]) * reach);
     }
   }
   // One pair away, over every listed fast pair (the pairs that can touch before the next build).
@@ -348,54 +375,10 @@ void update_travel_margins(World& world) {
     margin[ka] = std::max(margin[ka], bound[kb]);
     margin[kb] = std::max(margin[kb], bound[ka]);
   }
-  for (const std::uint32_t k : rc.fast_bodies)
+  for (const std::uint32_t k : rc.fast_bodies) {
     margin[k] *= 2.0 * dt;
-}
-
-// Only the fast bodies and their partners are seen between the checked positions; the other
-// slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
-// Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
-// N = 20: skin overruns 59 with one step's travel, 16 with two, at the same CPU time). The
-// fastest dust disk's margin applied to every pebble made the paper_clump fill rebuild on every
-// step (6.6 m/s: 0.83 mm against half a 1 mm skin); a dust disk's own speed alone missed
-// contacts (a disk at rest is hit within the step). Each fast body's margin is therefore its
-// own and its neighbours' (update_travel_margins).
-double fast_halo_excess(const World& world) {
-  const RateClasses& rc = world.rates;
-  const Bodies& b = world.bodies;
-  const Pebbles& p = world.pebbles;
-  const double dt = world.settings.dt;
-  auto body_excess = [&](std::uint32_t body, double margin) {
-    double excess = -std::numeric_limits<double>::infinity();
-    for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
-         ++q) {
-      const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
-      excess = std::max(excess, std::sqrt(dx * dx + dy * dy) + margin - p.halo[q]);
-    }
-    return excess;
-  };
-  // The fast bodies, then the partner candidates, as one range shared by the team (the maximum
-  // is exact in any order). Serial, it was 1.5 % of the discharging clump silo's samples while
-  // the other thread waited.
-  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
-  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_candidates.size());
-  double excess = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for schedule(static) reduction(max : excess) if (count > kParallelMinimum)
-  for (std::ptrdiff_t i = 0; i < count; ++i) {
-    if (i < fast) {
-      const std::uint32_t body = rc.fast_bodies[static_cast<std::size_t>(i)];
-      excess = std::max(excess, body_excess(body, rc.body_margin[body]));
-    } else {
-      // Bounding speed of its pebbles: centroid speed + |omega| x the largest lever.
-      const std::uint32_t body = rc.partner_candidates[static_cast<std::size_t>(i - fast)];
-      const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
-      excess = std::max(
-          excess,
-          body_excess(
-              body, 2.0 * dt * (speed(b.vx[body], b.vy[body]) + std::abs(b.omega[body]) * lever)));
-    }
+    excess_margin[k] = margin[k];
   }
-  return excess;
 }
 
 // True if a fast-set pair that select_fast_contacts left out of this step's sub-steps touches at
@@ -444,13 +427,19 @@ double integrate(World& world) {
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
   }
   advance_walls(world);
-  world.max_halo_excess =
-      world.has_clumps ? refresh_pebbles<true>(world) : refresh_pebbles<false>(world);
   if (rc.active) {
+    // The margins read no pebble: taken first, the pebbles' pass checks the fast set with them.
     rc.fast_margin =
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
     update_travel_margins(world);
-    rc.fast_halo_excess = fast_halo_excess(world);
+  }
+  const HaloExcess excess = rc.active ? (world.has_clumps ? refresh_pebbles<true, true>(world)
+                                                          : refresh_pebbles<false, true>(world))
+                                      : (world.has_clumps ? refresh_pebbles<true, false>(world)
+                                                          : refresh_pebbles<false, false>(world));
+  world.max_halo_excess = excess.all;
+  if (rc.active) {
+    rc.fast_halo_excess = excess.fast_set;
     // A body that left its reach on the last sub-step may have drifted into a left-out pair,
     // as any contact is first seen after a drift; otherwise none may touch.
     if (world.settings.select_fast_pairs && !rc.reach_exceeded && left_out_pair_touches(world))

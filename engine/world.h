@@ -139,6 +139,11 @@ struct RateClasses {
   std::vector<double> body_margin;
   std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
   std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch
+  // m, per body: the margin its pebbles' travel since the build is checked with at the step's
+  // end (fast_halo_excess below): a fast body's body_margin, a partner candidate's twice its own
+  // travel over a step, -infinity for every other body (set at each list build: those are not
+  // checked with one). Set by update_travel_margins, read where the pebbles are placed.
+  std::vector<double> excess_margin;
   // m: the largest (distance moved since the last build + margin - halo) over the pebbles of
   // the fast bodies and partners, set by integration; the list is complete while it is < 0.
   double fast_halo_excess = 0.0;

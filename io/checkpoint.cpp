@@ -57,14 +57,15 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
 // fine_wall_kind) comes from the case, their lists (coarse_pairs .. coarse_motion) from each list
 // build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
-// body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step.
+// body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step, excess_margin
+// is set at each list build and step's end.
 // fine_by_speed (the inner level's members by speed at the last build) is written.
 // BroadphaseScratch::thread_fill, pebble_slot and placed_* are scratch of a list build,
 // shear_before of a step (full_list); settings.pair_kernel a choice of the benchmark's (a restored
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
 // restored world probes again from its start), balance the threads' shares, which change no number
 // either (a restored world starts equal).
-static_assert(sizeof(World) == 5936, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 5952, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
