@@ -8,6 +8,7 @@
 //             outlet closed
 //   clump     24676 clumps + 2382 dust settled in the silo (cases/paper_clump.json)
 //   flow      the ball silo 2 s after the outlet opened (a moving pack whose contacts change)
+//   clump_flow  the clump silo 2 s after the outlet opened
 //   small     the README's default case, settled (cases/small_ball.json), quick
 //   scaleN    a pack of N disks (N = 4k, 16k, 64k, 256k, 1M) on a jittered triangular lattice in
 //             a flat box at the silo pack's density, under gravity
@@ -56,6 +57,7 @@ benchmarks (default: ball flow clump):
   clump     24676 clumps + 2382 dust settled in the silo
   grains    the clump pack without its dust (24676 clumps, single rate)
   flow      the ball silo 2 s after the outlet opened
+  clump_flow  the clump silo 2 s after the outlet opened (made once: ~10 min)
   small     the README's default case, settled (quick)
   scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
   machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2) and FMA peak
@@ -603,6 +605,8 @@ int bench_main(const std::vector<std::string>& args) {
         start = settled_silo((cases / "paper_ball.json").string(), 2.0, packs, "ball");
       } else if (name == "clump") {
         start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
+      } else if (name == "clump_flow") {
+        start = settled_silo((cases / "paper_clump.json").string(), 2.0, packs, "clump");
       } else if (name == "grains") {
         // The clump pack without its dust: 24676 grains alone at the case's step, the set
         // LAMMPS was timed on (issue 4), and the clumps' own cost per pebble.
