@@ -310,6 +310,7 @@ inline double speed(double x, double y) {
 // contacts (a disk at rest is hit within the step). Each fast body's margin is therefore its
 // own and its neighbours' (update_travel_margins). The check itself is taken where the pebbles are
 // placed (refresh_pebbles).
+//
 // RateClasses::body_margin, at the step's end: what can move each fast body within the next
 // step. The passes over the fast pairs (15000 on the settled paper_clump pack) are serial: each
 // writes both sides of a pair.
@@ -327,6 +328,10 @@ void update_travel_margins(World& world) {
     return world.templates[b.template_id[k]].max_offset * b.scale[k];
   };
   auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
+  // Sized at each list build (prepare_rate_lists); a body added since then is outside the fast
+  // set until the next build.
+  if (rc.excess_margin.size() != b.size())
+    rc.excess_margin.resize(b.size(), -std::numeric_limits<double>::infinity());
   double* const excess_margin = rc.excess_margin.data();
   // A fast body's own bound: pebble speed now, plus the velocity change of the last step as the
   // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a paper
