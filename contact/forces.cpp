@@ -295,16 +295,22 @@ void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, s
 
 // Evaluates wall pairs [wall_begin, wall_end) (or, given wall_index, pairs wall_index[i] for i in
 // that range); each stores the torque on its body for the gather (its force is stored with the
-// pair). Orphaned loop without a barrier; each thread its run (run_of).
+// pair). Given places (with wall_index), the i-th pair's pebble and body are pebble_place[i] and
+// body_place[i] in the view's columns (a compact copy's: coarse_contacts_on_copy) instead of the
+// pair list's. Orphaned loop without a barrier; each thread its run (run_of).
 template <bool Viscous>
 void evaluate_wall_pairs(const ForceView& view, PairList& pl, const Walls& walls,
                          std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                         const std::uint32_t* wall_index, const TeamBalance* balance) {
+                         const std::uint32_t* wall_index, const TeamBalance* balance,
+                         const std::uint32_t* pebble_place = nullptr,
+                         const std::uint32_t* body_place = nullptr) {
   double* const wall_torque = pl.wall_contact_torque.data();
   const auto [first, last] = run_of(balance, wall_begin, wall_end);
   for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
-    wall_torque[k] = wall_pair_force<Viscous>(view, walls, pl, k).torque_a;
+    const std::uint32_t pebble = pebble_place ? pebble_place[i] : pl.wall_pebble[k];
+    const std::uint32_t body = body_place ? body_place[i] : pl.wall_body[k];
+    wall_torque[k] = wall_pair_force_at<Viscous>(view, walls, pl, k, pebble, body).torque_a;
   }
 }
 
@@ -528,16 +534,9 @@ void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   const double start = balance ? omp_get_wtime() : 0.0;
   evaluate_coarse_pairs_on_copy(world, dt, balance);
   if (balance) balance->add_busy(omp_get_wtime() - start);
-  double* const wall_torque = pl.wall_contact_torque.data();
-  const auto [wall_first, wall_last] =
-      run_of(nullptr, 0, static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()));
-  for (std::ptrdiff_t j = wall_first; j < wall_last; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.coarse_wall_pairs[i];
-    wall_torque[k] =
-        wall_pair_force_at<Viscous>(view, world.walls, pl, k, m.wall_pebble[i], m.wall_body[i])
-            .torque_a;
-  }
+  evaluate_wall_pairs<Viscous>(
+      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()),
+      rc.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(), m.wall_body.data());
   team_barrier();
 }
 

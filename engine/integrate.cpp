@@ -349,11 +349,11 @@ void update_travel_margins(World& world) {
       margin[k] = bound[k];
     } else {
       const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
-      bound[k] = 2.0 * (std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
-                        std::abs(b.omega[k]) * lever(k));
+      const double linear = speed(b.vx[k], b.vy[k]);
+      bound[k] = 2.0 * (linear + std::abs(b.omega[k]) * lever(k));
       // Its pebbles' check: twice its travel at its speed, turn times its largest lever.
       const double reach = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
-      excess_margin[k] = 2.0 * dt * (speed(b.vx[k], b.vy[k]) + std::abs(b.omega[k]) * reach);
+      excess_margin[k] = 2.0 * dt * (linear + std::abs(b.omega[k]) * reach);
     }
   }
   // One pair away, over every listed fast pair (the pairs that can touch before the next build).
@@ -702,6 +702,16 @@ inline bool beyond_halo(const Bodies& b, const Pebbles& p, std::uint32_t body) {
   return beyond;
 }
 
+// After a barrier that published every thread's fast_overrun_seen: one thread counts the step's
+// skin overrun, if any, and clears the flag. No barrier.
+void record_fast_set_overrun(World& world) {
+#pragma omp single nowait
+  {
+    if (world.rates.fast_overrun_seen) ++world.conditions.skin_overruns;
+    world.rates.fast_overrun_seen = false;
+  }
+}
+
 // At the step's end: a pebble of the fast set beyond its halo counts one skin overrun. The
 // fast bodies, then the partners, as one range shared by the team (on one thread it was 2 % of
 // the clump pack's step while the other waited). Orphaned loop; ends with a barrier. (Nested
@@ -724,11 +734,7 @@ void count_fast_set_overrun(World& world) {
     rc.fast_overrun_seen = true;
   }
   team_barrier();
-#pragma omp single nowait
-  {
-    if (rc.fast_overrun_seen) ++world.conditions.skin_overruns;
-    rc.fast_overrun_seen = false;
-  }
+  record_fast_set_overrun(world);
   team_barrier();
 }
 
@@ -1086,13 +1092,7 @@ void advance_nested_sub_step(World& world, int substep) {
   // At the step's end, as count_fast_set_overrun counts: the last moves checked every pebble of
   // the fast set (the coarse slots and the fine ones are all of it). Nothing reads the count or
   // the flag before the partners' damping ends at a barrier.
-  if (last_coarse) {
-#pragma omp single nowait
-    {
-      if (rc.fast_overrun_seen) ++world.conditions.skin_overruns;
-      rc.fast_overrun_seen = false;
-    }
-  }
+  if (last_coarse) record_fast_set_overrun(world);
 }
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).
