@@ -61,7 +61,7 @@ void bin_pebbles(World& world) {
       if (x < lo.x() || x > hi.x() || y < lo.y() || y > hi.y()) ++escaped;
       const double fx = std::clamp((x - g.origin_x) * inv_h, 0.0, g.nx - 1.0);
       const double fy = std::clamp((y - g.origin_y) * inv_h, 0.0, g.ny - 1.0);
-      cell = static_cast<std::uint32_t>(static_cast<int>(fy) * g.nx + static_cast<int>(fx));
+      cell = static_cast<std::uint32_t>(g.index_of(static_cast<int>(fx), static_cast<int>(fy)));
     }
     g.pebble_cell[k] = cell;
   }
@@ -101,7 +101,7 @@ void rasterize_walls(World& world) {
           double t;
           const double d2 = distance_squared_to_segment(cx, cy, w.x0[wall], w.y0[wall], w.x1[wall],
                                                         w.y1[wall], t);
-          if (d2 <= limit * limit) emit(static_cast<std::size_t>(j) * g.nx + i, wall);
+          if (d2 <= limit * limit) emit(g.index_of(i, j), wall);
         }
     }
   };
@@ -175,18 +175,33 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   for (std::size_t cell = cell_begin; cell < cell_end; ++cell) {
     const std::uint32_t begin = cell_start[cell], end = cell_start[cell + 1];
     if (begin == end) continue;
-    const int ci = static_cast<int>(cell % g.nx), cj = static_cast<int>(cell / g.nx);
-    // Half stencil: the cell itself (pebbles after this one), then E, NW, N, NE. Cells are
-    // numbered by rows, so the rest of the cell and E are one run of places, and NW, N, NE
-    // another: two contiguous ranges, visited in the order of the stencil.
-    const std::uint32_t east_end = ci + 1 < g.nx ? cell_start[cell + 1 + 1] : end;
-    std::uint32_t upper_begin = 0, upper_end = 0;
+    int ci = 0, cj = 0;
+    g.column_row(cell, ci, cj);
+    // Half stencil: the cell itself (pebbles after this one), then E, NW, N, NE. Within a strip
+    // cells are numbered by rows, so the rest of the cell and E are one run of places, and NW,
+    // N, NE another: two contiguous ranges, visited in the order of the stencil. A neighbour
+    // across a strip's edge is a run of its own, in the same order.
+    const int strip_first = g.strip_first(ci), strip_last = g.strip_last(ci);
+    const bool east_in_strip = ci < strip_last;
+    const std::uint32_t east_end = east_in_strip ? cell_start[cell + 1 + 1] : end;
+    struct Run {
+      std::uint32_t begin, end;
+    };
+    std::array<Run, 4> runs{};  // beyond the first: E, NW, N..NE, NE as they apply
+    int run_count = 0;
+    auto add_cells = [&](int i_first, int i_last, int j) {  // columns of one strip, row j
+      runs[run_count++] = {cell_start[g.index_of(i_first, j)],
+                           cell_start[g.index_of(i_last, j) + 1]};
+    };
+    if (!east_in_strip && ci + 1 < g.nx) add_cells(ci + 1, ci + 1, cj);
     if (cj + 1 < g.ny) {
-      const std::size_t row = static_cast<std::size_t>(cj + 1) * g.nx;
-      upper_begin = cell_start[row + static_cast<std::size_t>(std::max(ci - 1, 0))];
-      upper_end = cell_start[row + static_cast<std::size_t>(std::min(ci + 1, g.nx - 1)) + 1];
+      if (ci - 1 >= 0 && ci - 1 < strip_first) add_cells(ci - 1, ci - 1, cj + 1);
+      add_cells(std::max(ci - 1, strip_first), std::min(ci + 1, strip_last), cj + 1);
+      if (ci + 1 < g.nx && ci + 1 > strip_last) add_cells(ci + 1, ci + 1, cj + 1);
     }
-    const std::size_t reach_places = (east_end - begin) + (upper_end - upper_begin);
+    std::size_t reach_places = east_end - begin;
+    for (int r = 0; r < run_count; ++r)
+      reach_places += runs[r].end - runs[r].begin;
     for (std::uint32_t s = begin; s < end; ++s) {
       const std::uint32_t a = pebble_at[s];
       if (found + 2 * reach_places > found_pairs.size())
@@ -219,8 +234,9 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         };
         for (std::uint32_t s2 = s + 1; s2 < east_end; ++s2)
           test_narrow(s2);
-        for (std::uint32_t s2 = upper_begin; s2 < upper_end; ++s2)
-          test_narrow(s2);
+        for (int r = 0; r < run_count; ++r)
+          for (std::uint32_t s2 = runs[r].begin; s2 < runs[r].end; ++s2)
+            test_narrow(s2);
       } else {
         // Full stencil over every cell the pebble's reach can touch. A pair of two wide pebbles
         // is taken by the one of larger reach (radius + halo; the lower index on a tie), so the
@@ -231,16 +247,18 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         const double range = 2.0 * ar;
         const int i0 = g.column_of(ax - range), i1 = g.column_of(ax + range);
         const int j0 = g.row_of(ay - range), j1 = g.row_of(ay + range);
-        for (int j = j0; j <= j1; ++j) {
-          // One row's cells i0..i1 are one run of places.
-          const std::size_t row = static_cast<std::size_t>(j) * g.nx;
-          for (std::uint32_t s2 = cell_start[row + static_cast<std::size_t>(i0)];
-               s2 < cell_start[row + static_cast<std::size_t>(i1) + 1]; ++s2) {
-            if (pbody[s2] == abody) continue;
-            const double br = preach[s2];
-            if (pwide[s2] == 0 || br < ar || (br == ar && a < pebble_at[s2])) test(s2);
+        for (int j = j0; j <= j1; ++j)
+          // One row's cells i0..i1 within a strip are one run of places.
+          for (int i = i0; i <= i1;) {
+            const int run_last = std::min(i1, g.strip_last(i));
+            const std::uint32_t run_end = cell_start[g.index_of(run_last, j) + 1];
+            for (std::uint32_t s2 = cell_start[g.index_of(i, j)]; s2 < run_end; ++s2) {
+              if (pbody[s2] == abody) continue;
+              const double br = preach[s2];
+              if (pwide[s2] == 0 || br < ar || (br == ar && a < pebble_at[s2])) test(s2);
+            }
+            i = run_last + 1;
           }
-        }
       }
       // A wall is listed within radius + halo + half the skin: a static wall is reached only
       // after the pebble moved further than its halo; a moving wall triggers a rebuild once it

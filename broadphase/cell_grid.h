@@ -1,6 +1,9 @@
 // A uniform cell grid over the domain box, filled by counting sort.
 //
-//   cell (i, j), i = 0 .. nx-1 (x), j = 0 .. ny-1 (y), index c = j * nx + i
+//   cell (i, j), i = 0 .. nx-1 (x), j = 0 .. ny-1 (y), numbered in vertical strips of
+//   kStripColumns columns (the last one narrower), strip after strip and row by row within a
+//   strip: index_of(i, j). A grid at most kStripColumns wide (every silo here: 86 to 134 cells)
+//   is one strip, numbered by rows, c = j * nx + i.
 //   cell_start[c] .. cell_start[c+1]-1 index into cell_pebbles, the pebbles of cell c in
 //   increasing pebble order (the sort is stable, so the layout never depends on thread count)
 //   wall_start[c] .. wall_start[c+1]-1 index into cell_walls: the walls that pass within
@@ -20,6 +23,23 @@
 
 namespace gf {
 
+// Why strips: bodies are kept in cell order (sort_bodies_spatially) and the pair list follows
+// the cells, so a pair's partner one row up sits a row of cells further on in memory. Numbered by
+// rows, a domain 7000 cells wide (the 1M-disk scaling pack) puts that partner 16000 bodies away
+// and its columns out of the caches near the core; strips of 512 columns keep it within about
+// 1200 (strips of 256 to 1024 columns ran that pack equally fast, 2048 slower, 64 and 128 too:
+// bench/RESULTS.md, section 3, session 19).
+constexpr int kStripColumns = 512;
+
+// The index of cell (i, j) in a grid nx x ny numbered in strips (above).
+inline std::size_t strip_cell_index(int i, int j, int nx, int ny) {
+  const int first = i - i % kStripColumns;  // the strip's first column
+  const int width = std::min(kStripColumns, nx - first);
+  return static_cast<std::size_t>(first) * static_cast<std::size_t>(ny) +
+         static_cast<std::size_t>(j) * static_cast<std::size_t>(width) +
+         static_cast<std::size_t>(i - first);
+}
+
 struct CellGrid {
   double origin_x = 0.0, origin_y = 0.0;  // m, lower-left corner
   double cell_size = 0.0;                 // m
@@ -38,6 +58,19 @@ struct CellGrid {
   }
   int row_of(double y) const {
     return std::clamp(static_cast<int>(std::floor((y - origin_y) / cell_size)), 0, ny - 1);
+  }
+  std::size_t index_of(int i, int j) const { return strip_cell_index(i, j, nx, ny); }
+  // The first and last column of the strip that holds column i.
+  int strip_first(int i) const { return i - i % kStripColumns; }
+  int strip_last(int i) const { return std::min(strip_first(i) + kStripColumns, nx) - 1; }
+  // Column i and row j of cell c (the inverse of index_of).
+  void column_row(std::size_t c, int& i, int& j) const {
+    const std::size_t strip_cells = static_cast<std::size_t>(kStripColumns) * ny;
+    const int first = static_cast<int>(c / strip_cells) * kStripColumns;
+    const std::size_t width = static_cast<std::size_t>(std::min(kStripColumns, nx - first));
+    const std::size_t in_strip = c - static_cast<std::size_t>(first) * ny;
+    j = static_cast<int>(in_strip / width);
+    i = first + static_cast<int>(in_strip % width);
   }
 };
 

@@ -492,7 +492,8 @@ void sort_bodies_spatially(World& world) {
   const Bodies& b = world.bodies;
   const std::size_t n = b.size();
   if (n == 0) return;
-  // Cells of the pair-list size, row-major; a stable counting sort keeps ties in index order.
+  // Cells of the pair-list size, numbered as the grid numbers them (in strips, CellGrid); a
+  // stable counting sort keeps ties in index order.
   const double h = std::max(world.grid.cell_size, 2.0 * world.max_pebble_radius);
   const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
   const int nx = std::max(1, static_cast<int>(std::ceil((hi.x() - lo.x()) / h)));
@@ -502,7 +503,7 @@ void sort_bodies_spatially(World& world) {
   for (std::size_t k = 0; k < n; ++k) {
     const int ix = std::clamp(static_cast<int>(std::floor((b.x[k] - lo.x()) / h)), 0, nx - 1);
     const int iy = std::clamp(static_cast<int>(std::floor((b.y[k] - lo.y()) / h)), 0, ny - 1);
-    key[k] = static_cast<std::uint32_t>(iy * nx + ix);
+    key[k] = static_cast<std::uint32_t>(strip_cell_index(ix, iy, nx, ny));
     ++count[key[k] + 1];
   }
   for (std::size_t c = 1; c < count.size(); ++c)

@@ -231,6 +231,94 @@ TEST_CASE(
   }
 }
 
+TEST_CASE("broadphase: cells are numbered in strips, one to one, rows within a strip",
+          "[broadphase]") {
+  // cell_grid.h: strips of kStripColumns columns. Every index of an nx x ny grid is taken once,
+  // column_row inverts index_of, a grid at most one strip wide is numbered by rows (every silo
+  // keeps its order and its bits), and within a strip the east neighbour is the next index.
+  for (const int nx :
+       {1, 7, kStripColumns - 1, kStripColumns, kStripColumns + 1, 2 * kStripColumns + 37}) {
+    CellGrid g;
+    g.nx = nx;
+    g.ny = 5;
+    INFO("nx " << nx);
+    std::vector<int> taken(g.cell_count(), 0);
+    std::size_t misplaced = 0, not_inverse = 0, not_rows = 0, east_apart = 0;
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const std::size_t c = g.index_of(i, j);
+        if (c >= g.cell_count()) {
+          ++misplaced;
+          continue;
+        }
+        ++taken[c];
+        int ci = -1, cj = -1;
+        g.column_row(c, ci, cj);
+        not_inverse += ci != i || cj != j;
+        if (nx <= kStripColumns) not_rows += c != static_cast<std::size_t>(j) * nx + i;
+        if (i < g.strip_last(i)) east_apart += g.index_of(i + 1, j) != c + 1;
+      }
+    CHECK(misplaced == 0);
+    CHECK(std::count(taken.begin(), taken.end(), 1) == static_cast<long>(taken.size()));
+    CHECK(not_inverse == 0);
+    CHECK(not_rows == 0);
+    CHECK(east_apart == 0);
+  }
+}
+
+TEST_CASE("broadphase: a domain several strips wide finds every pair across the strips' edges",
+          "[broadphase]") {
+  // A band 5 m wide and 0.06 m deep: 1111 cells across, three strips (512, 512 and the rest). Disks
+  // and clumps on a jittered lattice that runs through the strips' edges, a wall across all of
+  // them, and half the bodies thrown at up to 4 m/s so that their pebbles are wide (their search
+  // spans the edges too) while the others use the half stencil. Exact set equality with the O(N^2)
+  // reference, before and after the band has moved.
+  WorldDef def;
+  def.materials = {test::material("m", 2500, 1e5, 5e4, 0.3, 0.1)};
+  def.templates = {test::disk_template("disk", "m", 0.002),
+                   test::three_pebble_clump("grain", "m", 0.0011, 0.0008)};
+  def.gravity = {0.0, -9.81};
+  test::add_box(def, "m", -2.49, -0.025, 2.49, 0.025);
+  def.walls.push_back(test::wall("ramp", "m", -2.3, -0.02, 2.4, 0.015));
+  def.domain_min = {-2.5, -0.03};
+  def.domain_max = {2.5, 0.03};
+  def.multi_rate = false;
+  World w = build_world(def);
+  w.settings.dt = 1e-4;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  // A triangular lattice 4.3 mm apart, closer than the 4.5 mm cells: neighbours at rest are
+  // listed (reach 2.25 mm each) across every side and corner of a cell, the strips' edges too.
+  const double spacing = 0.0043, row_height = spacing * std::sqrt(3.0) / 2.0;
+  int row = 0;
+  for (double y = -0.022; y < 0.022; y += row_height, ++row)
+    for (double x = -2.485 + (row % 2) * 0.5 * spacing; x < 2.485; x += spacing) {
+      if (unit(rng) < 0.3) continue;
+      // Half of them at rest: narrow pebbles, found by the half stencil's runs.
+      const double speed = unit(rng) < 0.5 ? 0.0 : 4.0 * unit(rng) * unit(rng);
+      const double angle = 2.0 * test::pi * unit(rng);
+      const std::uint16_t kind = unit(rng) < 0.3 ? 1 : 0;
+      add_body(w, kind, x + 0.0002 * (unit(rng) - 0.5), y + 0.0002 * (unit(rng) - 0.5),
+               2.0 * test::pi * unit(rng), speed * std::cos(angle), speed * std::sin(angle),
+               20.0 * (unit(rng) - 0.5));
+    }
+  gf::test::ScopedThreads threads(2);
+  check_against_brute_force(w);
+  REQUIRE(w.grid.nx > 2 * kStripColumns);
+  std::size_t wide = 0;
+  for (std::size_t q = 0; q < w.pebbles.size(); ++q)
+    wide += w.scratch.placed_wide[q];
+  INFO(w.bodies.size() << " bodies, " << w.pebbles.size() << " pebbles, " << wide << " wide, "
+                       << w.pairs.pair_count() << " pairs, " << w.grid.nx << " cells across");
+  CHECK(wide > 1000);
+  CHECK(wide < w.pebbles.size() - 1000);
+  CHECK(w.pairs.pair_count() > w.pebbles.size());
+  CHECK(w.pairs.wall_pair_count() > 100);
+  advance(w, 50);
+  sort_bodies_spatially(w);
+  check_against_brute_force(w);
+}
+
 TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the list",
           "[broadphase]") {
   // The list is complete while every pebble has moved less than its halo since the build. A
