@@ -11,7 +11,7 @@
 //   clump_flow  the clump silo 2 s after the outlet opened
 //   small     the README's default case, settled (cases/small_ball.json), quick
 //   scaleN    a pack of N disks (N = 4k, 16k, 64k, 256k, 1M) on a jittered triangular lattice in
-//             a flat box at the silo pack's density, under gravity
+//             a flat box 100 rows deep at the silo pack's density, settled under gravity
 //   CASE.json any silo case, settled
 // Silo states take a fill and a settle to make; they are cached in bench/packs/ (binary world
 // states, checked against the case file) so later runs start at once.
@@ -255,9 +255,14 @@ World lattice_pack(std::size_t count) {
       const double y = radius * 1.001 + r * row_height;
       add_body(world, 0, x, y, 0.0);
     }
-  // Let gravity load the contacts so the pack carries its weight like the silo's; then bodies in
-  // cell order, as a run keeps them (sort_interval).
-  advance(world, 500);
+  // Let gravity load the contacts so the pack carries its weight like the silo's, with the
+  // bodies in cell order, as a run keeps them (sort_interval). 2000 steps, not 500: after 500 the
+  // packs were still closing gaps, and the widest the most (some body somewhere beyond its halo
+  // every 36-50 steps at 1M, every 140-180 at 16k), so the list rebuilds differed by size and
+  // were not the memory's doing. After 2000 none of them rebuilds within 1000 steps (bench/
+  // RESULTS.md, section 3, session 19).
+  sort_bodies_spatially(world);
+  advance(world, 2000);
   sort_bodies_spatially(world);
   return world;
 }
