@@ -393,7 +393,8 @@ void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag);
 // contact history follows the bodies.
 void reorder_bodies(World& world, std::span<const std::uint32_t> new_order);
 
-// Spatial order: bodies sorted by the cell of their centroid (row-major, cell = pair-list cell).
+// Spatial order: bodies sorted by the cell of their centroid (cells numbered as the grid numbers
+// them, in strips: broadphase/cell_grid.h; cell = pair-list cell).
 void sort_bodies_spatially(World& world);
 
 // Nested sub-steps: at a list build, records the fast bodies that move fast enough to take the
