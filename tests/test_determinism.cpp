@@ -271,6 +271,53 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
           run_with(ForceStrategy::full_list, PairKernel::automatic));
 }
 
+TEST_CASE("determinism: 1 and 2 threads give identical bits on a domain several strips wide",
+          "[determinism]") {
+  // A band 3 m wide (667 cells of 4.5 mm: two strips of the cell numbering, broadphase/
+  // cell_grid.h) of clumps and disks dropped onto its floor, thrown sideways so that bodies
+  // cross the strip edge, with a sort every 2 rebuilds: the list built and the bodies re-sorted
+  // across the edge many times. 2000 steps at each thread count, and with uneven shares.
+  WorldDef def;
+  def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1),
+                   test::material("steel", 7800, 1e6, 5e5, 0.3)};
+  def.templates = {test::three_pebble_clump("grain", "a", 0.0011, 0.0008),
+                   test::disk_template("disk", "a", 0.002)};
+  test::add_box(def, "steel", -1.49, 0.0, 1.49, 0.05);
+  def.domain_min = {-1.5, -0.01};
+  def.domain_max = {1.5, 0.06};
+  def.sort_interval = 2;
+  def.multi_rate = false;
+  World start = build_world(def);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int j = 0; j < 4; ++j)
+    for (int i = 0; i < 600; ++i)
+      if (unit(rng) < 0.7)
+        add_body(start, static_cast<std::uint16_t>(unit(rng) < 0.5), -1.48 + 0.0049 * i,
+                 0.003 + 0.005 * j, 2.0 * test::pi * unit(rng), 2.0 * (unit(rng) - 0.5),
+                 0.2 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
+  auto run_band = [&](int threads, const std::vector<double>& shares = {}) {
+    test::ScopedThreads scoped(threads);
+    World w = start;
+    if (!shares.empty()) w.balance.set_shares(shares);
+    advance(w, 2000);
+    return w;
+  };
+  const World one = run_band(1);
+  const World two = run_band(2);
+  const World uneven = run_band(2, {0.3, 0.7});
+  REQUIRE(one.grid.nx > kStripColumns);
+  std::size_t touching = 0;
+  for (double f : one.pairs.normal_force)
+    touching += f > 0.0;
+  INFO(one.bodies.size() << " bodies, " << one.rebuild_count << " rebuilds, " << touching
+                         << " touching pairs");
+  CHECK(one.rebuild_count > 10);
+  CHECK(touching > 500);
+  compare(one, two);
+  compare(one, uneven);
+}
+
 TEST_CASE("determinism: uneven thread shares give the bits of one thread", "[determinism]") {
   // The slow contacts, the gather and the integration split where TeamBalance says; a body's
   // or a pair's result must not depend on which thread computes it. Single rate and multi-rate.
