@@ -155,6 +155,23 @@ void compare(const World& a, const World& b) {
   CHECK(same_bits(a.walls.force_y, b.walls.force_y));
 }
 
+// A copy of start advanced by `steps` at `threads` threads, with fixed work shares if given.
+World advance_copy(const World& start, int threads, std::uint64_t steps,
+                   const std::vector<double>& shares = {}) {
+  test::ScopedThreads scoped(threads);
+  World w = start;
+  if (!shares.empty()) w.balance.set_shares(shares);
+  advance(w, steps);
+  return w;
+}
+
+std::size_t touching_pairs(const World& w) {
+  std::size_t touching = 0;
+  for (double f : w.pairs.normal_force)
+    touching += f > 0.0;
+  return touching;
+}
+
 }  // namespace
 
 TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, default)",
@@ -164,9 +181,7 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, de
   const World one = run(ForceStrategy::gather, 1, 2000);
   const World two = run(ForceStrategy::gather, 2, 2000);
   REQUIRE(one.bodies.size() == 500);
-  std::size_t touching = 0;
-  for (double f : one.pairs.normal_force)
-    touching += f > 0.0;
+  const std::size_t touching = touching_pairs(one);
   INFO("rebuilds " << one.rebuild_count << ", pairs " << one.pairs.pair_count() << ", wall pairs "
                    << one.pairs.wall_pair_count());
   // The run is not trivial: contacts exist and the list was rebuilt and re-sorted many times.
@@ -235,11 +250,7 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
       step(start);
   }
   auto run_disks = [&](int threads, const std::vector<double>& shares = {}) {
-    test::ScopedThreads scoped(threads);
-    World w = start;
-    if (!shares.empty()) w.balance.set_shares(shares);
-    advance(w, 600);
-    return w;
+    return advance_copy(start, threads, 600, shares);
   };
   const World one = run_disks(1);
   const World two = run_disks(2);
@@ -248,9 +259,7 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   const World reversed = run_disks(2, {0.791, 0.209});
   REQUIRE_FALSE(one.has_clumps);
   REQUIRE(one.bodies.size() == 1600);
-  std::size_t touching = 0;
-  for (double f : one.pairs.normal_force)
-    touching += f > 0.0;
+  const std::size_t touching = touching_pairs(one);
   CHECK(touching > 1600);
   CHECK(one.rebuild_count - start.rebuild_count > 5);
   compare(one, two);
@@ -296,20 +305,11 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits on a domain several 
         add_body(start, static_cast<std::uint16_t>(unit(rng) < 0.5), -1.48 + 0.0049 * i,
                  0.003 + 0.005 * j, 2.0 * test::pi * unit(rng), 2.0 * (unit(rng) - 0.5),
                  0.2 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
-  auto run_band = [&](int threads, const std::vector<double>& shares = {}) {
-    test::ScopedThreads scoped(threads);
-    World w = start;
-    if (!shares.empty()) w.balance.set_shares(shares);
-    advance(w, 2000);
-    return w;
-  };
-  const World one = run_band(1);
-  const World two = run_band(2);
-  const World uneven = run_band(2, {0.3, 0.7});
+  const World one = advance_copy(start, 1, 2000);
+  const World two = advance_copy(start, 2, 2000);
+  const World uneven = advance_copy(start, 2, 2000, {0.3, 0.7});
   REQUIRE(one.grid.nx > kStripColumns);
-  std::size_t touching = 0;
-  for (double f : one.pairs.normal_force)
-    touching += f > 0.0;
+  const std::size_t touching = touching_pairs(one);
   INFO(one.bodies.size() << " bodies, " << one.rebuild_count << " rebuilds, " << touching
                          << " touching pairs");
   CHECK(one.rebuild_count > 10);
