@@ -31,10 +31,19 @@ namespace gf {
 // bench/RESULTS.md, section 3, session 19).
 constexpr int kStripColumns = 512;
 
+// The first column of the strip that holds column i, and the width of the strip that starts at
+// column `first` in a grid nx columns wide (the last strip may be narrower).
+inline int strip_first_column(int i) {
+  return i - i % kStripColumns;
+}
+inline int strip_width(int first, int nx) {
+  return std::min(kStripColumns, nx - first);
+}
+
 // The index of cell (i, j) in a grid nx x ny numbered in strips (above).
 inline std::size_t strip_cell_index(int i, int j, int nx, int ny) {
-  const int first = i - i % kStripColumns;  // the strip's first column
-  const int width = std::min(kStripColumns, nx - first);
+  const int first = strip_first_column(i);
+  const int width = strip_width(first, nx);
   return static_cast<std::size_t>(first) * static_cast<std::size_t>(ny) +
          static_cast<std::size_t>(j) * static_cast<std::size_t>(width) +
          static_cast<std::size_t>(i - first);
@@ -61,13 +70,13 @@ struct CellGrid {
   }
   std::size_t index_of(int i, int j) const { return strip_cell_index(i, j, nx, ny); }
   // The first and last column of the strip that holds column i.
-  int strip_first(int i) const { return i - i % kStripColumns; }
-  int strip_last(int i) const { return std::min(strip_first(i) + kStripColumns, nx) - 1; }
+  int strip_first(int i) const { return strip_first_column(i); }
+  int strip_last(int i) const { return strip_first(i) + strip_width(strip_first(i), nx) - 1; }
   // Column i and row j of cell c (the inverse of index_of).
   void column_row(std::size_t c, int& i, int& j) const {
     const std::size_t strip_cells = static_cast<std::size_t>(kStripColumns) * ny;
     const int first = static_cast<int>(c / strip_cells) * kStripColumns;
-    const std::size_t width = static_cast<std::size_t>(std::min(kStripColumns, nx - first));
+    const auto width = static_cast<std::size_t>(strip_width(first, nx));
     const std::size_t in_strip = c - static_cast<std::size_t>(first) * ny;
     j = static_cast<int>(in_strip / width);
     i = first + static_cast<int>(in_strip % width);
