@@ -327,15 +327,15 @@ void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& wa
 // accumulators: body i of the set is i itself (Listed = false) or bodies[i]; its entries are
 // entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the bits are the
 // same at any thread count (and any split: each thread its run, run_of). Orphaned loop without
-// a barrier.
-template <bool Listed>
+// a barrier. Sign: sum_contacts'.
+template <bool Listed, SideSign Sign = SideSign::branch>
 void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32_t* bodies,
                     std::ptrdiff_t count, const std::uint32_t* start, const std::uint32_t* entries,
                     const TeamBalance* balance) {
   const auto [first, last] = run_of(balance, 0, count);
   for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
-    const ContactSum sum = sum_contacts(pl, entries, start[i], start[i + 1]);
+    const ContactSum sum = sum_contacts<Sign>(pl, entries, start[i], start[i + 1]);
     view.fx[b] += sum.fx;
     view.fy[b] += sum.fy;
     view.torque[b] += sum.torque;
@@ -347,7 +347,7 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 // of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
 // team, or by one thread outside a parallel region; ends with a barrier. With balance, each
 // thread takes its runs from it and reports the time it spent in them (TeamBalance::add_busy).
-template <bool Viscous, bool Listed>
+template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch>
 void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
                                  std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
                                  std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
@@ -363,7 +363,7 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
   if (balance) balance->add_busy(omp_get_wtime() - evaluate_start);
   team_barrier();
   const double gather_start = balance ? omp_get_wtime() : 0.0;
-  gather_in_team<Listed>(view, world.pairs, bodies, count, start, entries, balance);
+  gather_in_team<Listed, Sign>(view, world.pairs, bodies, count, start, entries, balance);
   if (balance) balance->add_busy(omp_get_wtime() - gather_start);
   team_barrier();
 }
@@ -409,12 +409,20 @@ void gathered_forces(World& world) {
   bool timed = false;
   const PairKernel kernel = slow_pair_kernel(world, timed);
   const double start = timed ? omp_get_wtime() : 0.0;
+  const auto pair_end = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
+  const auto wall_end = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+  if (world.has_clumps) {
 #pragma omp parallel
-  evaluate_and_gather_in_team<Viscous, false>(
-      world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
-      static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
-      static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
-      pl.body_entries.data(), nullptr, nullptr, &world.balance);
+    evaluate_and_gather_in_team<Viscous, false, SideSign::table>(
+        world, view, kernel, 0, pair_end, 0, wall_end, nullptr, bodies, pl.body_start.data(),
+        pl.body_entries.data(), nullptr, nullptr, &world.balance);
+  } else {
+#pragma omp parallel
+    evaluate_and_gather_in_team<Viscous, false, SideSign::branch>(
+        world, view, kernel, 0, pair_end, 0, wall_end, nullptr, bodies, pl.body_start.data(),
+        pl.body_entries.data(), nullptr, nullptr, &world.balance);
+  }
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 

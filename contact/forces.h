@@ -9,6 +9,8 @@
 // Then the per-wall sums, in the fixed order of the list.
 #pragma once
 
+#include <cstdint>
+
 #include "engine/world.h"
 
 namespace gf {
@@ -61,10 +63,19 @@ void compute_fine_contact_forces_in_team(World& world);
 struct ContactSum {
   double fx = 0.0, fy = 0.0, torque = 0.0;  // N/m, N m/m
 };
+// How a side-b entry's force gets its sign; both give the same bits (times -1.0 is exact).
+// branch: g++ makes `side ? -1 : 1` a branch, which costs nothing where the predictor learns the
+// sides: a disk's list holds its side-b entries (the disks before it in cell order), then its
+// side-a ones. table: a multiply by a sign looked up, for a clump's list, whose three pebbles
+// interleave the sides; there the branch mispredicted and took a quarter of the grains' gather
+// (bench/RESULTS.md, section 3, session 20), and the table made the ball pack's gather slower.
+enum class SideSign { branch, table };
+template <SideSign Sign = SideSign::branch>
 inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
                                std::uint32_t begin, std::uint32_t end) {
   // The pebble pairs' entries come first (they are below 2P, the walls' base); a side-b entry
   // adds the force times -1 (the same bits as subtracting it) and its own torque column.
+  static constexpr double kSideSign[2] = {1.0, -1.0};
   const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
   const ContactResult* const result = pl.contact_result.data();
   ContactSum sum;
@@ -72,7 +83,7 @@ inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
   for (; e < end && entries[e] < wall_base; ++e) {
     const std::uint32_t entry = entries[e];
     const std::uint32_t k = entry >> 1, side = entry & 1u;
-    const double sign = side ? -1.0 : 1.0;
+    const double sign = Sign == SideSign::table ? kSideSign[side] : (side ? -1.0 : 1.0);
     const ContactResult& r = result[k];
     sum.fx += sign * r.force_x;
     sum.fy += sign * r.force_y;
