@@ -39,11 +39,17 @@ endif()
 # kernels' bits follow the source, not the compiler's inlining: with contraction, moving the wall
 # loop into a function of its own changed a disk scene's results (bench/RESULTS.md, section 3,
 # session 11). sqrt without errno and no trap semantics, so that the apart pairs are masked, not
-# branched around. 256-bit vectors: with -march=native on this AMD EPYC, g++ took 512-bit ones,
-# whose gathers and register spills made every pack 5-10 % slower (same bits: the lanes round
-# alike at any width; bench/RESULTS.md, section 3, session 20; 128 bits was slower still).
+# branched around.
+set(GRAINFLOW_KERNEL_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
+# g++ with -march=native on this project's AMD EPYC (family 26) loads a vector's lanes from
+# scattered pebbles with the hardware gather, which there is slower than the lanes loaded one by
+# one: without it the ball pack ran 10 % faster (bench/RESULTS.md, section 3, session 20; the
+# same bits). The pebble kernel's vector width: contact/vector_kernels.cpp.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND GRAINFLOW_NATIVE)
+  list(APPEND GRAINFLOW_KERNEL_OPTIONS "-mtune-ctrl=^use_gather")
+endif()
 set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
-  PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math;-mprefer-vector-width=256")
+  PROPERTIES COMPILE_OPTIONS "${GRAINFLOW_KERNEL_OPTIONS}")
 # The integrator's loop over all bodies of a disk scene vectorizes too (its sqrt without errno),
 # and so does the coarse sub-steps' move of their compact copy (move_coarse_slots): its selects
 # between a fast body's and a partner's force need the arithmetic of both sides, which GCC

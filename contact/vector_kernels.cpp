@@ -147,9 +147,11 @@ enum class Shape { disk, pebble };
 
 // InSet (pebbles only): pair k keeps its shear unless in_set[k - begin] is 1.0 (pebble_pair).
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
-void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
-                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
-                    const double* __restrict in_set = nullptr) {
+inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& columns,
+                                                           const PairParams& common, double dt,
+                                                           std::ptrdiff_t begin, std::ptrdiff_t end,
+                                                           const TeamBalance* balance,
+                                                           const double* __restrict in_set) {
   static_assert(!InSet || S == Shape::pebble);
   // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
   // alias the caller's struct.
@@ -184,6 +186,47 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
     for (std::ptrdiff_t i = 0; i < count; ++i)
       c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
   }
+}
+
+// The vector width of each kernel, measured on this project's AMD EPYC (bench/RESULTS.md,
+// section 3, session 20; the same bits at any width, since the lanes round alike). The disk
+// kernel keeps the 512-bit vectors of -march=native, its translation unit told not to use the
+// hardware gathers (CMakeLists.txt: g++ loads the lanes one by one instead), which made the
+// ball pack 10 % faster. The pebble kernel, with twice the columns, spilled its 512-bit registers;
+// in 256-bit vectors the grains ran 10 % faster, in 512-bit ones without the gathers 6 % slower.
+// Not inlined: inlined into its caller, it would take the caller's width.
+#if defined(__GNUC__) && !defined(__clang__)
+#define GRAINFLOW_PEBBLE_VECTOR_WIDTH __attribute__((noinline, target("prefer-vector-width=256")))
+#else
+#define GRAINFLOW_PEBBLE_VECTOR_WIDTH
+#endif
+
+template <bool Viscous, bool OneMaterial>
+void evaluate_disk_chunks(const PairColumns& columns, const PairParams& common, double dt,
+                          std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
+  evaluate_chunks<Shape::disk, Viscous, OneMaterial>(columns, common, dt, begin, end, balance,
+                                                     nullptr);
+}
+
+template <bool Viscous, bool OneMaterial, bool InSet>
+GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& columns,
+                                                          const PairParams& common, double dt,
+                                                          std::ptrdiff_t begin, std::ptrdiff_t end,
+                                                          const TeamBalance* balance,
+                                                          const double* __restrict in_set) {
+  evaluate_chunks<Shape::pebble, Viscous, OneMaterial, InSet>(columns, common, dt, begin, end,
+                                                              balance, in_set);
+}
+
+template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
+void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
+                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
+                    const double* in_set = nullptr) {
+  if constexpr (S == Shape::disk)
+    evaluate_disk_chunks<Viscous, OneMaterial>(columns, common, dt, begin, end, balance);
+  else
+    evaluate_pebble_chunks<Viscous, OneMaterial, InSet>(columns, common, dt, begin, end, balance,
+                                                        in_set);
 }
 
 // The kernel for the scene's options over pairs [begin, end) of `columns`.
