@@ -345,8 +345,9 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 // Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,
 // wall_end); given pair_index and wall_index, the pairs they list at those places), then every body
 // of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
-// team, or by one thread outside a parallel region; ends with a barrier. With balance, each
-// thread takes its runs from it and reports the time it spent in them (TeamBalance::add_busy).
+// team, or by one thread outside a parallel region; ends with a barrier unless closing_barrier
+// is false. With balance, each thread takes its runs from it and reports the time it spent in
+// them (TeamBalance::add_busy).
 template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch>
 void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
                                  std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
@@ -355,7 +356,7 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
                                  const std::uint32_t* start, const std::uint32_t* entries,
                                  const std::uint32_t* pair_index = nullptr,
                                  const std::uint32_t* wall_index = nullptr,
-                                 TeamBalance* balance = nullptr) {
+                                 TeamBalance* balance = nullptr, bool closing_barrier = true) {
   const double evaluate_start = balance ? omp_get_wtime() : 0.0;
   evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index, balance);
   evaluate_wall_pairs<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index,
@@ -365,7 +366,7 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
   const double gather_start = balance ? omp_get_wtime() : 0.0;
   gather_in_team<Listed, Sign>(view, world.pairs, bodies, count, start, entries, balance);
   if (balance) balance->add_busy(omp_get_wtime() - gather_start);
-  team_barrier();
+  if (closing_barrier) team_barrier();
 }
 
 // The kernel for this step's slow pebble pairs: the disk kernel is automatic's for disks
@@ -1080,12 +1081,40 @@ void compute_contact_forces(World& world) {
       viscous ? full_list_forces<true>(world) : full_list_forces<false>(world);
       break;
   }
+  sum_wall_forces(world);
+  if (world.rates.active) select_fast_contacts(world);
+}
+
+bool gathers_disks_in_step_team(const World& world) {
+  return !world.has_clumps && !world.rates.active &&
+         world.settings.force_strategy == ForceStrategy::gather &&
+         world.settings.pair_kernel == PairKernel::automatic;
+}
+
+void gather_disk_contacts_in_team(World& world) {
+  const PairList& pl = world.pairs;
+  const ForceView view = make_view(world);
+  const auto pair_end = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);  // one rate: every pair
+  const auto wall_end = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
+  // No closing barrier: each thread's next loop (advance_disks_in_team) takes the same share of
+  // the bodies from world.balance, so it reads only the sums this thread wrote.
+  if (world.settings.viscous)
+    evaluate_and_gather_in_team<true, false>(
+        world, view, PairKernel::automatic, 0, pair_end, 0, wall_end, nullptr, bodies,
+        pl.body_start.data(), pl.body_entries.data(), nullptr, nullptr, &world.balance, false);
+  else
+    evaluate_and_gather_in_team<false, false>(
+        world, view, PairKernel::automatic, 0, pair_end, 0, wall_end, nullptr, bodies,
+        pl.body_start.data(), pl.body_entries.data(), nullptr, nullptr, &world.balance, false);
+}
+
+void sum_wall_forces(World& world) {
   Walls& walls = world.walls;
   std::fill(walls.force_x.begin(), walls.force_x.end(), 0.0);
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
   add_wall_sums(world, 0, world.pairs.fast_wall_begin, 1.0);
-  if (world.rates.active) select_fast_contacts(world);
 }
 
 void select_fast_contacts(World& world) {

@@ -24,6 +24,16 @@ void prepare_force_accumulation(World& world);
 // Multi-rate: the slow set only (contacts among slow bodies); single rate: every contact.
 void compute_contact_forces(World& world);
 
+// A scene of disks on one rate with the gather strategy and the disk kernel runs a step's
+// contacts and motion in one team (engine/step.cpp): gathers_disks_in_step_team says whether
+// this scene does. gather_disk_contacts_in_team is compute_contact_forces' evaluation and gather
+// as orphaned loops, called by every thread of that team; it ends without a barrier (each
+// thread's bodies summed: the team's next loop takes the same shares). Then, on one thread,
+// sum_wall_forces sets walls.force_x/force_y/moment, as compute_contact_forces does.
+bool gathers_disks_in_step_team(const World& world);
+void gather_disk_contacts_in_team(World& world);
+void sum_wall_forces(World& world);
+
 // Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it), with
 // settings.select_fast_pairs: the fast pairs that can touch within the step (gap below the reach of
 // both bodies: RateClasses) and the partners they involve (RateClasses::partner_bodies); the other

@@ -220,15 +220,12 @@ HaloExcess refresh_pebbles(World& world) {
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
-// placed in the same pass, the largest halo excess (m) taken there too. One team and one sweep
-// over the positions instead of two (refresh_pebbles<false> did the second). A vector loop: its
-// translation unit rounds its lanes and its remainder alike (CMakeLists.txt).
-struct DiskPass {
-  double max_speed;        // m/s
-  double max_halo_excess;  // m
-};
+// placed in the same pass, the largest halo excess (m) taken there too. One sweep over the
+// positions instead of two (refresh_pebbles<false> did the second). A vector loop: its
+// translation unit rounds its lanes and its remainder alike (CMakeLists.txt). Orphaned: this
+// thread's run (world.balance's share), timed for the balance; the maxima are this thread's.
 template <DampingMode Mode, bool DampGravity>
-DiskPass advance_disks(World& world, double dt) {
+void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const BodyArrays arrays(world);
   Pebbles& p = world.pebbles;
   double* const px = p.x.data();
@@ -238,47 +235,59 @@ DiskPass advance_disks(World& world, double dt) {
   const double* const halo = p.halo.data();
   const auto n = static_cast<std::ptrdiff_t>(world.bodies.size());
   TeamBalance& balance = world.balance;
-  double max_speed2 = 0.0;
-  double max_excess = -std::numeric_limits<double>::infinity();
-  // Each thread its run (world.balance's share), timed for the balance.
-#pragma omp parallel reduction(max                       \
-                               : max_speed2, max_excess) \
-    firstprivate(arrays) if (n > kParallelMinimum)
-  {
-    const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
-    const auto first = static_cast<std::ptrdiff_t>(run.first);
-    const auto last = static_cast<std::ptrdiff_t>(run.second);
-    const double start = omp_get_wtime();
+  const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
+  const auto first = static_cast<std::ptrdiff_t>(run.first);
+  const auto last = static_cast<std::ptrdiff_t>(run.second);
+  const double start = omp_get_wtime();
+  double max_speed2 = maxima.speed2, max_excess = maxima.halo_excess;
 #pragma omp simd reduction(max : max_speed2, max_excess)
-    for (std::ptrdiff_t k = first; k < last; ++k) {
-      const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
-      max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
-      px[k] = arrays.x[k];
-      py[k] = arrays.y[k];
-      const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
-      const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
-      max_excess = excess > max_excess ? excess : max_excess;
-    }
-    balance.add_busy(omp_get_wtime() - start);
+  for (std::ptrdiff_t k = first; k < last; ++k) {
+    const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
+    max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
+    px[k] = arrays.x[k];
+    py[k] = arrays.y[k];
+    const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
+    const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
+    max_excess = excess > max_excess ? excess : max_excess;
   }
-  return {std::sqrt(max_speed2), max_excess};
+  maxima.speed2 = max_speed2;
+  maxima.halo_excess = max_excess;
+  balance.add_busy(omp_get_wtime() - start);
 }
 
-using DiskKernel = DiskPass (*)(World&, double);
+using DiskRun = void (*)(World&, double, DiskMaxima&);
 
-DiskKernel select_disk_kernel(const World& world) {
+DiskRun select_disk_run(const World& world) {
   const WorldSettings& s = world.settings;
-  static constexpr DiskKernel kernels[2][2] = {
-      {advance_disks<DampingMode::per_component, false>,
-       advance_disks<DampingMode::per_component, true>},
-      {advance_disks<DampingMode::vector, false>, advance_disks<DampingMode::vector, true>}};
-  return kernels[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
+  static constexpr DiskRun runs[2][2] = {
+      {advance_disk_run<DampingMode::per_component, false>,
+       advance_disk_run<DampingMode::per_component, true>},
+      {advance_disk_run<DampingMode::vector, false>, advance_disk_run<DampingMode::vector, true>}};
+  return runs[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
+}
+
+// The disk pass with a team of its own (integrate()); short lists on one thread.
+DiskMaxima advance_disks(World& world) {
+  const DiskRun run = select_disk_run(world);
+  const double dt = world.settings.dt;
+  double max_speed2 = 0.0;
+  double max_excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel reduction(max           \
+                               : max_speed2, \
+                                 max_excess) if (world.bodies.size() > kParallelMinimum)
+  {
+    DiskMaxima mine{max_speed2, max_excess};
+    run(world, dt, mine);
+    max_speed2 = mine.speed2;
+    max_excess = mine.halo_excess;
+  }
+  return {max_speed2, max_excess};
 }
 
 using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
 
 // The scene's options select one kernel here, outside the loops. Over all bodies (Listed
-// false) it serves scenes with clumps; disks on one rate take select_disk_kernel's.
+// false) it serves scenes with clumps; disks on one rate take advance_disks.
 template <bool Listed>
 Kernel select_kernel(const World& world) {
   const WorldSettings& s = world.settings;
@@ -423,10 +432,7 @@ double integrate(World& world) {
     rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
     max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
   } else if (!world.has_clumps) {
-    const DiskPass pass = select_disk_kernel(world)(world, world.settings.dt);
-    advance_walls(world);
-    world.max_halo_excess = pass.max_halo_excess;
-    return pass.max_speed;
+    return finish_disk_step(world, advance_disks(world));
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
@@ -1123,6 +1129,16 @@ void run_sub_step(World& world, int substep) {
 }
 
 }  // namespace
+
+void advance_disks_in_team(World& world, DiskMaxima& maxima) {
+  select_disk_run(world)(world, world.settings.dt, maxima);
+}
+
+double finish_disk_step(World& world, const DiskMaxima& maxima) {
+  advance_walls(world);
+  world.max_halo_excess = maxima.halo_excess;
+  return std::sqrt(maxima.speed2);
+}
 
 void integrate_nested_sub_step(World& world, int substep) {
   run_sub_step<true>(world, substep);

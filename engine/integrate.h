@@ -8,6 +8,8 @@
 // (Eq. 33 prints v where omega belongs.) Damping uses the stored mid-step velocity, as PFC.
 #pragma once
 
+#include <limits>
+
 #include "engine/world.h"
 
 namespace gf {
@@ -17,6 +19,19 @@ namespace gf {
 // after the step (m/s), for the kinematic check.
 // Multi-rate: the slow bodies outside the fast set (the others moved on the sub-steps).
 double integrate(World& world);
+
+// A scene of disks on one rate, inside one team for the whole step (engine/step.cpp): this
+// thread's run of the bodies (world.balance's share, the gather's) advanced by dt and their
+// pebbles placed; maxima takes this thread's largest squared speed (m^2/s^2) and halo excess
+// (m), to be reduced over the team. No barrier. Then, on one thread after the team,
+// finish_disk_step moves the walls, records the halo excess and returns the largest speed (m/s):
+// integrate()'s result.
+struct DiskMaxima {
+  double speed2 = 0.0;
+  double halo_excess = -std::numeric_limits<double>::infinity();
+};
+void advance_disks_in_team(World& world, DiskMaxima& maxima);
+double finish_disk_step(World& world, const DiskMaxima& maxima);
 
 // Multi-rate, before the sub-steps: kicks the slow partners of the fast set by dt with their
 // slow contact force and gravity, undamped (they drift on the sub-steps). With nested sub-steps,

@@ -36,26 +36,9 @@ class StageTimer {
   double start_;
 };
 
-}  // namespace
-
-StepReport step(World& world, StepProfile* profile) {
-  StepReport report;
-  {
-    StageTimer timer(profile, Stage::broadphase);
-    if (!pair_list_stale(world) && world.pairs_refresh_needed) {
-      refresh_pair_list(world);
-      prepare_force_accumulation(world);
-    }
-    if (pair_list_stale(world)) {
-      if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
-          world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
-        sort_bodies_spatially(world);  // keeps memory traffic local; history follows
-      rebuild_pair_list(world);
-      prepare_force_accumulation(world);
-      report.rebuilt = true;
-      if (profile) ++profile->rebuilds;
-    }
-  }
+// The step's contacts and motion stage by stage, each stage's loops in a team of their own (the
+// multi-rate sub-steps in one team for all of them).
+void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
   {
     StageTimer timer(profile, Stage::forces);
     compute_contact_forces(world);  // multi-rate: the contacts among slow bodies
@@ -107,6 +90,64 @@ StepReport step(World& world, StepProfile* profile) {
     StageTimer timer(profile, Stage::integrate);
     report.max_speed = integrate(world);
   }
+}
+
+// Disks on one rate: the contacts and the motion in one team, its stages orphaned loops with
+// one spinning barrier between them (evaluate, then gather), where step_in_stages starts and
+// joins two teams with four of libgomp's barriers: the ball pack 3-11 % faster, the README's
+// small case 20 % (bench/RESULTS.md, section 3, session 20). The first thread's clock times
+// the stages; the gather's end is its own, not the team's.
+void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& report) {
+  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  const DiskMaxima none;
+  double max_speed2 = none.speed2, max_excess = none.halo_excess;
+  SpinBarrier barrier;
+#pragma omp parallel reduction(max : max_speed2, max_excess)
+  {
+    ScopedSpinBarrier waits_at(barrier);
+    StepProfile* const mine = omp_get_thread_num() == 0 ? profile : nullptr;
+    {
+      StageTimer timer(mine, Stage::forces);
+      gather_disk_contacts_in_team(world);
+    }
+    StageTimer timer(mine, Stage::integrate);
+    DiskMaxima own;
+    advance_disks_in_team(world, own);
+    max_speed2 = own.speed2;
+    max_excess = own.halo_excess;
+  }
+  {
+    StageTimer timer(profile, Stage::forces);
+    sum_wall_forces(world);
+  }
+  StageTimer timer(profile, Stage::integrate);
+  report.max_speed = finish_disk_step(world, {max_speed2, max_excess});
+}
+
+}  // namespace
+
+StepReport step(World& world, StepProfile* profile) {
+  StepReport report;
+  {
+    StageTimer timer(profile, Stage::broadphase);
+    if (!pair_list_stale(world) && world.pairs_refresh_needed) {
+      refresh_pair_list(world);
+      prepare_force_accumulation(world);
+    }
+    if (pair_list_stale(world)) {
+      if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
+          world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
+        sort_bodies_spatially(world);  // keeps memory traffic local; history follows
+      rebuild_pair_list(world);
+      prepare_force_accumulation(world);
+      report.rebuilt = true;
+      if (profile) ++profile->rebuilds;
+    }
+  }
+  if (gathers_disks_in_step_team(world))
+    step_disks_in_one_team(world, profile, report);
+  else
+    step_in_stages(world, profile, report);
   world.balance.rebalance();  // the threads' shares of the next steps, from this one's clocks
   const RateClasses& rc = world.rates;
   report.travel_per_radius =
