@@ -45,8 +45,19 @@ set(GRAINFLOW_KERNEL_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-ma
 # scattered pebbles with the hardware gather, which there is slower than the lanes loaded one by
 # one: without it the ball pack ran 10 % faster (bench/RESULTS.md, section 3, session 20; the
 # same bits). The pebble kernel's vector width: contact/vector_kernels.cpp.
+# g++ 13 and later spell it -mno-gather; g++ 12 has only the tuning switch. Each is checked first,
+# so a compiler without either builds the kernels with its own choice.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND GRAINFLOW_NATIVE)
-  list(APPEND GRAINFLOW_KERNEL_OPTIONS "-mtune-ctrl=^use_gather")
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag("-mno-gather" GRAINFLOW_HAS_NO_GATHER)
+  if(GRAINFLOW_HAS_NO_GATHER)
+    list(APPEND GRAINFLOW_KERNEL_OPTIONS "-mno-gather")
+  else()
+    check_cxx_compiler_flag("-mtune-ctrl=^use_gather" GRAINFLOW_HAS_TUNE_NO_GATHER)
+    if(GRAINFLOW_HAS_TUNE_NO_GATHER)
+      list(APPEND GRAINFLOW_KERNEL_OPTIONS "-mtune-ctrl=^use_gather")
+    endif()
+  endif()
 endif()
 set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
   PROPERTIES COMPILE_OPTIONS "${GRAINFLOW_KERNEL_OPTIONS}")
