@@ -130,6 +130,70 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
   return a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k];
 }
 
+// advance_body for the bodies list[first .. last) (Listed) or first .. last, in a vector loop:
+// the turn's series in every lane, and a body whose turn is large keeps its (cos, sin) there and
+// takes the library functions in a loop after it (as move_coarse_slots), the same bits as
+// advance_body. Returns the largest squared speed (m^2/s^2).
+template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
+double advance_run(const BodyArrays& a, const std::uint32_t* __restrict list, std::ptrdiff_t first,
+                   std::ptrdiff_t last, double dt) {
+  double* const __restrict x = a.x;
+  double* const __restrict y = a.y;
+  double* const __restrict angle = a.angle;
+  double* const __restrict cos_angle = a.cos_angle;
+  double* const __restrict sin_angle = a.sin_angle;
+  double* const __restrict vx = a.vx;
+  double* const __restrict vy = a.vy;
+  double* const __restrict omega = a.omega;
+  double* const __restrict fx = a.fx;
+  double* const __restrict fy = a.fy;
+  double* const __restrict torque = a.torque;
+  const double* const __restrict inv_mass = a.inv_mass;
+  const double* const __restrict inv_inertia = a.inv_inertia;
+  const double* const __restrict mass = a.mass;
+  const double* const __restrict alpha = a.alpha;
+  const double gx = a.gx, gy = a.gy;
+  double max_speed2 = 0.0;
+  int large_turns = 0;  // bodies whose turn needs the library's cos and sin
+#pragma omp simd reduction(max : max_speed2) reduction(+ : large_turns)
+  for (std::ptrdiff_t i = first; i < last; ++i) {
+    const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
+    const KickForce force =
+        damped_force<Mode, DampGravity>(fx[k], fy[k], vx[k], vy[k], mass[k], alpha[k], gx, gy);
+    const double moment = local_damping(torque[k], omega[k], alpha[k]);
+    vx[k] += force.x * inv_mass[k] * dt;
+    vy[k] += force.y * inv_mass[k] * dt;
+    omega[k] += moment * inv_inertia[k] * dt;
+    x[k] += vx[k] * dt;
+    y[k] += vy[k] * dt;
+    angle[k] += omega[k] * dt;
+    if constexpr (Clumps) {
+      const double d = omega[k] * dt;
+      double turn_cos, turn_sin;
+      turn_series(d, turn_cos, turn_sin);
+      double c = cos_angle[k], s = sin_angle[k];
+      rotate(c, s, turn_cos, turn_sin);
+      const bool library = turn_needs_library(d);
+      large_turns += library ? 1 : 0;
+      cos_angle[k] = library ? cos_angle[k] : c;
+      sin_angle[k] = library ? sin_angle[k] : s;
+    }
+    fx[k] = 0.0;
+    fy[k] = 0.0;
+    torque[k] = 0.0;
+    const double speed2 = vx[k] * vx[k] + vy[k] * vy[k];
+    max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;  // std::max(max_speed2, speed2)
+  }
+  if (large_turns > 0) [[unlikely]] {
+    for (std::ptrdiff_t i = first; i < last; ++i) {
+      const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
+      const double d = omega[k] * dt;  // the increment of the loop above, bit for bit
+      if (turn_needs_library(d)) turn(cos_angle[k], sin_angle[k], d);
+    }
+  }
+  return max_speed2;
+}
+
 // Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt. A scene of disks on one rate
 // takes advance_disks instead, which places their pebbles in the same vector loop.
 // Each thread advances its run of the list (world.balance's share) and reports its time there.
@@ -144,11 +208,9 @@ double advance_bodies(World& world, double dt, const std::uint32_t* list, std::p
   {
     const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
     const double start = omp_get_wtime();
-    for (auto i = static_cast<std::ptrdiff_t>(run.first);
-         i < static_cast<std::ptrdiff_t>(run.second); ++i) {
-      const std::ptrdiff_t k = Listed ? static_cast<std::ptrdiff_t>(list[i]) : i;
-      max_speed2 = std::max(max_speed2, advance_body<Mode, DampGravity, Clumps>(arrays, k, dt));
-    }
+    max_speed2 = advance_run<Mode, DampGravity, Clumps, Listed>(
+        arrays, list, static_cast<std::ptrdiff_t>(run.first),
+        static_cast<std::ptrdiff_t>(run.second), dt);
     balance.add_busy(omp_get_wtime() - start);
   }
   return std::sqrt(max_speed2);
