@@ -34,6 +34,19 @@ inline __attribute__((always_inline)) void rotate(double& c, double& s, double c
   s = ns * correction;
 }
 
+// turn() in a vector loop's lane: the series for every lane; a large turn leaves (c, s) as they
+// are, for turn() in a loop after the vector one, and returns 1 (0 otherwise).
+inline __attribute__((always_inline)) int turn_in_lane(double& c, double& s, double d) {
+  double turn_cos, turn_sin;
+  turn_series(d, turn_cos, turn_sin);
+  double turned_c = c, turned_s = s;
+  rotate(turned_c, turned_s, turn_cos, turn_sin);
+  const bool library = turn_needs_library(d);
+  c = library ? c : turned_c;
+  s = library ? s : turned_s;
+  return library ? 1 : 0;
+}
+
 // Turns (c, s) = (cos, sin) of a body's angle by the small increment d (rad).
 inline __attribute__((always_inline)) void turn(double& c, double& s, double d) {
   double cd, sd;
@@ -167,17 +180,7 @@ double advance_run(const BodyArrays& a, const std::uint32_t* __restrict list, st
     x[k] += vx[k] * dt;
     y[k] += vy[k] * dt;
     angle[k] += omega[k] * dt;
-    if constexpr (Clumps) {
-      const double d = omega[k] * dt;
-      double turn_cos, turn_sin;
-      turn_series(d, turn_cos, turn_sin);
-      double c = cos_angle[k], s = sin_angle[k];
-      rotate(c, s, turn_cos, turn_sin);
-      const bool library = turn_needs_library(d);
-      large_turns += library ? 1 : 0;
-      cos_angle[k] = library ? cos_angle[k] : c;
-      sin_angle[k] = library ? sin_angle[k] : s;
-    }
+    if constexpr (Clumps) large_turns += turn_in_lane(cos_angle[k], sin_angle[k], omega[k] * dt);
     fx[k] = 0.0;
     fy[k] = 0.0;
     torque[k] = 0.0;
@@ -988,18 +991,7 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
     x[i] += vx[i] * h;
     y[i] += vy[i] * h;
     angle[i] += omega[i] * h;
-    if constexpr (Clumps) {
-      // The series for every lane; a large turn keeps (cos, sin) for the library below.
-      const double d = omega[i] * h;
-      double turn_cos, turn_sin;
-      turn_series(d, turn_cos, turn_sin);
-      double c = cos_angle[i], s = sin_angle[i];
-      rotate(c, s, turn_cos, turn_sin);
-      const bool library = turn_needs_library(d);
-      large_turns += library ? 1 : 0;
-      cos_angle[i] = library ? cos_angle[i] : c;
-      sin_angle[i] = library ? sin_angle[i] : s;
-    }
+    if constexpr (Clumps) large_turns += turn_in_lane(cos_angle[i], sin_angle[i], omega[i] * h);
     const double speed2 = vx[i] * vx[i] + vy[i] * vy[i];
     const double fast_only = partner ? 0.0 : speed2, partner_only = partner ? speed2 : 0.0;
     const double step_travel = partner ? 0.0 : std::sqrt(speed2) * h;
