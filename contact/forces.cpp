@@ -401,28 +401,33 @@ void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double
   choice.step_in_period = (choice.step_in_period + 1) % PairKernelChoice::kProbeInterval;
 }
 
+// The slow set's pairs (every pair on one rate) evaluated with `kernel` and gathered onto every
+// body, the threads' runs from world.balance (evaluate_and_gather_in_team). Team-callable.
+template <bool Viscous, SideSign Sign>
+void slow_contacts_in_team(World& world, const ForceView& view, PairKernel kernel,
+                           bool closing_barrier) {
+  const PairList& pl = world.pairs;
+  evaluate_and_gather_in_team<Viscous, false, Sign>(
+      world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
+      static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
+      static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
+      pl.body_entries.data(), nullptr, nullptr, &world.balance, closing_barrier);
+}
+
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
 // only (fast_gathered_forces does the rest).
 template <bool Viscous>
 void gathered_forces(World& world) {
-  PairList& pl = world.pairs;
   const ForceView view = make_view(world);
   bool timed = false;
   const PairKernel kernel = slow_pair_kernel(world, timed);
   const double start = timed ? omp_get_wtime() : 0.0;
-  const auto pair_end = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
-  const auto wall_end = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
   if (world.has_clumps) {
 #pragma omp parallel
-    evaluate_and_gather_in_team<Viscous, false, SideSign::table>(
-        world, view, kernel, 0, pair_end, 0, wall_end, nullptr, bodies, pl.body_start.data(),
-        pl.body_entries.data(), nullptr, nullptr, &world.balance);
+    slow_contacts_in_team<Viscous, SideSign::table>(world, view, kernel, true);
   } else {
 #pragma omp parallel
-    evaluate_and_gather_in_team<Viscous, false, SideSign::branch>(
-        world, view, kernel, 0, pair_end, 0, wall_end, nullptr, bodies, pl.body_start.data(),
-        pl.body_entries.data(), nullptr, nullptr, &world.balance);
+    slow_contacts_in_team<Viscous, SideSign::branch>(world, view, kernel, true);
   }
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
@@ -1092,21 +1097,13 @@ bool gathers_disks_in_step_team(const World& world) {
 }
 
 void gather_disk_contacts_in_team(World& world) {
-  const PairList& pl = world.pairs;
   const ForceView view = make_view(world);
-  const auto pair_end = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);  // one rate: every pair
-  const auto wall_end = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
   // No closing barrier: each thread's next loop (advance_disks_in_team) takes the same share of
   // the bodies from world.balance, so it reads only the sums this thread wrote.
   if (world.settings.viscous)
-    evaluate_and_gather_in_team<true, false>(
-        world, view, PairKernel::automatic, 0, pair_end, 0, wall_end, nullptr, bodies,
-        pl.body_start.data(), pl.body_entries.data(), nullptr, nullptr, &world.balance, false);
+    slow_contacts_in_team<true, SideSign::branch>(world, view, PairKernel::automatic, false);
   else
-    evaluate_and_gather_in_team<false, false>(
-        world, view, PairKernel::automatic, 0, pair_end, 0, wall_end, nullptr, bodies,
-        pl.body_start.data(), pl.body_entries.data(), nullptr, nullptr, &world.balance, false);
+    slow_contacts_in_team<false, SideSign::branch>(world, view, PairKernel::automatic, false);
 }
 
 void sum_wall_forces(World& world) {
