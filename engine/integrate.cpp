@@ -146,7 +146,9 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
 // advance_body for the bodies list[first .. last) (Listed) or first .. last, in a vector loop:
 // the turn's series in every lane, and a body whose turn is large keeps its (cos, sin) there and
 // takes the library functions in a loop after it (as move_coarse_slots), the same bits as
-// advance_body. Returns the largest squared speed (m^2/s^2).
+// advance_body. Returns the largest squared speed (m^2/s^2). It writes advance_body's arithmetic
+// out over restrict-qualified columns: calling advance_body (through BodyArrays) and then
+// turn_in_lane ran the grains pack 12 % slower (905-922 against 1031-1045 steps/s, alternated).
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_run(const BodyArrays& a, const std::uint32_t* __restrict list, std::ptrdiff_t first,
                    std::ptrdiff_t last, double dt) {
