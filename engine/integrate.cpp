@@ -337,8 +337,8 @@ DiskRun select_disk_run(const World& world) {
 DiskMaxima advance_disks(World& world) {
   const DiskRun run = select_disk_run(world);
   const double dt = world.settings.dt;
-  double max_speed2 = 0.0;
-  double max_excess = -std::numeric_limits<double>::infinity();
+  const DiskMaxima none;  // the maxima of no body
+  double max_speed2 = none.speed2, max_excess = none.halo_excess;
 #pragma omp parallel reduction(max           \
                                : max_speed2, \
                                  max_excess) if (world.bodies.size() > kParallelMinimum)
