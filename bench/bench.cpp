@@ -82,7 +82,11 @@ options:
                      gather+scalar: the scalar general kernel (contact/forces.cpp)
                      for every step;
                      gather+equal: the threads' shares fixed equal, instead of moved
-                     towards each core's measured speed (TeamBalance, engine/parallel.h)
+                     towards each core's measured speed (TeamBalance, engine/parallel.h);
+                     gather+all: every listed pair on every step, without the near pairs
+                     of a scene with clumps (broadphase/near_pairs.h);
+                     gather+near: the near pairs on every step, even where the automatic
+                     rule rests them
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -133,8 +137,8 @@ std::size_t world_bytes(const World& w) {
   add(b.scale);
   add(b.id);
   const Pebbles& p = w.pebbles;
-  for (const auto* v :
-       {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build, &p.y_at_build, &p.halo})
+  for (const auto* v : {&p.x, &p.y, &p.radius, &p.offset_x, &p.offset_y, &p.x_at_build,
+                        &p.y_at_build, &p.halo, &p.near_allow})
     add(*v);
   add(p.body);
   add(p.material);
@@ -142,7 +146,9 @@ std::size_t world_bytes(const World& w) {
   const PairList& pl = w.pairs;
   for (const auto* v :
        {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params, &pl.wall_pebble,
-        &pl.wall_body, &pl.wall_params, &pl.body_start, &pl.body_entries})
+        &pl.wall_body, &pl.wall_params, &pl.body_start, &pl.body_entries, &pl.near_pair,
+        &pl.near_place, &pl.near_pebble_a, &pl.near_pebble_b, &pl.near_body_a, &pl.near_body_b,
+        &pl.near_params, &pl.near_body_start, &pl.near_body_entries})
     add(*v);
   for (const auto* v :
        {&pl.shear, &pl.normal_force, &pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x,
@@ -277,6 +283,7 @@ struct Config {
   int sort_interval = -1;     // WorldSettings::sort_interval; -1: the pack's own
   double skin = -1.0;         // m, WorldSettings::skin; -1: the pack's own
   bool equal_shares = false;  // the threads' shares fixed equal (no TeamBalance)
+  NearPairs near_pairs = NearPairs::automatic;  // WorldSettings::near_pairs
 };
 
 struct Result {
@@ -296,6 +303,9 @@ struct Result {
   int substeps = 0, inner_substeps = 1;  // multi-rate: the sub-step counts timed
   double other_fraction;
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
+  // Near pairs (Tally's): refreshes over the timed steps, per pebble at the end.
+  std::uint64_t near_refreshes = 0;
+  double near_pairs_per_pebble = 0.0, slow_pairs_per_pebble = 0.0;
   double bytes_per_body;
   long peak_rss_kib;
   std::vector<double> rates;  // steps/s of each round
@@ -312,6 +322,10 @@ struct Tally {
   std::size_t bytes = 0;
   int substeps = 0, inner_substeps = 1;
   std::vector<double> shares;  // the threads' work shares at the end of the last run
+  // Near pairs (broadphase/near_pairs.h): refreshes over the runs, and per pebble at the last
+  // run's end, the near pairs (0 while resting) and the slow pairs listed.
+  std::uint64_t near_refreshes = 0;
+  double near_pairs = 0.0, slow_pairs = 0.0;
 };
 
 // One timed run of `steps` steps from a copy of the start state.
@@ -323,6 +337,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
     configure_fast_levels(world, 1);  // the selection works on one level
   world.settings.select_fast_pairs = config.select_fast_pairs;
   world.settings.pair_kernel = config.pair_kernel;
+  world.settings.near_pairs = config.near_pairs;
   world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
@@ -336,6 +351,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.rebuild_needed = true;
   step(world);  // the first rebuild with this strategy, not timed
   const PairKernelChoice untimed = world.kernel_choice;
+  const std::uint64_t untimed_near_refreshes = world.near_refresh_count;
   StepProfile profile;
   const auto t0 = std::chrono::steady_clock::now();
   advance(world, steps, &profile);
@@ -358,6 +374,11 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   tally.pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
                 static_cast<double>(world.pebbles.size());
   tally.bytes = world_bytes(world);
+  tally.near_refreshes += world.near_refresh_count - untimed_near_refreshes;
+  const auto pebbles = static_cast<double>(world.pebbles.size());
+  tally.near_pairs =
+      world.pairs.near_valid ? static_cast<double>(world.pairs.near_pair.size()) / pebbles : 0.0;
+  tally.slow_pairs = static_cast<double>(world.pairs.fast_pair_begin) / pebbles;
   tally.shares = world.balance.shares();
 }
 
@@ -375,6 +396,8 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.pair_kernel == PairKernel::pebble ? "+general"
                   : config.pair_kernel == PairKernel::scalar ? "+scalar"
                   : config.equal_shares                      ? "+equal"
+                  : config.near_pairs == NearPairs::off      ? "+all"
+                  : config.near_pairs == NearPairs::always   ? "+near"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -401,6 +424,9 @@ Result summarize(const std::string& name, const World& start, const Config& conf
       tally.rebuilds ? static_cast<double>(steps) * runs / static_cast<double>(tally.rebuilds)
                      : INFINITY;
   res.bytes_per_body = static_cast<double>(tally.bytes) / static_cast<double>(res.bodies);
+  res.near_refreshes = tally.near_refreshes;
+  res.near_pairs_per_pebble = tally.near_pairs;
+  res.slow_pairs_per_pebble = tally.slow_pairs;
   res.peak_rss_kib = peak_rss_kib();
   return res;
 }
@@ -500,7 +526,11 @@ int bench_main(const std::vector<std::string>& args) {
             strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::pebble});
           else if (n == "gather+scalar")
             strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::scalar});
-          else if (n == "gather+equal") {
+          else if (n == "gather+all" || n == "gather+near") {
+            Config near{0, ForceStrategy::gather};
+            near.near_pairs = n == "gather+all" ? NearPairs::off : NearPairs::always;
+            strategies.push_back(near);
+          } else if (n == "gather+equal") {
             Config equal{0, ForceStrategy::gather};
             equal.equal_shares = true;
             strategies.push_back(equal);
@@ -699,6 +729,13 @@ int bench_main(const std::vector<std::string>& args) {
             r.bench.c_str(), r.threads, r.strategy.c_str(),
             static_cast<unsigned long long>(kernel_steps[1]),
             static_cast<unsigned long long>(kernel_steps[0] + kernel_steps[1]));
+      if (r.near_refreshes > 0)
+        std::printf(
+            "  %s %d thr %s: near pairs %.2f per pebble (of %.2f slow pairs listed) at the end; "
+            "%llu near refreshes in %llu steps\n",
+            r.bench.c_str(), r.threads, r.strategy.c_str(), r.near_pairs_per_pebble,
+            r.slow_pairs_per_pebble, static_cast<unsigned long long>(r.near_refreshes),
+            static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
       if (bench.start.rates.active)
         std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
@@ -780,6 +817,9 @@ int bench_main(const std::vector<std::string>& args) {
                    {"contacts_per_pebble", r.contacts_per_pebble},
                    {"pairs_per_pebble", r.pairs_per_pebble},
                    {"steps_per_rebuild", r.steps_per_rebuild},
+                   {"near_refreshes", r.near_refreshes},
+                   {"near_pairs_per_pebble", r.near_pairs_per_pebble},
+                   {"slow_pairs_per_pebble", r.slow_pairs_per_pebble},
                    {"bytes_per_body", r.bytes_per_body},
                    {"peak_rss_kib", r.peak_rss_kib},
                    {"cpu", cpu}});

@@ -108,6 +108,10 @@ struct BroadphaseScratch {
   std::vector<std::uint16_t> canonical_wall;
   std::vector<double> thread_forces;  // per_thread force strategy
   std::vector<double> shear_before;   // full_list force strategy: the history at the step's start
+  // A near refresh (broadphase/near_pairs.h): each pebble's near halo (m), the threads' near
+  // pair counts.
+  std::vector<double> near_halo;
+  std::vector<std::uint32_t> near_counts;
   // Per place in cell order (CellGrid::cell_pebbles): the pebble's position (m), reach (radius +
   // halo, m), body and wide flag (reach above half a cell), copied once per rebuild so that the
   // candidate search reads contiguous memory instead of going through the pebble index for

@@ -63,6 +63,21 @@ struct PairList {
   // among slow bodies, the rest involve a fast body. Single rate: the ends of the lists.
   std::uint32_t fast_pair_begin = 0, fast_wall_begin = 0;
 
+  // The near pairs (broadphase/near_pairs.h): of the slow pebble pairs [0, fast_pair_begin),
+  // the ones that can touch before the next near refresh, in increasing order (near_pair), with
+  // copies of their pebble, body and parameter columns for the kernel; near_place maps a slow
+  // pair to its place j there, or kFar. Near pair j stores its result for the gather at
+  // contact_result[j] (the slow pairs' own places there are unused while near_valid). The far pairs
+  // are apart until the next refresh and hold the apart pair's state (no shear, no force).
+  // near_body_start / near_body_entries: body_start / body_entries without the far pairs' entries,
+  // in the same order, a near pair's entry 2 j + side for its place j. Valid while near_valid:
+  // every list build and refresh clears it (prepare_force_accumulation).
+  static constexpr std::uint32_t kFar = 0xffffffffu;
+  bool near_valid = false;
+  std::vector<std::uint32_t> near_pair, near_place;
+  std::vector<std::uint32_t> near_pebble_a, near_pebble_b, near_body_a, near_body_b, near_params;
+  std::vector<std::uint32_t> near_body_start, near_body_entries;
+
   std::size_t pair_count() const { return pebble_a.size(); }
   std::size_t wall_pair_count() const { return wall_pebble.size(); }
 };

@@ -265,15 +265,21 @@ inline std::pair<std::ptrdiff_t, std::ptrdiff_t> run_of(const TeamBalance* balan
 
 // Evaluates pebble pairs [begin, end) (or, given pair_index, pairs pair_index[i] for i in that
 // range) with the scalar kernel. Orphaned loop, no barrier; each thread its run (run_of).
+// Given result_at_place (the near pairs' results: PairList::near_pair), the i-th pair's result goes
+// to its place i there instead.
 template <bool Viscous>
 void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t begin,
                            std::ptrdiff_t end, const std::uint32_t* pair_index,
-                           const TeamBalance* balance) {
+                           const TeamBalance* balance, ContactResult* result_at_place = nullptr) {
   ContactResult* const result = pl.contact_result.data();
   const auto [first, last] = run_of(balance, begin, end);
   for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
-    store_result(result, pebble_pair_force<Viscous>(view, pl, k), k);
+    const ContactForce f = pebble_pair_force<Viscous>(view, pl, k);
+    if (result_at_place)
+      store_result(result_at_place, f, static_cast<std::size_t>(i));
+    else
+      store_result(result, f, k);
   }
 }
 
@@ -291,6 +297,19 @@ void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, s
     evaluate_disk_pairs(world, view.dt, begin, end, balance);
   else
     evaluate_pebble_pairs(world, view.dt, begin, end, balance);
+}
+
+// The near pairs (PairList::near_pair) for the gather, with the vector pebble kernel or the
+// scalar one. Orphaned loop, no barrier.
+template <bool Viscous>
+void evaluate_near_pair_set(World& world, const ForceView& view, PairKernel kernel,
+                            const TeamBalance* balance) {
+  PairList& pl = world.pairs;
+  if (kernel == PairKernel::scalar)
+    evaluate_scalar_pairs<Viscous>(view, pl, 0, static_cast<std::ptrdiff_t>(pl.near_pair.size()),
+                                   pl.near_pair.data(), balance, pl.contact_result.data());
+  else
+    evaluate_near_pebble_pairs(world, view.dt, balance);
 }
 
 // Evaluates wall pairs [wall_begin, wall_end) (or, given wall_index, pairs wall_index[i] for i in
@@ -347,8 +366,9 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 // of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
 // team, or by one thread outside a parallel region; ends with a barrier unless closing_barrier
 // is false. With balance, each thread takes its runs from it and reports the time it spent in
-// them (TeamBalance::add_busy).
-template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch>
+// them (TeamBalance::add_busy). Near: the pebble pairs are the near pairs (pair_begin, pair_end
+// and pair_index unused).
+template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch, bool Near = false>
 void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
                                  std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
                                  std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
@@ -358,7 +378,10 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
                                  const std::uint32_t* wall_index = nullptr,
                                  TeamBalance* balance = nullptr, bool closing_barrier = true) {
   const double evaluate_start = balance ? omp_get_wtime() : 0.0;
-  evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index, balance);
+  if constexpr (Near)
+    evaluate_near_pair_set<Viscous>(world, view, kernel, balance);
+  else
+    evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index, balance);
   evaluate_wall_pairs<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index,
                                balance);
   if (balance) balance->add_busy(omp_get_wtime() - evaluate_start);
@@ -403,10 +426,19 @@ void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double
 
 // The slow set's pairs (every pair on one rate) evaluated with `kernel` and gathered onto every
 // body, the threads' runs from world.balance (evaluate_and_gather_in_team). Team-callable.
+// With valid near pairs (broadphase/near_pairs.h), only those, and each body's list without the
+// others: the same bits.
 template <bool Viscous, SideSign Sign>
 void slow_contacts_in_team(World& world, const ForceView& view, PairKernel kernel,
                            bool closing_barrier) {
   const PairList& pl = world.pairs;
+  if (pl.near_valid) {
+    evaluate_and_gather_in_team<Viscous, false, Sign, true>(
+        world, view, kernel, 0, 0, 0, static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
+        static_cast<std::ptrdiff_t>(world.bodies.size()), pl.near_body_start.data(),
+        pl.near_body_entries.data(), nullptr, nullptr, &world.balance, closing_barrier);
+    return;
+  }
   evaluate_and_gather_in_team<Viscous, false, Sign>(
       world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
       static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
@@ -1052,6 +1084,7 @@ void build_own_body_lists(World& world) {
 
 void prepare_force_accumulation(World& world) {
   world.accumulation_ready = true;
+  world.pairs.near_valid = false;  // found again from the new lists (broadphase/near_pairs.h)
   const ForceStrategy strategy = world.settings.force_strategy;
   if (strategy != ForceStrategy::gather && strategy != ForceStrategy::full_list) return;
   // Every body's contacts of the slow set (single rate: all of them), in increasing order.

@@ -80,6 +80,8 @@ struct ContactSum {
 // interleave the sides; there the branch mispredicted and took a quarter of the grains' gather
 // (bench/RESULTS.md, section 3, session 20), and the table made the ball pack's gather slower.
 enum class SideSign { branch, table };
+// (With near pairs, the lists number near pair j as j, whose result is stored at j:
+// broadphase/near_pairs.h.)
 template <SideSign Sign = SideSign::branch>
 inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
                                std::uint32_t begin, std::uint32_t end) {

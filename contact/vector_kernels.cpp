@@ -89,16 +89,22 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& 
   return touching && law.sliding ? 1 : 0;  // the sliding flag, stored by the caller
 }
 
-// One pair k of a scene with clumps: the levers from each body's centroid to the contact point.
-// OneMaterial as above. Returns the sliding flag, stored by the caller.
-// InSet: a pair whose in_set flag is false keeps its shear (its lane is computed and dropped);
-// its other outputs are overwritten with that lane's values, so the caller must recompute them
-// before anything reads them (the nested sub-steps' fine pairs: evaluate_coarse_pairs_on_copy).
-template <bool Viscous, bool OneMaterial, bool InSet = false>
-inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns& c,
-                                                               const PairParams& first, double dt,
-                                                               std::ptrdiff_t k,
-                                                               bool in_set = true) {
+// What one pebble pair of a scene with clumps writes: its history (shear spring, normal force:
+// N/m), its result for the gather (force on side a, N/m; torques on both bodies, N m/m) and its
+// sliding flag.
+struct PebblePairValues {
+  double shear, normal_force, force_x, force_y, torque_a, torque_b;
+  std::int32_t sliding;
+};
+
+// One pair k of a scene with clumps, from the shear spring it starts the step with: the levers
+// from each body's centroid to the contact point. OneMaterial as above.
+template <bool Viscous, bool OneMaterial>
+inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const PairColumns& c,
+                                                                          const PairParams& first,
+                                                                          double dt,
+                                                                          std::ptrdiff_t k,
+                                                                          double shear_before) {
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const std::uint32_t body_a = c.body_a[k], body_b = c.body_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
@@ -119,28 +125,42 @@ inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[body_a] + c.inv_mass[body_b]);
   const contact::LinearContactForce law = contact::linear_contact<Viscous>(
-      p, overlap, approach_speed, tangential_speed, c.shear[k], dt, effective_mass);
+      p, overlap, approach_speed, tangential_speed, shear_before, dt, effective_mass);
   const double normal = law.normal, applied = law.shear;
   // Force on a: pushed back along -n, shear along t; b gets the opposite. Apart pairs drop
   // their history and give nothing.
   const double force_x = -normal * nx - applied * ny;
   const double force_y = -normal * ny + applied * nx;
-  const double shear = touching ? law.shear_spring : 0.0;
-  const double normal_force = touching ? normal : 0.0;
-  const double result_x = touching ? force_x : 0.0, result_y = touching ? force_y : 0.0;
-  const double torque_a = touching ? lever_ax * force_y - lever_ay * force_x : 0.0;
-  const double torque_b = touching ? -(lever_bx * force_y - lever_by * force_x) : 0.0;
+  return {touching ? law.shear_spring : 0.0,
+          touching ? normal : 0.0,
+          touching ? force_x : 0.0,
+          touching ? force_y : 0.0,
+          touching ? lever_ax * force_y - lever_ay * force_x : 0.0,
+          touching ? -(lever_bx * force_y - lever_by * force_x) : 0.0,
+          touching && law.sliding ? 1 : 0};
+}
+
+// One pair k of a scene with clumps, stored. Returns the sliding flag, stored by the caller.
+// InSet: a pair whose in_set flag is false keeps its shear (its lane is computed and dropped);
+// its other outputs are overwritten with that lane's values, so the caller must recompute them
+// before anything reads them (the nested sub-steps' fine pairs: evaluate_coarse_pairs_on_copy).
+template <bool Viscous, bool OneMaterial, bool InSet = false>
+inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns& c,
+                                                               const PairParams& first, double dt,
+                                                               std::ptrdiff_t k,
+                                                               bool in_set = true) {
+  const PebblePairValues v = pebble_pair_values<Viscous, OneMaterial>(c, first, dt, k, c.shear[k]);
   ContactResult& r = c.result[k];
   if constexpr (InSet)
-    c.shear[k] = in_set ? shear : c.shear[k];
+    c.shear[k] = in_set ? v.shear : c.shear[k];
   else
-    c.shear[k] = shear;
-  c.normal_force[k] = normal_force;
-  r.force_x = result_x;
-  r.force_y = result_y;
-  r.torque[0] = torque_a;
-  r.torque[1] = torque_b;
-  return touching && law.sliding ? 1 : 0;
+    c.shear[k] = v.shear;
+  c.normal_force[k] = v.normal_force;
+  r.force_x = v.force_x;
+  r.force_y = v.force_y;
+  r.torque[0] = v.torque_a;
+  r.torque[1] = v.torque_b;
+  return v.sliding;
 }
 
 enum class Shape { disk, pebble };
@@ -218,6 +238,55 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& col
                                                               balance, in_set);
 }
 
+// The near pairs (broadphase/near_pairs.h): lane i reads its pebbles, bodies and parameters
+// from the near columns of `columns` at its near place j, where it stores its result too
+// (in contact_result: PairList::near_pair), and its shear at its pair index index[j] in the full
+// columns, where its history goes: a vector loop into the chunk's arrays, then a scalar loop that
+// stores them in the pairs' places (scattered stores in the vector loop made an indexed kernel
+// slower than the scalar one: bench/RESULTS.md, section 3, session 11). The same operations as
+// pebble_pair's: the same bits.
+template <bool Viscous, bool OneMaterial>
+GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_near_pebble_chunks(const PairColumns& columns,
+                                                               const PairParams& common, double dt,
+                                                               std::ptrdiff_t count_all,
+                                                               const std::uint32_t* full_index,
+                                                               const TeamBalance* balance) {
+  const PairColumns c = columns;
+  const PairParams first = common;
+  const std::uint32_t* __restrict index = full_index;
+  constexpr std::ptrdiff_t kChunk = 256;
+  const std::ptrdiff_t chunks = (count_all + kChunk - 1) / kChunk;
+  const std::pair<std::size_t, std::size_t> share =
+      thread_run(balance, static_cast<std::size_t>(chunks));
+  for (auto chunk = static_cast<std::ptrdiff_t>(share.first);
+       chunk < static_cast<std::ptrdiff_t>(share.second); ++chunk) {
+    const std::ptrdiff_t first_pair = chunk * kChunk;
+    const std::ptrdiff_t count = std::min(kChunk, count_all - first_pair);
+    double shear[kChunk], normal_force[kChunk];
+    std::int32_t sliding[kChunk];
+#pragma omp simd
+    for (std::ptrdiff_t i = 0; i < count; ++i) {
+      const std::ptrdiff_t j = first_pair + i;
+      const PebblePairValues v =
+          pebble_pair_values<Viscous, OneMaterial>(c, first, dt, j, c.shear[index[j]]);
+      shear[i] = v.shear;
+      normal_force[i] = v.normal_force;
+      sliding[i] = v.sliding;
+      ContactResult& r = c.result[j];
+      r.force_x = v.force_x;
+      r.force_y = v.force_y;
+      r.torque[0] = v.torque_a;
+      r.torque[1] = v.torque_b;
+    }
+    for (std::ptrdiff_t i = 0; i < count; ++i) {
+      const std::uint32_t k = index[first_pair + i];
+      c.shear[k] = shear[i];
+      c.normal_force[k] = normal_force[i];
+      c.sliding[k] = static_cast<std::uint8_t>(sliding[i]);
+    }
+  }
+}
+
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
 void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
                     std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
@@ -229,17 +298,25 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
                                                         in_set);
 }
 
+// Every body of one material (every template's): every pair has that material's parameters,
+// read once (common_pair_params) instead of per pair.
+bool scene_has_one_material(const World& world) {
+  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
+  return std::all_of(world.templates.begin(), world.templates.end(),
+                     [material](const Template& t) { return t.material == material; });
+}
+const PairParams& common_pair_params(const World& world) {
+  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
+  return world.materials.pairs[world.materials.index(material, material)];
+}
+
 // The kernel for the scene's options over pairs [begin, end) of `columns`.
 template <Shape S, bool InSet = false>
 void dispatch_columns(const World& world, const PairColumns& columns, double dt,
                       std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
                       const double* in_set = nullptr) {
-  // Every body of one material (every template's): every pair has that material's parameters.
-  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
-  const bool one_material =
-      std::all_of(world.templates.begin(), world.templates.end(),
-                  [material](const Template& t) { return t.material == material; });
-  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
+  const bool one_material = scene_has_one_material(world);
+  const PairParams& common = common_pair_params(world);
   // Chosen once per call: no branch on a feature inside the loop.
   if (world.settings.viscous)
     one_material
@@ -251,21 +328,24 @@ void dispatch_columns(const World& world, const PairColumns& columns, double dt,
         : evaluate_pairs<S, false, false, InSet>(columns, common, dt, begin, end, balance, in_set);
 }
 
-template <Shape S>
-void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
-              const TeamBalance* balance) {
+// The pair list's columns and the bodies' and pebbles' ones.
+PairColumns world_columns(World& world) {
   PairList& pl = world.pairs;
   const Bodies& bodies = world.bodies;
   const Pebbles& pebbles = world.pebbles;
-  const PairColumns columns{
-      pl.pebble_a.data(),      pl.pebble_b.data(),     pl.body_a.data(),
-      pl.body_b.data(),        pl.params.data(),       pebbles.x.data(),
-      pebbles.y.data(),        pebbles.radius.data(),  bodies.x.data(),
-      bodies.y.data(),         bodies.vx.data(),       bodies.vy.data(),
-      bodies.omega.data(),     bodies.inv_mass.data(), world.materials.pairs.data(),
-      pl.shear.data(),         pl.normal_force.data(), pl.sliding.data(),
-      pl.contact_result.data()};
-  dispatch_columns<S>(world, columns, dt, begin, end, balance);
+  return {pl.pebble_a.data(),      pl.pebble_b.data(),     pl.body_a.data(),
+          pl.body_b.data(),        pl.params.data(),       pebbles.x.data(),
+          pebbles.y.data(),        pebbles.radius.data(),  bodies.x.data(),
+          bodies.y.data(),         bodies.vx.data(),       bodies.vy.data(),
+          bodies.omega.data(),     bodies.inv_mass.data(), world.materials.pairs.data(),
+          pl.shear.data(),         pl.normal_force.data(), pl.sliding.data(),
+          pl.contact_result.data()};
+}
+
+template <Shape S>
+void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+              const TeamBalance* balance) {
+  dispatch_columns<S>(world, world_columns(world), dt, begin, end, balance);
 }
 
 }  // namespace
@@ -278,6 +358,30 @@ void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptr
 void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
                            const TeamBalance* balance) {
   dispatch<Shape::pebble>(world, dt, begin, end, balance);
+}
+
+void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* balance) {
+  const PairList& pl = world.pairs;
+  // The near pairs' pebble, body and parameter columns (at their near places); the rest as the
+  // pair list's (the history at each pair's own place, the result at its near place).
+  PairColumns columns = world_columns(world);
+  columns.pebble_a = pl.near_pebble_a.data();
+  columns.pebble_b = pl.near_pebble_b.data();
+  columns.body_a = pl.near_body_a.data();
+  columns.body_b = pl.near_body_b.data();
+  columns.params = pl.near_params.data();
+  const auto count = static_cast<std::ptrdiff_t>(pl.near_pair.size());
+  const std::uint32_t* const index = pl.near_pair.data();
+  const bool one_material = scene_has_one_material(world);
+  const PairParams& common = common_pair_params(world);
+  if (world.settings.viscous)
+    one_material
+        ? evaluate_near_pebble_chunks<true, true>(columns, common, dt, count, index, balance)
+        : evaluate_near_pebble_chunks<true, false>(columns, common, dt, count, index, balance);
+  else
+    one_material
+        ? evaluate_near_pebble_chunks<false, true>(columns, common, dt, count, index, balance)
+        : evaluate_near_pebble_chunks<false, false>(columns, common, dt, count, index, balance);
 }
 
 void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance) {

@@ -35,6 +35,11 @@ void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptr
                          const TeamBalance* balance = nullptr);
 void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
                            const TeamBalance* balance = nullptr);
+// The near pairs of world.pairs (PairList::near_pair, broadphase/near_pairs.h) with the pebble
+// kernel: each stores its history in its own place, as evaluate_pebble_pairs does, and its result
+// at its near place in contact_result (PairList::near_pair).
+// Orphaned, as above.
+void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* balance = nullptr);
 // Nested sub-steps: the coarse pairs with the pebble kernel over the whole fast block, reading
 // the compact copy (RateClasses::CoarseMotion: block_*); the same bits as the scalar kernel. The
 // fine pairs in the block keep their shear but their result, normal force and sliding flag are

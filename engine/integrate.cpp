@@ -255,20 +255,24 @@ void advance_walls(World& world) {
 struct HaloExcess {
   double all = -std::numeric_limits<double>::infinity();
   double fast_set = -std::numeric_limits<double>::infinity();
+  double near = -std::numeric_limits<double>::infinity();  // against near_allow, Near only
 };
 
 // Pebble world positions; in a scene of disks only, pebble k is body k at offset zero. FastSet:
 // the fast set's excess too, in the same pass (it was one of its own over the fast bodies'
-// and partners' pebbles: 2.4 % of the clump pack's samples at 2 threads).
-template <bool Clumps, bool FastSet>
+// and partners' pebbles: 2.4 % of the clump pack's samples at 2 threads). Near: the near pairs'
+// check too (broadphase/near_pairs.h), from the same distance.
+template <bool Clumps, bool FastSet, bool Near>
 HaloExcess refresh_pebbles(World& world) {
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
   const double* const margin = world.rates.excess_margin.data();
+  const double* const near_allow = p.near_allow.data();
   const auto n = static_cast<std::ptrdiff_t>(p.size());
   double max_excess = -std::numeric_limits<double>::infinity();
   double fast_excess = -std::numeric_limits<double>::infinity();
-#pragma omp parallel for schedule(static) reduction(max : max_excess, fast_excess)
+  double near_excess = -std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(max : max_excess, fast_excess, near_excess)
   for (std::ptrdiff_t k = 0; k < n; ++k) {
     const std::uint32_t owner = Clumps ? p.body[k] : static_cast<std::uint32_t>(k);
     if constexpr (Clumps) {
@@ -282,8 +286,23 @@ HaloExcess refresh_pebbles(World& world) {
     const double moved = std::sqrt(dx * dx + dy * dy);
     max_excess = std::max(max_excess, moved - p.halo[k]);
     if constexpr (FastSet) fast_excess = std::max(fast_excess, moved + margin[owner] - p.halo[k]);
+    if constexpr (Near) near_excess = std::max(near_excess, moved - near_allow[k]);
   }
-  return {max_excess, fast_excess};
+  return {max_excess, fast_excess, near_excess};
+}
+
+using PebblePass = HaloExcess (*)(World&);
+
+// The pebbles' pass for the scene (clumps, multi-rate, near pairs), chosen outside the loop.
+PebblePass select_pebble_pass(const World& world) {
+  static constexpr PebblePass passes[2][2][2] = {
+      {{refresh_pebbles<false, false, false>, refresh_pebbles<false, false, true>},
+       {refresh_pebbles<false, true, false>, refresh_pebbles<false, true, true>}},
+      {{refresh_pebbles<true, false, false>, refresh_pebbles<true, false, true>},
+       {refresh_pebbles<true, true, false>, refresh_pebbles<true, true, true>}}};
+  const bool near =
+      world.pairs.near_valid && world.pebbles.near_allow.size() == world.pebbles.size();
+  return passes[world.has_clumps ? 1 : 0][world.rates.active ? 1 : 0][near ? 1 : 0];
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
@@ -511,11 +530,9 @@ double integrate(World& world) {
         2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
     update_travel_margins(world);
   }
-  const HaloExcess excess = rc.active ? (world.has_clumps ? refresh_pebbles<true, true>(world)
-                                                          : refresh_pebbles<false, true>(world))
-                                      : (world.has_clumps ? refresh_pebbles<true, false>(world)
-                                                          : refresh_pebbles<false, false>(world));
+  const HaloExcess excess = select_pebble_pass(world)(world);
   world.max_halo_excess = excess.all;
+  world.max_near_excess = excess.near;
   if (rc.active) {
     rc.fast_halo_excess = excess.fast_set;
     // A body that left its reach on the last sub-step may have drifted into a left-out pair,

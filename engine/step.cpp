@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "broadphase/broadphase.h"
+#include "broadphase/near_pairs.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
 #include "engine/parallel.h"
@@ -143,6 +144,7 @@ StepReport step(World& world, StepProfile* profile) {
       report.rebuilt = true;
       if (profile) ++profile->rebuilds;
     }
+    if (uses_near_pairs(world)) update_near_pairs(world);
   }
   if (gathers_disks_in_step_team(world))
     step_disks_in_one_team(world, profile, report);

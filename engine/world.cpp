@@ -417,6 +417,8 @@ void update_pebble_positions(World& world) {
     p.x[k] = b.x[owner] + c * p.offset_x[k] - s * p.offset_y[k];
     p.y[k] = b.y[owner] + s * p.offset_x[k] + c * p.offset_y[k];
   }
+  // Bodies placed from outside the step: the near pairs are found again before the next one.
+  world.pairs.near_valid = false;
 }
 
 void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {

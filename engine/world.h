@@ -65,6 +65,10 @@ struct Pebbles {
   // radius_a + halo_a + radius_b + halo_b, so it stays complete while no pebble has moved
   // further than its own halo.
   std::vector<double> halo;
+  // m, while the near pairs are valid (PairList::near_valid): how far this pebble may move from
+  // where the list was built before the near pairs must be found again (its near halo less the
+  // distance it had moved at the near refresh: broadphase/near_pairs.h).
+  std::vector<double> near_allow;
 
   std::size_t size() const { return x.size(); }
 };
@@ -286,6 +290,10 @@ inline constexpr double kDefaultClumpSkinPerRadius = 0.25;
 // sub-steps' listed pairs use).
 enum class PairKernel : std::uint8_t { automatic, pebble, scalar };
 
+// automatic: near pairs while they pay (update_near_pairs); always: on every step, whatever they
+// cost (tests); off: every listed pair on every step (the benchmark's comparison).
+enum class NearPairs : std::uint8_t { off, automatic, always };
+
 struct WorldSettings {
   Vec2 gravity{0.0, -9.81};
   DampingMode damping_mode = DampingMode::per_component;
@@ -304,6 +312,9 @@ struct WorldSettings {
   // comparisons (gather+general, gather+scalar). The pebble and scalar kernels give the same
   // bits; the disk kernel agrees with them to rounding.
   PairKernel pair_kernel = PairKernel::automatic;
+  // Whether a scene with clumps evaluates only its near pairs (broadphase/near_pairs.h); the same
+  // bits in every mode.
+  NearPairs near_pairs = NearPairs::automatic;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.
@@ -361,7 +372,17 @@ struct World {
   // m: the largest (distance moved since the last build - halo) over the pebbles, set by
   // integration; the list is complete while it is negative.
   double max_halo_excess = 0.0;
-  double max_wall_displacement = 0.0;  // m, since the last build
+  // m: the largest (distance moved since the last build - near_allow) over the pebbles, set by
+  // integration while the near pairs are valid; they stay complete while it is negative.
+  double max_near_excess = 0.0;
+  // Whether the near pairs pay (broadphase/near_pairs.h: update_near_pairs): the step of the last
+  // refresh, the mean number of steps between refreshes, and the step before which they rest
+  // (the full list is evaluated). A speed choice: changes no number.
+  std::uint64_t near_refresh_step = 0;
+  double near_mean_interval = 0.0;
+  std::uint64_t near_resume_step = 0;
+  std::uint64_t near_refresh_count = 0;  // near refreshes since the world was made (statistic)
+  double max_wall_displacement = 0.0;    // m, since the last build
   std::uint64_t rebuild_count = 0;
   double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
   bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation

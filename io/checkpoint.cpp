@@ -33,9 +33,9 @@ constexpr std::size_t kTrailerSize = 8;  // checksum
 // libstdc++ on a 64-bit target; other standard libraries skip the check.
 #if defined(__GLIBCXX__) && !defined(_GLIBCXX_DEBUG) && UINTPTR_MAX == 0xffffffffffffffffu
 static_assert(sizeof(Bodies) == 21 * 24, "Bodies changed: update io/checkpoint.cpp");
-static_assert(sizeof(Pebbles) == 11 * 24, "Pebbles changed: update io/checkpoint.cpp");
+static_assert(sizeof(Pebbles) == 12 * 24, "Pebbles changed: update io/checkpoint.cpp");
 static_assert(sizeof(Walls) == 23 * 24, "Walls changed: update io/checkpoint.cpp");
-static_assert(sizeof(PairList) == 25 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
+static_assert(sizeof(PairList) == 34 * 24 + 16, "PairList changed: update io/checkpoint.cpp");
 static_assert(sizeof(CellGrid) == 3 * 8 + 2 * 4 + 5 * 24 + 8,
               "CellGrid changed: update io/checkpoint.cpp");
 static_assert(sizeof(WorldConditions) == 4 * 8,
@@ -64,8 +64,13 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // shear_before of a step (full_list); settings.pair_kernel a choice of the benchmark's (a restored
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
 // restored world probes again from its start), balance the threads' shares, which change no number
-// either (a restored world starts equal).
-static_assert(sizeof(World) == 5952, "World changed: update io/checkpoint.cpp");
+// either (a restored world starts equal). The near pairs (PairList::near_valid ..
+// near_body_entries, Pebbles::near_allow, World::max_near_excess) are found again on a restored
+// world's first step, and the far pairs hold the apart state the kernel gives them, so they change
+// no number either; near_refresh_step, near_mean_interval and near_resume_step a speed choice (a
+// restored world tries them afresh), near_refresh_count a statistic, settings.near_pairs the
+// benchmark's choice.
+static_assert(sizeof(World) == 6288, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -356,7 +361,14 @@ void world_fields(A& ar, W& w) {
   // The contact results as four columns (the file's layout since version 1).
   std::vector<double> result_x, result_y, result_torque_a, result_torque_b;
   if constexpr (std::is_const_v<W>) {
-    for (const ContactResult& r : pl.contact_result) {
+    // With near pairs, a slow pair's result is at its near place, or the apart pair's (zero):
+    // the values a full evaluation stores (broadphase/near_pairs.h).
+    for (std::size_t k = 0; k < pl.contact_result.size(); ++k) {
+      const bool near_slot = pl.near_valid && k < pl.near_place.size();
+      const ContactResult r = !near_slot ? pl.contact_result[k]
+                              : pl.near_place[k] == PairList::kFar
+                                  ? ContactResult{}
+                                  : pl.contact_result[pl.near_place[k]];
       result_x.push_back(r.force_x);
       result_y.push_back(r.force_y);
       result_torque_a.push_back(r.torque[0]);

@@ -15,6 +15,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <utility>
 #include <vector>
@@ -22,11 +25,13 @@
 #include "broadphase/broadphase.h"
 #include "engine/step.h"
 #include "engine/world.h"
+#include "io/checkpoint.h"
 #include "scene_helpers.h"
 
 namespace {
 
 using namespace gf;
+namespace fs = std::filesystem;
 
 World settling_pack(ForceStrategy strategy, bool multi_rate) {
   const double box_w = 0.12, box_h = 0.2;
@@ -163,6 +168,11 @@ World advance_copy(const World& start, int threads, std::uint64_t steps,
   if (!shares.empty()) w.balance.set_shares(shares);
   advance(w, steps);
   return w;
+}
+
+std::string file_bytes(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
 std::size_t touching_pairs(const World& w) {
@@ -401,4 +411,50 @@ TEST_CASE("determinism: the same run twice gives identical bits", "[determinism]
   const World a = run(ForceStrategy::gather, 2, 500);
   const World b = run(ForceStrategy::gather, 2, 500);
   compare(a, b);
+}
+
+TEST_CASE("near pairs: the bits of every listed pair, at 1 and 2 threads", "[determinism]") {
+  // broadphase/near_pairs.h: a scene with clumps evaluates only the pairs that can touch before
+  // the next near refresh, and each body sums only those; the far ones hold the apart state.
+  // Exact: the settling pack (its bodies still falling and spinning, so the near pairs are found
+  // again between list builds) with the near pairs on every step against every listed pair on
+  // every step, single rate and with the dust sub-stepped. A world state written with near
+  // pairs is the same file as one written without (the far pairs' results as an apart pair's).
+  for (const bool multi_rate : {false, true}) {
+    INFO((multi_rate ? "multi-rate" : "single rate"));
+    const int steps = multi_rate ? 300 : 1000;
+    auto run_near = [&](NearPairs mode, int threads) {
+      test::ScopedThreads scoped(threads);
+      World w = settled_start(multi_rate);
+      w.settings.near_pairs = mode;
+      w.rebuild_needed = true;
+      advance(w, static_cast<std::uint64_t>(steps));
+      return w;
+    };
+    const World all = run_near(NearPairs::off, 1);
+    const World near_one = run_near(NearPairs::always, 1);
+    const World near_two = run_near(NearPairs::always, 2);
+    const World automatic = run_near(NearPairs::automatic, 2);
+    const std::uint64_t rebuilds = near_one.rebuild_count - settled_start(multi_rate).rebuild_count;
+    const std::uint64_t refreshes =
+        near_one.near_refresh_count - settled_start(multi_rate).near_refresh_count;
+    INFO(rebuilds << " rebuilds, " << refreshes << " near refreshes, "
+                  << near_one.pairs.near_pair.size() << " near pairs of "
+                  << near_one.pairs.fast_pair_begin << " slow pairs");
+    CHECK(all.near_refresh_count == settled_start(multi_rate).near_refresh_count);
+    REQUIRE(near_one.pairs.near_valid);
+    CHECK(refreshes > rebuilds + 10);  // refreshed between list builds too
+    CHECK(near_one.pairs.near_pair.size() < near_one.pairs.fast_pair_begin);
+    compare(all, near_one);
+    compare(all, near_two);
+    compare(all, automatic);
+    CHECK(same_bits(all.pairs.sliding, near_one.pairs.sliding));
+    const fs::path dir = fs::temp_directory_path() / "grainflow_near_pairs_test";
+    fs::create_directories(dir);
+    const std::string case_path = std::string(GRAINFLOW_SOURCE_DIR) + "/cases/small_clump.json";
+    save_world_state((dir / "all.state").string(), all, case_path);
+    save_world_state((dir / "near.state").string(), near_one, case_path);
+    CHECK(file_bytes(dir / "all.state") == file_bytes(dir / "near.state"));
+    fs::remove_all(dir);
+  }
 }
