@@ -27,8 +27,12 @@ constexpr double kNearTravelSteps = 10.0;
 constexpr double kNearAllowSlack = 1e-6;
 
 // update_near_pairs' rule; the mean interval is an exponential one over about four refreshes.
+// The break-even interval measured about 9 steps on the settled clump pack (a refresh costs 0.8
+// of its step, the near pairs save 0.09 of one) and 12 on the grains alone (1.7 and 0.14). A
+// rest of 500 steps: the pack that starts moving (the grains pack when its dust is taken away:
+// refreshes 3 steps apart for its first 120 steps, then 10-140) comes back soon.
 constexpr double kNearMinInterval = 10.0;
-constexpr std::uint64_t kNearRestSteps = 2000;
+constexpr std::uint64_t kNearRestSteps = 500;
 constexpr double kNearIntervalWeight = 0.25;
 
 }  // namespace

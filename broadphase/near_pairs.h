@@ -35,9 +35,9 @@ bool near_pairs_stale(const World& world);
 void refresh_near_pairs(World& world);
 
 // At a step's start, for a world that uses_near_pairs: refreshes the near pairs if they are
-// stale, unless they do not pay. A refresh costs about as much as a step of the settled
-// paper_clump pack and saves a tenth of one on every step after it, so once the mean interval
-// between refreshes falls below kNearMinInterval steps (a discharging pack: 3.6) the full list is
+// stale, unless they do not pay. A refresh costs about 0.8 of a step of the settled paper_clump
+// pack and saves about 0.09 of one on every step after it, so once the mean interval between
+// refreshes falls below kNearMinInterval steps (the discharging pack: 3.5) the full list is
 // evaluated for kNearRestSteps steps, then the near pairs are tried again (settings.near_pairs
 // automatic; always: refreshed whenever stale).
 void update_near_pairs(World& world);
