@@ -14,6 +14,7 @@
 #include <random>
 
 #include "broadphase/broadphase.h"
+#include "broadphase/near_pairs.h"
 #include "contact/forces.h"
 #include "engine/step.h"
 #include "scene_helpers.h"
@@ -220,9 +221,10 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
           "[kinematics]") {
   // 300 three-pebble clumps and 100 disks, two materials, on a jittered lattice in a box, random
   // angles, velocities and spins, a few steps for shear history; then one force evaluation by
-  // the vector pebble kernel at 1 and 2 threads and by the scalar kernel. The two kernels do the
-  // same operations in the same order and both are compiled without contraction (CMakeLists.txt),
-  // so every result is the same to the bit: the kernel a scene takes never changes its numbers.
+  // the vector pebble kernel at 1 and 2 threads and by the scalar kernel, over every listed pair
+  // and over the near pairs only. The two kernels do the same operations in the same order and
+  // both are compiled without contraction (CMakeLists.txt), so every result is the same to the
+  // bit: the kernel a scene takes never changes its numbers.
   for (const bool viscous : {false, true}) {
     World start = random_pack_world(viscous, {test::three_pebble_clump("grain", "a", 0.002, 0.0015),
                                               test::disk_template("ball", "b", 0.0025)});
@@ -237,10 +239,26 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
       step(start);
     REQUIRE(start.has_clumps);
     REQUIRE_FALSE(start.rates.active);
+    // Every listed pair (the near pairs dropped), then the near pairs only (found again here:
+    // broadphase/near_pairs.h), each with both kernels.
+    start.pairs.near_valid = false;
+    World near_start = start;
+    refresh_near_pairs(near_start);
+    REQUIRE(near_start.pairs.near_pair.size() < near_start.pairs.pair_count());
     const std::vector<World> worlds = evaluate_each(
         start, {{1, PairKernel::automatic}, {2, PairKernel::automatic}, {1, PairKernel::scalar}});
+    const std::vector<World> near_worlds =
+        evaluate_each(near_start, {{2, PairKernel::automatic}, {1, PairKernel::scalar}});
     const World& vector = worlds[0];
     const World& scalar = worlds[2];
+    for (const World& near : near_worlds) {
+      CHECK(near.bodies.fx == vector.bodies.fx);
+      CHECK(near.bodies.fy == vector.bodies.fy);
+      CHECK(near.bodies.torque == vector.bodies.torque);
+      CHECK(near.pairs.shear == vector.pairs.shear);
+      CHECK(near.pairs.normal_force == vector.pairs.normal_force);
+      CHECK(near.pairs.sliding == vector.pairs.sliding);
+    }
     const PackStats stats = pack_stats(vector);
     INFO("viscous " << viscous << ": " << vector.pairs.pair_count() << " pairs, " << stats.touching
                     << " touching, " << stats.sliding << " sliding, largest force "
