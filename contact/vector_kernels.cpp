@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <type_traits>
 #include <utility>
 
 #include "contact/linear.h"
@@ -298,16 +299,22 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, double
                                                         in_set);
 }
 
-// Every body of one material (every template's): every pair has that material's parameters,
-// read once (common_pair_params) instead of per pair.
-bool scene_has_one_material(const World& world) {
+// Calls kernel(viscous, one_material, common) with std::bool_constant tags for the scene's
+// options, chosen once per call: no branch on a feature inside the loop. One material (every
+// template's): every pair has that material's parameters, `common`, read once instead of per pair.
+template <class Kernel>
+void with_scene_options(const World& world, Kernel&& kernel) {
   const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
-  return std::all_of(world.templates.begin(), world.templates.end(),
-                     [material](const Template& t) { return t.material == material; });
-}
-const PairParams& common_pair_params(const World& world) {
-  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
-  return world.materials.pairs[world.materials.index(material, material)];
+  const bool one_material =
+      std::all_of(world.templates.begin(), world.templates.end(),
+                  [material](const Template& t) { return t.material == material; });
+  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
+  if (world.settings.viscous)
+    one_material ? kernel(std::true_type{}, std::true_type{}, common)
+                 : kernel(std::true_type{}, std::false_type{}, common);
+  else
+    one_material ? kernel(std::false_type{}, std::true_type{}, common)
+                 : kernel(std::false_type{}, std::false_type{}, common);
 }
 
 // The kernel for the scene's options over pairs [begin, end) of `columns`.
@@ -315,17 +322,10 @@ template <Shape S, bool InSet = false>
 void dispatch_columns(const World& world, const PairColumns& columns, double dt,
                       std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
                       const double* in_set = nullptr) {
-  const bool one_material = scene_has_one_material(world);
-  const PairParams& common = common_pair_params(world);
-  // Chosen once per call: no branch on a feature inside the loop.
-  if (world.settings.viscous)
-    one_material
-        ? evaluate_pairs<S, true, true, InSet>(columns, common, dt, begin, end, balance, in_set)
-        : evaluate_pairs<S, true, false, InSet>(columns, common, dt, begin, end, balance, in_set);
-  else
-    one_material
-        ? evaluate_pairs<S, false, true, InSet>(columns, common, dt, begin, end, balance, in_set)
-        : evaluate_pairs<S, false, false, InSet>(columns, common, dt, begin, end, balance, in_set);
+  with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
+    evaluate_pairs<S, decltype(viscous)::value, decltype(one_material)::value, InSet>(
+        columns, common, dt, begin, end, balance, in_set);
+  });
 }
 
 // The pair list's columns and the bodies' and pebbles' ones.
@@ -372,16 +372,10 @@ void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* bala
   columns.params = pl.near_params.data();
   const auto count = static_cast<std::ptrdiff_t>(pl.near_pair.size());
   const std::uint32_t* const index = pl.near_pair.data();
-  const bool one_material = scene_has_one_material(world);
-  const PairParams& common = common_pair_params(world);
-  if (world.settings.viscous)
-    one_material
-        ? evaluate_near_pebble_chunks<true, true>(columns, common, dt, count, index, balance)
-        : evaluate_near_pebble_chunks<true, false>(columns, common, dt, count, index, balance);
-  else
-    one_material
-        ? evaluate_near_pebble_chunks<false, true>(columns, common, dt, count, index, balance)
-        : evaluate_near_pebble_chunks<false, false>(columns, common, dt, count, index, balance);
+  with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
+    evaluate_near_pebble_chunks<decltype(viscous)::value, decltype(one_material)::value>(
+        columns, common, dt, count, index, balance);
+  });
 }
 
 void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance) {
