@@ -44,6 +44,16 @@ std::vector<World> evaluate_each(const World& start,
   return worlds;
 }
 
+// Exact: every body's force and torque and every pair's shear, normal force and sliding flag.
+void check_same_forces_and_history(const World& a, const World& b) {
+  CHECK(a.bodies.fx == b.bodies.fx);
+  CHECK(a.bodies.fy == b.bodies.fy);
+  CHECK(a.bodies.torque == b.bodies.torque);
+  CHECK(a.pairs.shear == b.pairs.shear);
+  CHECK(a.pairs.normal_force == b.pairs.normal_force);
+  CHECK(a.pairs.sliding == b.pairs.sliding);
+}
+
 // What a random pack exercises: touching and sliding pairs, and its largest body force (N/m).
 struct PackStats {
   std::size_t touching = 0, sliding = 0;
@@ -251,26 +261,15 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
         evaluate_each(near_start, {{2, PairKernel::automatic}, {1, PairKernel::scalar}});
     const World& vector = worlds[0];
     const World& scalar = worlds[2];
-    for (const World& near : near_worlds) {
-      CHECK(near.bodies.fx == vector.bodies.fx);
-      CHECK(near.bodies.fy == vector.bodies.fy);
-      CHECK(near.bodies.torque == vector.bodies.torque);
-      CHECK(near.pairs.shear == vector.pairs.shear);
-      CHECK(near.pairs.normal_force == vector.pairs.normal_force);
-      CHECK(near.pairs.sliding == vector.pairs.sliding);
-    }
+    for (const World& near : near_worlds)
+      check_same_forces_and_history(near, vector);
     const PackStats stats = pack_stats(vector);
     INFO("viscous " << viscous << ": " << vector.pairs.pair_count() << " pairs, " << stats.touching
                     << " touching, " << stats.sliding << " sliding, largest force "
                     << stats.largest_force);
     REQUIRE(stats.touching > 200);
     REQUIRE(stats.sliding > 5);
-    CHECK(vector.bodies.fx == scalar.bodies.fx);
-    CHECK(vector.bodies.fy == scalar.bodies.fy);
-    CHECK(vector.bodies.torque == scalar.bodies.torque);
-    CHECK(vector.pairs.shear == scalar.pairs.shear);
-    CHECK(vector.pairs.normal_force == scalar.pairs.normal_force);
-    CHECK(vector.pairs.sliding == scalar.pairs.sliding);
+    check_same_forces_and_history(vector, scalar);
     // The vector kernel's bits at 2 threads are its bits at 1.
     const World& vector2 = worlds[1];
     CHECK(vector2.bodies.fx == vector.bodies.fx);
