@@ -7,6 +7,8 @@
 #include <bit>
 #include <cmath>
 
+#include "broadphase/halo.h"
+#include "broadphase/history.h"
 #include "engine/arrays.h"
 #include "engine/parallel.h"
 
@@ -291,52 +293,15 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   out_walls.swap(found_walls);
 }
 
-// Each pebble's halo for the next list: half the skin, or, for a pebble fast enough to cross
-// that in fewer than adaptive_skin_steps steps, that many steps of travel at its current speed
-// (capped at one cell). A pebble of a sub-stepped (fast) body gets at least half the skin beyond
-// the fast margin (RateClasses), as far as that keeps it narrow: otherwise every check would
-// find it stale. A pebble whose reach (radius + halo) exceeds half a cell is "wide": the half
-// stencil cannot find its pairs, so it searches every cell its reach can touch.
-// A moving sub-stepped pebble (the paper's dust) gets a halo of this many times the others' travel
-// time: a single fast dust disk otherwise sets the rebuild interval of the whole list. On the
-// settled paper_clump pack one disk skating over the free surface at 1.06 m/s made every list
-// rebuild come after 8 steps; with 4x, 33 steps (broadphase 24 % -> 8 % of the step), and 0.5 s
-// into the discharge 8 steps instead of 3.6, for 6 % more fast pairs (bench/RESULTS.md, section
-// 5, session 7). The dust are 9 % of the bodies, so their wider halos cost few pairs.
-constexpr double kFastHaloTravelFactor = 4.0;
-
 void assign_halos(World& world) {
   Pebbles& p = world.pebbles;
-  const Bodies& b = world.bodies;
-  const double half_skin = 0.5 * world.settings.skin;
-  const double half_cell = 0.5 * world.grid.cell_size;
-  const double travel_time = world.settings.adaptive_skin_steps * world.settings.dt;  // s
+  const HaloRule rule(world);
   const std::size_t n = p.size();
   p.halo.resize(n);
-  const RateClasses& rc = world.rates;
   const auto count = static_cast<std::ptrdiff_t>(n);
 #pragma omp parallel for schedule(static) if (count > kParallelMinimum)
-  for (std::ptrdiff_t i = 0; i < count; ++i) {
-    const auto q = static_cast<std::size_t>(i);
-    double halo = half_skin;
-    const std::uint32_t owner = p.body[q];
-    if (rc.active && rc.template_fast[b.template_id[owner]] != 0) {
-      // A body added since the last step has no margin yet: its first check sets one.
-      const double margin = owner < rc.body_margin.size() ? rc.body_margin[owner] : 0.0;
-      halo = std::max(half_skin, std::min(margin + half_skin, half_cell - p.radius[q]));
-    }
-    if (travel_time > 0.0) {
-      // Pebble speed bound: centroid speed + |omega| x lever (sqrt: hypot's care for overflow
-      // costs several times more, and these are m/s and m).
-      const double speed = std::sqrt(b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner]) +
-                           std::abs(b.omega[owner]) * std::sqrt(p.offset_x[q] * p.offset_x[q] +
-                                                                p.offset_y[q] * p.offset_y[q]);
-      const bool fast = rc.active && rc.template_fast[b.template_id[owner]] != 0;
-      halo = std::clamp(speed * (fast ? kFastHaloTravelFactor * travel_time : travel_time), halo,
-                        std::max(halo, world.grid.cell_size));
-    }
-    p.halo[q] = halo;
-  }
+  for (std::ptrdiff_t i = 0; i < count; ++i)
+    p.halo[static_cast<std::size_t>(i)] = rule.halo(static_cast<std::size_t>(i));
 }
 
 // Contact history of the previous list as CSR over the lower pebble, touching contacts only, in
@@ -351,7 +316,7 @@ void collect_history(World& world) {
   fill_in_thread_order(
       old.pebble_a.size(), n, s.thread_fill, s.history_start.data(), nullptr,
       [&](std::size_t k, std::uint32_t* fill) {
-        if (old.shear[k] != 0.0) ++fill[old.pebble_a[k]];
+        fill[old.pebble_a[k]] += old.shear[k] != 0.0 ? 1u : 0u;  // no branch: half of them touch
       },
       [&](std::uint32_t total) {
         s.history_partner.resize(total);
@@ -363,28 +328,11 @@ void collect_history(World& world) {
         s.history_partner[slot] = old.pebble_b[k];
         s.history_shear[slot] = old.shear[k];
       });
-  s.wall_history_start.assign(n + 1, 0);
-  for (std::size_t k = 0; k < old.wall_pebble.size(); ++k)
-    if (old.wall_shear[k] != 0.0) ++s.wall_history_start[old.wall_pebble[k] + 1];
-  for (std::size_t i = 1; i <= n; ++i)
-    s.wall_history_start[i] += s.wall_history_start[i - 1];
-  s.wall_history_partner.resize(s.wall_history_start[n]);
-  s.wall_history_shear.resize(s.wall_history_start[n]);
-  s.color_fill.assign(s.wall_history_start.begin(), s.wall_history_start.end() - 1);
-  for (std::size_t k = 0; k < old.wall_pebble.size(); ++k) {
-    if (old.wall_shear[k] == 0.0) continue;
-    const std::uint32_t slot = s.color_fill[old.wall_pebble[k]]++;
-    s.wall_history_partner[slot] = old.wall_index[k];
-    s.wall_history_shear[slot] = old.wall_shear[k];
-  }
-}
-
-double find_history(const std::vector<std::uint32_t>& start,
-                    const std::vector<std::uint32_t>& partner, const std::vector<double>& shear,
-                    std::uint32_t a, std::uint32_t b) {
-  for (std::uint32_t k = start[a]; k < start[a + 1]; ++k)
-    if (partner[k] == b) return shear[k];
-  return 0.0;
+  history_by_slot(
+      n, 0, old.wall_pebble.size(), [&](std::size_t k) { return old.wall_pebble[k]; },
+      [&](std::size_t k) { return static_cast<std::uint32_t>(old.wall_index[k]); },
+      [&](std::size_t k) { return old.wall_shear[k]; }, s.wall_history_start,
+      s.wall_history_partner, s.wall_history_shear, s.color_fill);
 }
 
 // Greedy colouring by owner body: each contact takes the lowest colour that neither of its
@@ -415,14 +363,44 @@ void color_and_store(World& world) {
   if (canonical) highest = 0;
   if (colored) s.body_colors.assign(world.bodies.size(), 0);
   // Multi-rate (gather strategy only): colour 0 holds the contacts among slow bodies, colour 1
-  // those that involve a fast body, each in canonical order.
-  if (rates.active && !colored) {
+  // those that involve a fast body, each in canonical order. A stable split: the pebble pairs'
+  // places follow from each thread's count of slow pairs in its static range (the serial places
+  // at any thread count; serial, this pass and the places took a fifth of the clump pack's
+  // rebuild at 2 threads).
+  const bool split_by_rate = rates.active && !colored;
+  if (split_by_rate) {
     const std::vector<std::uint16_t>& template_id = world.bodies.template_id;
     auto fast = [&](std::uint32_t pebble) {
       return rates.template_fast[template_id[p.body[pebble]]] != 0;
     };
-    for (std::size_t k = 0; k < pair_count; ++k)
-      s.pair_color[k] = fast(s.canonical_a[k]) || fast(s.canonical_b[k]) ? 1 : 0;
+    const int threads =
+        pair_count > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
+    std::vector<std::uint32_t>& slow_before = s.thread_fill;  // per thread, then its first place
+    slow_before.assign(static_cast<std::size_t>(threads) + 1, 0);
+    s.pair_slot.resize(pair_count);
+#pragma omp parallel num_threads(threads)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      const std::pair<std::size_t, std::size_t> share = thread_share(pair_count);
+      std::uint32_t slow = 0;
+      for (std::size_t k = share.first; k < share.second; ++k) {
+        const bool is_fast = fast(s.canonical_a[k]) || fast(s.canonical_b[k]);
+        s.pair_color[k] = is_fast ? 1 : 0;
+        slow += is_fast ? 0 : 1;
+      }
+      slow_before[t + 1] = slow;
+#pragma omp barrier
+#pragma omp single
+      for (std::size_t u = 1; u < slow_before.size(); ++u)
+        slow_before[u] += slow_before[u - 1];
+      // implied barrier
+      const std::uint32_t slow_total = slow_before.back();
+      std::uint32_t next_slow = slow_before[t];
+      std::uint32_t next_fast =
+          slow_total + static_cast<std::uint32_t>(share.first) - slow_before[t];
+      for (std::size_t k = share.first; k < share.second; ++k)
+        s.pair_slot[k] = s.pair_color[k] != 0 ? next_fast++ : next_slow++;
+    }
     for (std::size_t k = 0; k < wall_count; ++k)
       s.wall_color[k] = fast(s.canonical_wall_pebble[k]) ? 1 : 0;
     highest = 1;
@@ -464,7 +442,11 @@ void color_and_store(World& world) {
     pl.pair_color_begin[1] = pl.pair_color_begin[2] = static_cast<std::uint32_t>(pair_count);
     pl.wall_color_begin[1] = pl.wall_color_begin[2] = static_cast<std::uint32_t>(wall_count);
   } else {
-    for (std::size_t k = 0; k < pair_count; ++k)
+    if (split_by_rate) {  // the counts of slow and fast pairs; no overflow
+      pl.pair_color_begin[1] = s.thread_fill.back();
+      pl.pair_color_begin[2] = static_cast<std::uint32_t>(pair_count) - s.thread_fill.back();
+    }
+    for (std::size_t k = 0; k < (split_by_rate ? 0 : pair_count); ++k)
       ++pl.pair_color_begin[slot_of(s.pair_color[k]) + 1];
     for (std::size_t k = 0; k < wall_count; ++k)
       ++pl.wall_color_begin[slot_of(s.wall_color[k]) + 1];
@@ -474,17 +456,10 @@ void color_and_store(World& world) {
     }
   }
 
-  resize_with_headroom(pl.pebble_a, pair_count);
-  resize_with_headroom(pl.pebble_b, pair_count);
-  resize_with_headroom(pl.body_a, pair_count);
-  resize_with_headroom(pl.body_b, pair_count);
-  resize_with_headroom(pl.params, pair_count);
-  resize_with_headroom(pl.shear, pair_count);
-  resize_with_headroom(pl.normal_force, pair_count);
-  resize_with_headroom(pl.sliding, pair_count);
+  resize_pair_columns(pl, pair_count);
   // Each contact's place (in colour order, canonical order within a colour) first, then the
   // stores, which write disjoint places, in parallel.
-  if (!canonical) {
+  if (!canonical && !split_by_rate) {  // (split_by_rate placed them above)
     s.pair_slot.resize(pair_count);
     s.color_fill.assign(pl.pair_color_begin.begin(), pl.pair_color_begin.end() - 1);
     for (std::size_t k = 0; k < pair_count; ++k)
@@ -538,6 +513,14 @@ void color_and_store(World& world) {
 }
 
 }  // namespace
+
+void resize_pair_columns(PairList& pl, std::size_t pairs) {
+  for (auto* column : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params})
+    resize_with_headroom(*column, pairs);
+  resize_with_headroom(pl.shear, pairs);
+  resize_with_headroom(pl.normal_force, pairs);
+  resize_with_headroom(pl.sliding, pairs);
+}
 
 double distance_squared_to_segment(double px, double py, double ax, double ay, double bx, double by,
                                    double& t) {

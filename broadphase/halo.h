@@ -1,0 +1,70 @@
+// The halo a pebble gets at a list build (the full one, broadphase.cpp, and the fast pairs'
+// one, fast_pairs.cpp): one rule for both, so a dust disk's halo does not depend on which
+// build gave it.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+
+#include "engine/world.h"
+
+namespace gf {
+
+// A moving sub-stepped pebble (the paper's dust) gets a halo of this many times the others' travel
+// time: a single fast dust disk otherwise sets the rebuild interval of the whole list. On the
+// settled paper_clump pack one disk skating over the free surface at 1.06 m/s made every list
+// rebuild come after 8 steps; with 4x, 33 steps (broadphase 24 % -> 8 % of the step), and 0.5 s
+// into the discharge 8 steps instead of 3.6, for 6 % more fast pairs (bench/RESULTS.md, section
+// 5, session 7). The dust are 9 % of the bodies, so their wider halos cost few pairs.
+inline constexpr double kFastHaloTravelFactor = 4.0;
+
+// Each pebble's halo (m) for the next list: half the skin, or, for a pebble fast enough to cross
+// that in fewer than adaptive_skin_steps steps, that many steps of travel at its current speed
+// (capped at one cell). A pebble of a sub-stepped (fast) body gets at least half the skin beyond
+// the fast margin (RateClasses), as far as that keeps it narrow: otherwise every check would
+// find it stale. A pebble whose reach (radius + halo) exceeds half a cell is "wide": the half
+// stencil cannot find its pairs, so it searches every cell its reach can touch.
+class HaloRule {
+ public:
+  explicit HaloRule(const World& world)
+      : world_(world),
+        half_skin_(0.5 * world.settings.skin),
+        half_cell_(0.5 * world.grid.cell_size),
+        travel_time_(world.settings.adaptive_skin_steps * world.settings.dt) {}
+
+  bool fast(std::uint32_t body) const {
+    const RateClasses& rc = world_.rates;
+    return rc.active && rc.template_fast[world_.bodies.template_id[body]] != 0;
+  }
+
+  double halo(std::size_t q) const {
+    const Pebbles& p = world_.pebbles;
+    const Bodies& b = world_.bodies;
+    const RateClasses& rc = world_.rates;
+    double halo = half_skin_;
+    const std::uint32_t owner = p.body[q];
+    const bool is_fast = fast(owner);
+    if (is_fast) {
+      // A body added since the last step has no margin yet: its first check sets one.
+      const double margin = owner < rc.body_margin.size() ? rc.body_margin[owner] : 0.0;
+      halo = std::max(half_skin_, std::min(margin + half_skin_, half_cell_ - p.radius[q]));
+    }
+    if (travel_time_ > 0.0) {
+      // Pebble speed bound: centroid speed + |omega| x lever (sqrt: hypot's care for overflow
+      // costs several times more, and these are m/s and m).
+      const double speed = std::sqrt(b.vx[owner] * b.vx[owner] + b.vy[owner] * b.vy[owner]) +
+                           std::abs(b.omega[owner]) * std::sqrt(p.offset_x[q] * p.offset_x[q] +
+                                                                p.offset_y[q] * p.offset_y[q]);
+      halo = std::clamp(speed * (is_fast ? kFastHaloTravelFactor * travel_time_ : travel_time_),
+                        halo, std::max(halo, world_.grid.cell_size));
+    }
+    return halo;
+  }
+
+ private:
+  const World& world_;
+  double half_skin_, half_cell_, travel_time_;  // m, m, s
+};
+
+}  // namespace gf
