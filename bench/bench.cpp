@@ -86,7 +86,9 @@ options:
                      gather+all: every listed pair on every step, without the near pairs
                      of a scene with clumps (broadphase/near_pairs.h);
                      gather+near: the near pairs on every step, even where the automatic
-                     rule rests them
+                     rule rests them;
+                     gather+fullbuild: multi-rate, every list rebuild a full one, without
+                     the rebuilds of the fast pairs alone (broadphase/fast_pairs.h)
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -284,6 +286,7 @@ struct Config {
   double skin = -1.0;         // m, WorldSettings::skin; -1: the pack's own
   bool equal_shares = false;  // the threads' shares fixed equal (no TeamBalance)
   NearPairs near_pairs = NearPairs::automatic;  // WorldSettings::near_pairs
+  bool fast_rebuilds = true;                    // WorldSettings::fast_rebuilds
 };
 
 struct Result {
@@ -306,6 +309,7 @@ struct Result {
   // Near pairs (Tally's): refreshes over the timed steps, per pebble at the end.
   std::uint64_t near_refreshes = 0;
   double near_pairs_per_pebble = 0.0, slow_pairs_per_pebble = 0.0;
+  std::uint64_t fast_rebuilds = 0;  // multi-rate: rebuilds of the fast pairs alone (Tally's)
   double bytes_per_body;
   long peak_rss_kib;
   std::vector<double> rates;  // steps/s of each round
@@ -326,6 +330,7 @@ struct Tally {
   // run's end, the near pairs (0 while resting) and the slow pairs listed.
   std::uint64_t near_refreshes = 0;
   double near_pairs = 0.0, slow_pairs = 0.0;
+  std::uint64_t fast_rebuilds = 0;  // of the fast pairs alone, over the runs
 };
 
 // One timed run of `steps` steps from a copy of the start state.
@@ -338,6 +343,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.settings.select_fast_pairs = config.select_fast_pairs;
   world.settings.pair_kernel = config.pair_kernel;
   world.settings.near_pairs = config.near_pairs;
+  world.settings.fast_rebuilds = config.fast_rebuilds;
   world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
@@ -352,6 +358,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   step(world);  // the first rebuild with this strategy, not timed
   const PairKernelChoice untimed = world.kernel_choice;
   const std::uint64_t untimed_near_refreshes = world.near_refresh_count;
+  const std::uint64_t untimed_fast_rebuilds = world.fast_rebuild_count;
   StepProfile profile;
   const auto t0 = std::chrono::steady_clock::now();
   advance(world, steps, &profile);
@@ -375,6 +382,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
                 static_cast<double>(world.pebbles.size());
   tally.bytes = world_bytes(world);
   tally.near_refreshes += world.near_refresh_count - untimed_near_refreshes;
+  tally.fast_rebuilds += world.fast_rebuild_count - untimed_fast_rebuilds;
   const auto pebbles = static_cast<double>(world.pebbles.size());
   tally.near_pairs =
       world.pairs.near_valid ? static_cast<double>(world.pairs.near_pair.size()) / pebbles : 0.0;
@@ -398,6 +406,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.equal_shares                      ? "+equal"
                   : config.near_pairs == NearPairs::off      ? "+all"
                   : config.near_pairs == NearPairs::always   ? "+near"
+                  : !config.fast_rebuilds                    ? "+fullbuild"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -425,6 +434,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                      : INFINITY;
   res.bytes_per_body = static_cast<double>(tally.bytes) / static_cast<double>(res.bodies);
   res.near_refreshes = tally.near_refreshes;
+  res.fast_rebuilds = tally.fast_rebuilds;
   res.near_pairs_per_pebble = tally.near_pairs;
   res.slow_pairs_per_pebble = tally.slow_pairs;
   res.peak_rss_kib = peak_rss_kib();
@@ -530,6 +540,10 @@ int bench_main(const std::vector<std::string>& args) {
             Config near{0, ForceStrategy::gather};
             near.near_pairs = n == "gather+all" ? NearPairs::off : NearPairs::always;
             strategies.push_back(near);
+          } else if (n == "gather+fullbuild") {
+            Config full{0, ForceStrategy::gather};
+            full.fast_rebuilds = false;
+            strategies.push_back(full);
           } else if (n == "gather+equal") {
             Config equal{0, ForceStrategy::gather};
             equal.equal_shares = true;
@@ -738,6 +752,17 @@ int bench_main(const std::vector<std::string>& args) {
             static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
       if (bench.start.rates.active)
         std::printf(
+            "  %s %d thr %s: %llu full list builds and %llu of the fast pairs alone in %llu "
+            "steps\n",
+            r.bench.c_str(), r.threads, r.strategy.c_str(),
+            static_cast<unsigned long long>(
+                std::isfinite(r.steps_per_rebuild)
+                    ? std::llround(static_cast<double>(r.steps) * repeat / r.steps_per_rebuild)
+                    : 0),
+            static_cast<unsigned long long>(r.fast_rebuilds),
+            static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
+      if (bench.start.rates.active)
+        std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
             "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
             "contacts and every level's sums); %.0f of %.0f fast pairs in them on the last "
@@ -818,6 +843,7 @@ int bench_main(const std::vector<std::string>& args) {
                    {"pairs_per_pebble", r.pairs_per_pebble},
                    {"steps_per_rebuild", r.steps_per_rebuild},
                    {"near_refreshes", r.near_refreshes},
+                   {"fast_pair_rebuilds", r.fast_rebuilds},
                    {"near_pairs_per_pebble", r.near_pairs_per_pebble},
                    {"slow_pairs_per_pebble", r.slow_pairs_per_pebble},
                    {"bytes_per_body", r.bytes_per_body},

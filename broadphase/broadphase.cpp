@@ -562,6 +562,7 @@ void rebuild_pair_list(World& world) {
     walls_moving |= world.walls.active[w] && world.walls.motion[w] != 0;
   if (!g.walls_valid || walls_moving) rasterize_walls(world);
   assign_halos(world);
+  world.scratch.slow_reach = -1.0;  // the fast pairs' rebuild finds it from these halos
   place_in_cell_order(world);
 
   // Chunk boundaries that split the pebbles evenly over the cells (fixed count, see above).

@@ -101,6 +101,12 @@ struct BroadphaseScratch {
   std::vector<std::uint32_t> pair_slot;    // per canonical pair: its place in the list
   std::vector<std::uint32_t> body_slot;    // per body: its slot in a gather list
   std::vector<std::uint32_t> pebble_slot;  // per pebble: its place in a compact copy
+  // The fast pairs' rebuild (broadphase/fast_pairs.cpp): the fast pebbles in increasing order,
+  // and (cell << 32 | their place there), sorted.
+  std::vector<std::uint32_t> fast_pebbles;
+  std::vector<std::uint64_t> fast_cells;
+  std::vector<double> fast_halo;  // m, by place in fast_pebbles: the halos the rebuild gives them
+  double slow_reach = -1.0;       // m, the slow pebbles' largest reach; < 0: not known yet
   std::vector<std::uint8_t> body_flag;
   std::vector<double> body_reach;  // m, multi-rate: how far a body of the fast set moves in a step
   std::vector<double> canonical_shear, canonical_wall_shear;

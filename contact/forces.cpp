@@ -1092,6 +1092,32 @@ void prepare_force_accumulation(World& world) {
   if (world.rates.active) prepare_rate_lists(world);
 }
 
+void prepare_after_fast_rebuild(World& world, std::size_t old_pair_count) {
+  PairList& pl = world.pairs;
+  // A slow body's wall entries are 2P + j: P, the pair count, changed with the fast block.
+  const auto old_base = static_cast<std::uint32_t>(2 * old_pair_count);
+  const auto new_base = static_cast<std::uint32_t>(2 * pl.pair_count());
+  auto move_wall_entries = [&](std::vector<std::uint32_t>& entries) {
+    const auto n = static_cast<std::ptrdiff_t>(entries.size());
+#pragma omp parallel for schedule(static) if (n > kParallelMinimum)
+    for (std::ptrdiff_t e = 0; e < n; ++e) {
+      const std::uint32_t entry = entries[static_cast<std::size_t>(e)];
+      entries[static_cast<std::size_t>(e)] =
+          entry >= old_base ? entry - old_base + new_base : entry;
+    }
+  };
+  move_wall_entries(pl.body_entries);
+  if (pl.near_valid) move_wall_entries(pl.near_body_entries);
+  // The fast block's stored results cleared, as a full build clears every pair's.
+  resize_with_headroom(pl.contact_result, pl.pair_count());
+  std::fill(pl.contact_result.begin() + pl.fast_pair_begin, pl.contact_result.end(),
+            ContactResult{});
+  pl.wall_contact_torque.resize(pl.wall_pair_count());
+  std::fill(pl.wall_contact_torque.begin() + pl.fast_wall_begin, pl.wall_contact_torque.end(), 0.0);
+  prepare_rate_lists(world);
+  world.accumulation_ready = true;
+}
+
 void compute_contact_forces(World& world) {
   const bool viscous = world.settings.viscous;
   // A pair list rebuilt outside step() (tests, tools) or restored from a checkpoint has no

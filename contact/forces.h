@@ -9,6 +9,7 @@
 // Then the per-wall sums, in the fixed order of the list.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "engine/world.h"
@@ -18,6 +19,11 @@ namespace gf {
 // Builds what the chosen strategy needs after a pair-list rebuild (the per-body contact lists
 // of the gather strategy and, with multi-rate, the classes' body lists).
 void prepare_force_accumulation(World& world);
+
+// The same after a rebuild of the fast block alone (broadphase/fast_pairs.h) on a world whose
+// lists were ready: the slow lists stay (their wall entries move with the pair count, which was
+// old_pair_count), the multi-rate lists are made again.
+void prepare_after_fast_rebuild(World& world, std::size_t old_pair_count);
 
 // Adds contact forces and torques into bodies.fx/fy/torque (which the caller has zeroed) and
 // sets walls.force_x/force_y/moment. Updates the contact history in the pair list.

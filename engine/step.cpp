@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "broadphase/broadphase.h"
+#include "broadphase/fast_pairs.h"
 #include "broadphase/near_pairs.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
@@ -135,7 +136,8 @@ StepReport step(World& world, StepProfile* profile) {
       refresh_pair_list(world);
       prepare_force_accumulation(world);
     }
-    if (pair_list_stale(world)) {
+    // The fast pairs alone when nothing else needs a new list (multi-rate); else a full build.
+    if (pair_list_stale(world) && !rebuild_fast_pairs_if_enough(world)) {
       if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
           world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
         sort_bodies_spatially(world);  // keeps memory traffic local; history follows

@@ -315,6 +315,9 @@ struct WorldSettings {
   // Whether a scene with clumps evaluates only its near pairs (broadphase/near_pairs.h); the same
   // bits in every mode.
   NearPairs near_pairs = NearPairs::automatic;
+  // Multi-rate: rebuild the fast pairs alone when they alone need it (broadphase/fast_pairs.h);
+  // false: every rebuild a full one (the benchmark's comparison).
+  bool fast_rebuilds = true;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.
@@ -383,7 +386,9 @@ struct World {
   std::uint64_t near_resume_step = 0;
   std::uint64_t near_refresh_count = 0;  // near refreshes since the world was made (statistic)
   double max_wall_displacement = 0.0;    // m, since the last build
-  std::uint64_t rebuild_count = 0;
+  std::uint64_t rebuild_count = 0;       // full list builds
+  // Rebuilds of the fast pairs alone since the world was made or restored (a statistic).
+  std::uint64_t fast_rebuild_count = 0;
   double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
   bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation
   double critical_dt = 0.0;       // s, the stable limit estimated when the world was built

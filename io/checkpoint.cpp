@@ -69,8 +69,10 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // world's first step, and the far pairs hold the apart state the kernel gives them, so they change
 // no number either; near_refresh_step, near_mean_interval and near_resume_step a speed choice (a
 // restored world tries them afresh), near_refresh_count a statistic, settings.near_pairs the
-// benchmark's choice.
-static_assert(sizeof(World) == 6288, "World changed: update io/checkpoint.cpp");
+// benchmark's choice. fast_rebuild_count is a statistic, settings.fast_rebuilds the benchmark's
+// choice; BroadphaseScratch::fast_pebbles .. slow_reach are scratch of a fast pairs' rebuild,
+// whose choice and block depend only on what is written (broadphase/fast_pairs.h).
+static_assert(sizeof(World) == 6368, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

@@ -131,6 +131,9 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   j["steps_per_second"] =
       wall_seconds > 0 ? static_cast<double>(world.step_count) / wall_seconds : 0.0;
   j["pair_list_rebuilds"] = profile.rebuilds;
+  // Multi-rate: rebuilds of the fast pairs alone (broadphase/fast_pairs.h), counted since this
+  // process started (a resumed run counts from the resume).
+  j["fast_pair_rebuilds"] = world.fast_rebuild_count;
   json stages;
   for (int s = 0; s < static_cast<int>(Stage::count); ++s)
     stages[stage_name(static_cast<Stage>(s))] = profile.seconds[static_cast<std::size_t>(s)];

@@ -503,6 +503,9 @@ TEST_CASE("checkpoint: a world state saved and loaded steps on bit for bit", "[c
 // states that only some boundaries have (bodies just removed, a phase just begun).
 struct BoundaryCounts {
   std::size_t boundaries = 0, just_removed = 0, phases_seen = 0;
+  // Chunks in which the restored world rebuilt the fast pairs alone (broadphase/fast_pairs.h):
+  // its first such rebuild makes every per-body list afresh, where the original's moves them.
+  std::size_t fast_rebuilds_after_restore = 0;
 };
 BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& case_path,
                                           std::uint64_t chunk_steps = 200) {
@@ -531,6 +534,7 @@ BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& c
                      << phase_name(scenario.phase()));
     const Event e = scenario.advance(chunk_steps);
     REQUIRE(copy_scenario.advance(chunk_steps) == e);
+    if (copy.fast_rebuild_count > 0) ++counts.fast_rebuilds_after_restore;
     write_run_checkpoint(a, id, world, scenario, driver);
     write_run_checkpoint(b, id, copy, copy_scenario, copy_driver);
     const bool same_state = read_file(a) == read_file(b);
@@ -596,5 +600,7 @@ TEST_CASE(
   CHECK(counts.phases_seen == 3);
   CHECK(counts.boundaries > 80);
   CHECK(counts.just_removed > 0);
+  INFO(counts.fast_rebuilds_after_restore << " of " << counts.boundaries << " chunks");
+  CHECK(counts.fast_rebuilds_after_restore > 0);
   fs::remove_all(dir);
 }

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "broadphase/broadphase.h"
+#include "broadphase/fast_pairs.h"
 #include "contact/forces.h"
 #include "engine/integrate.h"
 #include "engine/measure.h"
@@ -301,17 +302,21 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // is a contact the engine did not see.
   // Nested sub-steps: checked before every coarse sub-step (the inner ones run inside
   // integrate_nested_sub_step); their pairs are a subset of the fast pairs listed.
+  // With the fast pairs rebuilt alone where they alone need it (broadphase/fast_pairs.h; the
+  // default), and with every rebuild a full one.
   const test::ScopedThreads threads(1);
   const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
+  const bool fast_rebuilds = GENERATE(true, false);
   const bool nested = scheme == Scheme::nested;
   WorldDef def = paper_materials_def(0.05, true, scheme);
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
   def.domain_min = {-0.04, -0.04};
   def.domain_max = {0.04, 0.04};
   World w = build_world(def);
+  w.settings.fast_rebuilds = fast_rebuilds;
   REQUIRE(w.rates.active);
   CHECK((w.rates.inner_substeps > 1) == nested);
-  INFO(scheme_name(scheme));
+  INFO(scheme_name(scheme) << (fast_rebuilds ? ", fast pairs rebuilt alone" : ", full rebuilds"));
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int i = 0; i < 25; ++i)
@@ -328,7 +333,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   const int steps = 400;
   for (int k = 0; k < steps; ++k) {
     // One step by hand, as step() does it, with the check after every sub-step.
-    if (pair_list_stale(w)) rebuild_pair_list(w);
+    if (pair_list_stale(w) && !rebuild_fast_pairs_if_enough(w)) rebuild_pair_list(w);
     if (!w.accumulation_ready) prepare_force_accumulation(w);
     // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
     compute_contact_forces(w);  // and the fast pairs that can touch within the step
@@ -394,13 +399,111 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   }
   CHECK(misplaced == 0);
   CHECK(excess_mismatches == 0);
-  INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds in " << steps
+  INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds and "
+                << w.fast_rebuild_count << " of the fast pairs alone in " << steps
                 << " steps, skin overruns " << w.conditions.skin_overruns << ", "
                 << w.rates.reach_fallbacks << " steps fell back to every fast pair");
   CHECK(touching > (nested ? 4000u : 10000u));  // 13 checks a step nested, 40 on one level
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
   CHECK(w.conditions.skin_overruns == 0);
+  CHECK((w.fast_rebuild_count > 0) == fast_rebuilds);
+}
+
+TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, the rest kept",
+          "[multirate]") {
+  // After a rebuild of the fast pairs alone (broadphase/fast_pairs.h) the fast pebbles' build
+  // positions are where they are now and every other pebble's where the last full build saw it,
+  // so the block must hold exactly the pairs with a fast side whose build positions lie within
+  // (radius + halo) + (radius + halo), and the wall pairs of a fast pebble within radius + halo
+  // + half the skin of the wall's build position: an O(N^2) count over every pebble pair, with
+  // no tolerance (the same comparisons). The slow pairs and their history stay as they were, and
+  // a touching fast pair keeps its shear. The box's grains and dust settle under gravity, so the
+  // dust's checks ask for most rebuilds.
+  const test::ScopedThreads threads(GENERATE(1, 2));
+  World w = grain_and_dust_box(true);
+  const Pebbles& p = w.pebbles;
+  const PairList& pl = w.pairs;
+  auto is_fast = [&](std::uint32_t q) {
+    return w.rates.template_fast[w.bodies.template_id[p.body[q]]] != 0;
+  };
+  int checked = 0;
+  std::size_t carried_in_all = 0;
+  for (int k = 0; k < 3000 && checked < 5; ++k) {
+    if (!pair_list_stale(w)) {
+      step(w);
+      continue;
+    }
+    // The list before, for what a rebuild of the fast pairs must keep.
+    const std::size_t slow = pl.fast_pair_begin, slow_walls = pl.fast_wall_begin;
+    const std::vector<std::uint32_t> slow_a(pl.pebble_a.begin(), pl.pebble_a.begin() + slow),
+        slow_b(pl.pebble_b.begin(), pl.pebble_b.begin() + slow),
+        slow_wall_pebble(pl.wall_pebble.begin(), pl.wall_pebble.begin() + slow_walls);
+    const std::vector<double> slow_shear(pl.shear.begin(), pl.shear.begin() + slow);
+    std::vector<std::pair<std::pair<std::uint32_t, std::uint32_t>, double>> old_shear;
+    for (std::size_t c = slow; c < pl.pair_count(); ++c)
+      if (pl.shear[c] != 0.0) old_shear.push_back({{pl.pebble_a[c], pl.pebble_b[c]}, pl.shear[c]});
+    if (!rebuild_fast_pairs_if_enough(w)) {
+      step(w);  // a full rebuild
+      continue;
+    }
+    ++checked;
+    INFO("fast pairs' rebuild " << checked << ", step " << k);
+    // The slow pairs and their history as they were.
+    REQUIRE(pl.fast_pair_begin == slow);
+    REQUIRE(pl.fast_wall_begin == slow_walls);
+    CHECK(std::equal(slow_a.begin(), slow_a.end(), pl.pebble_a.begin()));
+    CHECK(std::equal(slow_b.begin(), slow_b.end(), pl.pebble_b.begin()));
+    CHECK(std::equal(slow_shear.begin(), slow_shear.end(), pl.shear.begin()));
+    CHECK(std::equal(slow_wall_pebble.begin(), slow_wall_pebble.end(), pl.wall_pebble.begin()));
+    // The fast block against the reference.
+    std::set<std::pair<std::uint32_t, std::uint32_t>> reference, block;
+    for (std::uint32_t a = 0; a < p.size(); ++a)
+      for (std::uint32_t b = a + 1; b < p.size(); ++b) {
+        if (p.body[a] == p.body[b] || !(is_fast(a) || is_fast(b))) continue;
+        const double dx = p.x_at_build[b] - p.x_at_build[a], dy = p.y_at_build[b] - p.y_at_build[a];
+        const double reach = (p.radius[a] + p.halo[a]) + (p.radius[b] + p.halo[b]);
+        if (dx * dx + dy * dy < reach * reach) reference.emplace(a, b);
+      }
+    for (std::size_t c = slow; c < pl.pair_count(); ++c) {
+      CHECK(pl.pebble_a[c] < pl.pebble_b[c]);
+      block.emplace(pl.pebble_a[c], pl.pebble_b[c]);
+    }
+    CHECK(block.size() == pl.pair_count() - slow);  // no pair twice
+    CHECK(block == reference);
+    std::set<std::pair<std::uint32_t, std::uint16_t>> wall_reference, wall_block;
+    const Walls& walls = w.walls;
+    for (std::uint32_t q = 0; q < p.size(); ++q) {
+      if (!is_fast(q)) continue;
+      for (std::uint16_t wall = 0; wall < walls.size(); ++wall) {
+        double t;
+        const double d2 = distance_squared_to_segment(
+            p.x_at_build[q], p.y_at_build[q], walls.x0_at_build[wall], walls.y0_at_build[wall],
+            walls.x1_at_build[wall], walls.y1_at_build[wall], t);
+        const double reach = p.radius[q] + p.halo[q] + 0.5 * w.settings.skin;
+        if (d2 < reach * reach) wall_reference.emplace(q, wall);
+      }
+    }
+    for (std::size_t c = slow_walls; c < pl.wall_pair_count(); ++c)
+      wall_block.emplace(pl.wall_pebble[c], pl.wall_index[c]);
+    CHECK(wall_block == wall_reference);
+    // Every touching fast pair that is still listed kept its shear; the others start from none.
+    std::size_t carried = 0;  // here
+    for (const auto& [pair, shear] : old_shear) {
+      const long c = test::find_pair(w, pair.first, pair.second);
+      if (c < 0) continue;
+      ++carried;
+      CHECK(pl.shear[static_cast<std::size_t>(c)] == shear);
+    }
+    carried_in_all += carried;
+    std::size_t with_shear = 0;
+    for (std::size_t c = slow; c < pl.pair_count(); ++c)
+      with_shear += pl.shear[c] != 0.0;
+    CHECK(with_shear == carried);
+    step(w);
+  }
+  CHECK(checked == 5);
+  CHECK(carried_in_all > 0);
 }
 
 TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selection left out",
@@ -744,6 +847,7 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     std::uint64_t hash = 0;
     std::uint64_t skin_overruns = 0;
     std::size_t team_work = 0;
+    std::uint64_t fast_rebuilds = 0;  // of the fast pairs alone (broadphase/fast_pairs.h)
   };
   // shares: the threads' fixed work shares (TeamBalance), which split the coarse level's
   // contacts and moves and the slow step's stages; empty, the measured ones.
@@ -753,6 +857,7 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     if (!shares.empty()) w.balance.set_shares(shares);
     advance(w, 150);
     Outcome out;
+    out.fast_rebuilds = w.fast_rebuild_count;
     out.team_work = w.rates.active_fast_pairs.size() + w.rates.fast_gather_bodies.size();
     // Every pebble beyond its halo before each of 30 steps: a step that does not rebuild the
     // list first (the one after an overrun does) counts one overrun at the fast set's check.
@@ -766,8 +871,10 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     return out;
   };
   const Outcome one = run(1, {});
-  INFO("fast-set work " << one.team_work << ", overruns " << one.skin_overruns);
+  INFO("fast-set work " << one.team_work << ", overruns " << one.skin_overruns << ", "
+                        << one.fast_rebuilds << " rebuilds of the fast pairs alone");
   CHECK(one.team_work > static_cast<std::size_t>(kParallelMinimum));
+  CHECK(one.fast_rebuilds > 0);
   // One pass of the fast set's check saw pebbles beyond their halos; the selection's end-of-step
   // check of left-out pairs may add its own.
   CHECK(one.skin_overruns >= 1);
