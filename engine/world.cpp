@@ -458,6 +458,11 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
     for (std::uint32_t q = 0; q < b.pebble_count[k]; ++q)
       p.body[b.first_pebble[k] + q] = static_cast<std::uint32_t>(k);
   remap_history(world, pebble_old_to_new);
+  // The grid's lists name the pebbles by their old numbers: a rebuild of the fast pairs alone
+  // must not read them (broadphase/fast_pairs.h refuses an empty grid); the next full build bins
+  // every pebble again.
+  world.grid.cell_pebbles.clear();
+  world.grid.pebble_cell.clear();
 }
 
 void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag) {

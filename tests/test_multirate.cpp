@@ -410,6 +410,36 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   CHECK((w.fast_rebuild_count > 0) == fast_rebuilds);
 }
 
+TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait for a full build",
+          "[multirate]") {
+  // Removing or reordering bodies renumbers the pebbles; the grid of the last full build names
+  // them by their old numbers, so a rebuild of the fast pairs alone would search stale cells.
+  // It must refuse until a full build has binned the pebbles again.
+  const test::ScopedThreads threads(1);
+  const bool reorder = GENERATE(false, true);
+  INFO((reorder ? "reordered" : "one grain removed"));
+  World w = grain_and_dust_box(true);
+  advance(w, 200);
+  REQUIRE(rebuild_fast_pairs_if_enough(w));  // allowed on the settling box
+  if (reorder) {
+    std::vector<std::uint32_t> reversed(w.bodies.size());
+    for (std::size_t k = 0; k < reversed.size(); ++k)
+      reversed[k] = static_cast<std::uint32_t>(reversed.size() - 1 - k);
+    reorder_bodies(w, reversed);
+  } else {
+    std::vector<std::uint8_t> remove(w.bodies.size(), 0);
+    remove[3] = 1;  // a grain
+    remove_bodies(w, remove);
+  }
+  step(w);  // the list's colours and per-body lists redone for the new numbers
+  CHECK_FALSE(rebuild_fast_pairs_if_enough(w));
+  const std::uint64_t builds = w.rebuild_count;
+  w.rebuild_needed = true;
+  step(w);  // a full build
+  CHECK(w.rebuild_count == builds + 1);
+  CHECK(rebuild_fast_pairs_if_enough(w));
+}
+
 TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, the rest kept",
           "[multirate]") {
   // After a rebuild of the fast pairs alone (broadphase/fast_pairs.h) the fast pebbles' build
