@@ -309,6 +309,7 @@ struct Result {
   // Near pairs (Tally's): refreshes over the timed steps, per pebble at the end.
   std::uint64_t near_refreshes = 0;
   double near_pairs_per_pebble = 0.0, slow_pairs_per_pebble = 0.0;
+  std::uint64_t full_rebuilds = 0;  // full list builds over the runs (Tally's)
   std::uint64_t fast_rebuilds = 0;  // multi-rate: rebuilds of the fast pairs alone (Tally's)
   double bytes_per_body;
   long peak_rss_kib;
@@ -434,6 +435,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                      : INFINITY;
   res.bytes_per_body = static_cast<double>(tally.bytes) / static_cast<double>(res.bodies);
   res.near_refreshes = tally.near_refreshes;
+  res.full_rebuilds = tally.rebuilds;
   res.fast_rebuilds = tally.fast_rebuilds;
   res.near_pairs_per_pebble = tally.near_pairs;
   res.slow_pairs_per_pebble = tally.slow_pairs;
@@ -755,10 +757,7 @@ int bench_main(const std::vector<std::string>& args) {
             "  %s %d thr %s: %llu full list builds and %llu of the fast pairs alone in %llu "
             "steps\n",
             r.bench.c_str(), r.threads, r.strategy.c_str(),
-            static_cast<unsigned long long>(
-                std::isfinite(r.steps_per_rebuild)
-                    ? std::llround(static_cast<double>(r.steps) * repeat / r.steps_per_rebuild)
-                    : 0),
+            static_cast<unsigned long long>(r.full_rebuilds),
             static_cast<unsigned long long>(r.fast_rebuilds),
             static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
       if (bench.start.rates.active)

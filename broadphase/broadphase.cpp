@@ -456,7 +456,7 @@ void color_and_store(World& world) {
     }
   }
 
-  resize_pair_columns(pl, pair_count);
+  pl.resize_pairs(pair_count);
   // Each contact's place (in colour order, canonical order within a colour) first, then the
   // stores, which write disjoint places, in parallel.
   if (!canonical && !split_by_rate) {  // (split_by_rate placed them above)
@@ -514,14 +514,6 @@ void color_and_store(World& world) {
 
 }  // namespace
 
-void resize_pair_columns(PairList& pl, std::size_t pairs) {
-  for (auto* column : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params})
-    resize_with_headroom(*column, pairs);
-  resize_with_headroom(pl.shear, pairs);
-  resize_with_headroom(pl.normal_force, pairs);
-  resize_with_headroom(pl.sliding, pairs);
-}
-
 double distance_squared_to_segment(double px, double py, double ax, double ay, double bx, double by,
                                    double& t) {
   const double ex = bx - ax, ey = by - ay;
@@ -557,10 +549,7 @@ void rebuild_pair_list(World& world) {
   const double needed_cell = 2.0 * world.max_pebble_radius + world.settings.skin;
   if (g.cell_size < needed_cell || g.cell_start.size() != g.cell_count() + 1) configure_grid(world);
   bin_pebbles(world);
-  bool walls_moving = false;
-  for (std::size_t w = 0; w < world.walls.size(); ++w)
-    walls_moving |= world.walls.active[w] && world.walls.motion[w] != 0;
-  if (!g.walls_valid || walls_moving) rasterize_walls(world);
+  if (!g.walls_valid || world.walls.any_moving()) rasterize_walls(world);
   assign_halos(world);
   world.scratch.slow_reach = -1.0;  // the fast pairs' rebuild finds it from these halos
   place_in_cell_order(world);

@@ -26,9 +26,6 @@ void brute_force_pairs(const World& world,
                        std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
                        std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs);
 
-// The pebble pairs' columns (pebble_a .. sliding) resized to `pairs`, with headroom for growth.
-void resize_pair_columns(PairList& pl, std::size_t pairs);
-
 // Distance squared from point p to segment [a, b]; t receives the clamped projection parameter.
 double distance_squared_to_segment(double px, double py, double ax, double ay, double bx, double by,
                                    double& t);

@@ -12,6 +12,7 @@
 #include "broadphase/history.h"
 #include "contact/forces.h"
 #include "engine/arrays.h"
+#include "engine/integrate.h"
 #include "engine/parallel.h"
 
 namespace gf {
@@ -72,8 +73,7 @@ bool state_allows(World& world, const HaloRule& rule) {
   if (!world.settings.fast_rebuilds || !rc.active) return false;
   if (world.rebuild_needed || world.pairs_refresh_needed) return false;
   if (world.max_wall_displacement > 0.5 * world.settings.skin) return false;
-  for (std::size_t k = 0; k < w.size(); ++k)
-    if (w.active[k] && w.motion[k] != static_cast<std::uint8_t>(WallMotion::fixed)) return false;
+  if (w.any_moving()) return false;
   if (!g.walls_valid || g.cell_count() == 0 || g.cell_start.size() != g.cell_count() + 1 ||
       g.cell_start.back() != p.size() || g.cell_pebbles.size() != p.size())
     return false;
@@ -103,12 +103,9 @@ bool partners_within_halos(const World& world, const HaloRule& rule) {
   const Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
   const BroadphaseScratch& s = world.scratch;
-  const double dt = world.settings.dt;
   auto within = [&](std::uint32_t body) {
-    const double lever = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
-    const double margin = 2.0 * dt *
-                          (std::sqrt(b.vx[body] * b.vx[body] + b.vy[body] * b.vy[body]) +
-                           std::abs(b.omega[body]) * lever);
+    const double margin = partner_check_margin(
+        world, body, std::sqrt(b.vx[body] * b.vx[body] + b.vy[body] * b.vy[body]));
     bool ok = true;
     for (std::uint32_t q = b.first_pebble[body]; q < b.first_pebble[body] + b.pebble_count[body];
          ++q) {
@@ -304,7 +301,7 @@ void store_fast_block(World& world, const HaloRule& rule, double slow_max_excess
   }
   const std::size_t pairs = first_pair + pair_offset[kFastChunks];
   const std::size_t wall_pairs = first_wall + wall_offset[kFastChunks];
-  resize_pair_columns(pl, pairs);
+  pl.resize_pairs(pairs);
   for (int c = 0; c < kFastChunks; ++c) {
     const auto u = static_cast<std::size_t>(c);
     const std::vector<std::uint32_t>& found = s.thread_pairs[u];
@@ -322,14 +319,7 @@ void store_fast_block(World& world, const HaloRule& rule, double slow_max_excess
       pl.sliding[k] = 0;
     }
   }
-  for (auto* column : {&pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x, &pl.wall_force_y,
-                       &pl.wall_point_x, &pl.wall_point_y})
-    column->resize(wall_pairs);
-  pl.wall_pebble.resize(wall_pairs);
-  pl.wall_body.resize(wall_pairs);
-  pl.wall_index.resize(wall_pairs);
-  pl.wall_params.resize(wall_pairs);
-  pl.wall_sliding.resize(wall_pairs);
+  pl.resize_wall_pairs(wall_pairs);
   for (int c = 0; c < kFastChunks; ++c) {
     const auto u = static_cast<std::size_t>(c);
     const std::vector<std::uint32_t>& found = s.thread_wall_pairs[u];

@@ -17,8 +17,11 @@
 //   (overflow) may repeat bodies and is processed by one thread.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
+
+#include "engine/arrays.h"
 
 namespace gf {
 
@@ -80,6 +83,24 @@ struct PairList {
 
   std::size_t pair_count() const { return pebble_a.size(); }
   std::size_t wall_pair_count() const { return wall_pebble.size(); }
+  // Every pebble-pair column (pebble_a .. sliding), or every wall-pair one (wall_pebble ..
+  // wall_point_y), resized to n, with headroom when it grows.
+  void resize_pairs(std::size_t n) {
+    for (auto* column : {&pebble_a, &pebble_b, &body_a, &body_b, &params})
+      resize_with_headroom(*column, n);
+    resize_with_headroom(shear, n);
+    resize_with_headroom(normal_force, n);
+    resize_with_headroom(sliding, n);
+  }
+  void resize_wall_pairs(std::size_t n) {
+    for (auto* column : {&wall_pebble, &wall_body, &wall_params})
+      resize_with_headroom(*column, n);
+    resize_with_headroom(wall_index, n);
+    for (auto* column : {&wall_shear, &wall_normal_force, &wall_force_x, &wall_force_y,
+                         &wall_point_x, &wall_point_y})
+      resize_with_headroom(*column, n);
+    resize_with_headroom(wall_sliding, n);
+  }
 };
 
 }  // namespace gf

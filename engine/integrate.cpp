@@ -447,8 +447,7 @@ void update_travel_margins(World& world) {
       const double linear = speed(b.vx[k], b.vy[k]);
       bound[k] = 2.0 * (linear + std::abs(b.omega[k]) * lever(k));
       // Its pebbles' check: twice its travel at its speed, turn times its largest lever.
-      const double reach = world.templates[b.template_id[k]].bounding_radius * b.scale[k];
-      excess_margin[k] = 2.0 * dt * (linear + std::abs(b.omega[k]) * reach);
+      excess_margin[k] = partner_check_margin(world, k, linear);
     }
   }
   // One pair away, over every listed fast pair (the pairs that can touch before the next build).

@@ -8,11 +8,22 @@
 // (Eq. 33 prints v where omega belongs.) Damping uses the stored mid-step velocity, as PFC.
 #pragma once
 
+#include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "engine/world.h"
 
 namespace gf {
+
+// m: the margin a partner of the fast set (a slow body that shares a fast pair) is checked with
+// at a step's end, twice its travel over a step: 2 dt (linear_speed + |omega| x its reach),
+// linear_speed (m/s) its centroid's. RateClasses::excess_margin holds it for the partners.
+inline double partner_check_margin(const World& world, std::uint32_t body, double linear_speed) {
+  const Bodies& b = world.bodies;
+  const double reach = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
+  return 2.0 * world.settings.dt * (linear_speed + std::abs(b.omega[body]) * reach);
+}
 
 // Advances bodies and walls by one step, zeroes the force accumulators, refreshes pebble
 // positions and the displacement since the last pair-list build. Returns the largest body speed

@@ -70,11 +70,7 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
     pl.sliding[kept] = pl.sliding[k];
     ++kept;
   }
-  for (auto* v : {&pl.pebble_a, &pl.pebble_b, &pl.body_a, &pl.body_b, &pl.params})
-    v->resize(kept);
-  pl.shear.resize(kept);
-  pl.normal_force.resize(kept);
-  pl.sliding.resize(kept);
+  pl.resize_pairs(kept);
   std::size_t kept_wall = 0;
   for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
     const std::uint32_t a = pebble_old_to_new[pl.wall_pebble[k]];
@@ -92,13 +88,7 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
     pl.wall_point_y[kept_wall] = pl.wall_point_y[k];
     ++kept_wall;
   }
-  for (auto* v : {&pl.wall_pebble, &pl.wall_body, &pl.wall_params})
-    v->resize(kept_wall);
-  pl.wall_index.resize(kept_wall);
-  for (auto* v : {&pl.wall_shear, &pl.wall_normal_force, &pl.wall_force_x, &pl.wall_force_y,
-                  &pl.wall_point_x, &pl.wall_point_y})
-    v->resize(kept_wall);
-  pl.wall_sliding.resize(kept_wall);
+  pl.resize_wall_pairs(kept_wall);
   pl.pair_color_begin.clear();
   pl.wall_color_begin.clear();
   pl.color_count = 0;

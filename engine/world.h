@@ -87,6 +87,12 @@ struct Walls {
   std::vector<std::string> name, group;
 
   std::size_t size() const { return x0.size(); }
+  // True if an active wall moves (translates or rotates).
+  bool any_moving() const {
+    for (std::size_t k = 0; k < size(); ++k)
+      if (active[k] && motion[k] != static_cast<std::uint8_t>(WallMotion::fixed)) return true;
+    return false;
+  }
 };
 
 // Multi-rate integration. Bodies whose own stable step is far below the others' (the paper's
