@@ -64,7 +64,10 @@ benchmarks (default: ball flow clump):
   rates     multi-rate against single-rate on the clump pack: the same window of time from the
             same bits (wall pressures, discharge; --window S, default 0.05; --open: outlet open;
             --substeps LIST: dust sub-step schemes to try at the case's grain step: N for
-            one level, NxM for N coarse sub-steps of M inner ones)
+            one level, NxM for N coarse sub-steps of M inner ones; --spread-runs K: the
+            first scheme K more times, each with another grain moved by 1 nm, for the chaos
+            spread of a long window; --no-reference-spread: without the perturbed
+            single-rate run, which costs as much as the reference)
   CASE.json a silo case of your own, settled
 
 options:
@@ -94,6 +97,8 @@ options:
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
                      (integration.skin; the grid's cells follow), in the same rounds
                      (default: the pack's own)
+  --substeps LIST    multi-rate packs (clump, clump_flow): timed once per dust sub-step scheme
+                     (N or NxM, as for rates) from the same start state, labelled "clump 5x3"
   --sort-interval N  integration.sort_interval (list rebuilds between spatial sorts) for every
                      run instead of the pack's (0: never)
   --repeat K         rounds; each runs every configuration once, and the median of the
@@ -491,6 +496,7 @@ int bench_main(const std::vector<std::string>& args) {
   double window = 0.05;       // s, bench rates
   bool open_outlet = false;
   std::vector<SubstepScheme> substep_counts;  // bench rates
+  SpreadRuns spread;                          // bench rates
   std::string json_path;
   fs::path packs = fs::path(GRAINFLOW_SOURCE_DIR) / "bench" / "packs";
   try {
@@ -579,6 +585,10 @@ int bench_main(const std::vector<std::string>& args) {
         }
       } else if (a == "--open") {
         open_outlet = true;
+      } else if (a == "--spread-runs") {
+        spread.multi_spread = static_cast<int>(cli::whole_number(value(), a, 0, 100));
+      } else if (a == "--no-reference-spread") {
+        spread.reference_spread = false;
       } else if (!a.empty() && a[0] == '-') {
         throw std::invalid_argument("unknown option " + a);
       } else if (a == "scaling") {
@@ -604,7 +614,7 @@ int bench_main(const std::vector<std::string>& args) {
       omp_set_num_threads(threads.back());
       const int code =
           rate_error_main(settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump"),
-                          window, open_outlet, substep_counts);
+                          window, open_outlet, substep_counts, spread);
       if (code != 0 || names.empty()) return code;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "grainflow bench: %s\n", e.what());
@@ -683,28 +693,48 @@ int bench_main(const std::vector<std::string>& args) {
                 : (scale_counts.count(name)
                        ? std::max<std::uint64_t>(50, 20000000 / start.bodies.size())
                        : 2000);
-      for (const Config& variant : strategies) {
-        if (start.rates.active && variant.strategy != ForceStrategy::gather) {
-          std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n", name.c_str(),
-                      strategy_name(variant.strategy));
-          continue;
+      // With --substeps, a multi-rate pack is timed once per dust sub-step scheme, from the same
+      // start state (the pack's own scheme is not timed unless listed).
+      std::vector<std::pair<std::string, World>> variants;
+      if (!substep_counts.empty() && start.rates.active) {
+        for (const SubstepScheme& scheme : substep_counts) {
+          World copy = start;
+          copy.rates.requested_substeps = scheme.substeps;
+          configure_fast_levels(copy, scheme.inner_substeps);
+          copy.rebuild_needed = true;
+          copy.accumulation_ready = false;
+          variants.emplace_back(
+              fmt::format("{} {}x{}", name, copy.rates.substeps, copy.rates.inner_substeps),
+              std::move(copy));
         }
-        if (!start.rates.active && (variant.select_fast_pairs || variant.one_level)) {
-          std::printf("  %s: no fast class; gather+select and gather+flat skipped\n", name.c_str());
-          continue;
-        }
-        const std::vector<double> skin_list = skins.empty() ? std::vector<double>{-1.0} : skins;
-        for (const double skin : skin_list)
-          for (int t : threads) {
-            Config config = variant;
-            config.threads = t;
-            config.skin_steps = skin_steps;
-            config.sort_interval = sort_interval;
-            config.skin = skin;
-            jobs.push_back({benches.size(), config, {}});
-          }
+      } else {
+        variants.emplace_back(name, std::move(start));
       }
-      benches.push_back({name, std::move(start), n_steps});
+      for (auto& [label, pack] : variants) {
+        for (const Config& variant : strategies) {
+          if (pack.rates.active && variant.strategy != ForceStrategy::gather) {
+            std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n",
+                        label.c_str(), strategy_name(variant.strategy));
+            continue;
+          }
+          if (!pack.rates.active && (variant.select_fast_pairs || variant.one_level)) {
+            std::printf("  %s: no fast class; gather+select and gather+flat skipped\n",
+                        label.c_str());
+            continue;
+          }
+          const std::vector<double> skin_list = skins.empty() ? std::vector<double>{-1.0} : skins;
+          for (const double skin : skin_list)
+            for (int t : threads) {
+              Config config = variant;
+              config.threads = t;
+              config.skin_steps = skin_steps;
+              config.sort_interval = sort_interval;
+              config.skin = skin;
+              jobs.push_back({benches.size(), config, {}});
+            }
+        }
+        benches.push_back({label, std::move(pack), n_steps});
+      }
     }
     for (int round = 0; round < repeat; ++round) {
       const auto t0 = std::chrono::steady_clock::now();

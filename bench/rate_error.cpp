@@ -9,13 +9,17 @@
 //   perturbed     the same, with one grain moved by 1 nm: the spread chaos alone gives the window
 //   multi-rate    the case's scheme (grains at the case's step; the dust on N sub-steps, or on
 //                 N coarse sub-steps of M inner ones for its stiffest contacts: "N x M")
+//   spread        optionally the first scheme again with other grains moved by 1 nm: the chaos
+//                 spread among runs of one scheme, cheap enough for a long window
 // and the mean normal pressure on every wall section over the window, the bodies discharged (with
-// the outlet open) and the wall-clock are compared.
+// the outlet open; also over the window's second half, the steadier flow after the outlet's
+// opening) and the wall-clock are compared.
 #include "bench/rate_error.h"
 
 #include <omp.h>
 
 #include <fmt/format.h>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +37,7 @@ struct WindowResult {
   std::uint64_t steps = 0;
   std::size_t discharged = 0;    // bodies below the outlet or removed under it
   double discharged_mass = 0.0;  // kg/m
+  double half_mass = 0.0;        // kg/m discharged by the window's middle
   double seconds = 0.0;          // wall-clock
   std::uint64_t overruns = 0;
 };
@@ -66,8 +71,16 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
   WindowResult r;
   const auto steps = static_cast<std::uint64_t>(std::llround(window / world.settings.dt));
   std::vector<std::uint8_t> remove;
+  // The mass below the outlet now: removed, and still in the domain under the outlet.
+  auto mass_out = [&] {
+    double below = r.discharged_mass;
+    for (std::size_t b = 0; b < world.bodies.size(); ++b)
+      if (world.bodies.y[b] < outlet_y) below += world.bodies.mass[b];
+    return below;
+  };
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint64_t s = 0; s < steps; ++s) {
+    if (s == steps / 2) r.half_mass = mass_out();
     step(world);
     for (std::size_t k = 0; k < walls; ++k) {
       const double tx = world.walls.x1[k] - world.walls.x0[k],
@@ -111,10 +124,25 @@ double relative(double value, double reference) {
   return reference != 0.0 ? (value - reference) / reference : 0.0;
 }
 
+// A copy of `start` with the `rank`-th grain nearest the middle of the pack (0.45 m up the axis)
+// moved by 1 nm along x: far below any contact's overlap.
+World perturbed_copy(const World& start, std::size_t rank) {
+  World copy = start;
+  std::vector<std::pair<double, std::size_t>> by_distance;
+  for (std::size_t b = 0; b < copy.bodies.size(); ++b) {
+    if (copy.rates.template_fast[copy.bodies.template_id[b]]) continue;
+    by_distance.emplace_back(std::hypot(copy.bodies.x[b], copy.bodies.y[b] - 0.45), b);
+  }
+  std::partial_sort(by_distance.begin(),
+                    by_distance.begin() + static_cast<std::ptrdiff_t>(rank + 1), by_distance.end());
+  copy.bodies.x[by_distance[rank].second] += 1e-9;
+  return copy;
+}
+
 }  // namespace
 
 int rate_error_main(const World& settled, double window, bool open_outlet,
-                    std::vector<SubstepScheme> schemes) {
+                    std::vector<SubstepScheme> schemes, SpreadRuns spread) {
   if (!settled.rates.active) {
     std::fprintf(stderr, "grainflow bench rates: the start state is not multi-rate\n");
     return 2;
@@ -129,16 +157,6 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
   }
   World start = settled;
   if (open_outlet) deactivate_wall(start, find_wall(start, "outlet_plate"));
-  World perturbed = start;
-  // One grain near the middle of the pack, moved by 1 nm: far below any contact's overlap.
-  std::size_t middle = 0;
-  double best = 1e30;
-  for (std::size_t b = 0; b < perturbed.bodies.size(); ++b) {
-    if (perturbed.rates.template_fast[perturbed.bodies.template_id[b]]) continue;
-    const double d = std::hypot(perturbed.bodies.x[b], perturbed.bodies.y[b] - 0.45);
-    if (d < best) best = d, middle = b;
-  }
-  perturbed.bodies.x[middle] += 1e-9;
 
   // The reference step: the case's finest sub-step.
   const double h = start.settings.dt / (start.rates.substeps * start.rates.inner_substeps);
@@ -154,10 +172,13 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
   std::printf("  single-rate: %llu steps in %.1f s\n",
               static_cast<unsigned long long>(reference.steps), reference.seconds);
   std::fflush(stdout);
-  const WindowResult noise = run_window(perturbed, window, true, h);
-  std::printf("  single-rate, perturbed: %llu steps in %.1f s\n",
-              static_cast<unsigned long long>(noise.steps), noise.seconds);
-  std::fflush(stdout);
+  WindowResult noise;
+  if (spread.reference_spread) {
+    noise = run_window(perturbed_copy(start, 0), window, true, h);
+    std::printf("  single-rate, perturbed: %llu steps in %.1f s\n",
+                static_cast<unsigned long long>(noise.steps), noise.seconds);
+    std::fflush(stdout);
+  }
   std::vector<WindowResult> multi;
   auto label = [](const SubstepScheme& m) {
     return m.inner_substeps > 1 ? fmt::format("{} x {}", m.substeps, m.inner_substeps)
@@ -175,16 +196,27 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
         static_cast<unsigned long long>(multi.back().overruns));
     std::fflush(stdout);
   }
+  std::vector<WindowResult> spread_runs;
+  for (int i = 0; i < spread.multi_spread; ++i) {
+    spread_runs.push_back(run_window(perturbed_copy(start, static_cast<std::size_t>(i)), window,
+                                     false, h, schemes[0]));
+    std::printf("  multi-rate N = %s, grain %d of the middle moved by 1 nm: %.1f s\n",
+                label(schemes[0]).c_str(), i + 1, spread_runs.back().seconds);
+    std::fflush(stdout);
+  }
 
   std::printf("\nmean normal pressure over the window (Pa), and relative to single-rate (%%)\n");
-  std::printf("%-14s %10s %9s", "wall", "single", "perturbed");
+  std::printf("%-14s %10s %9s", "wall", "single", spread.reference_spread ? "perturbed" : "");
   for (const SubstepScheme& m : schemes)
     std::printf("   N = %-6s %4s", label(m).c_str(), "");
   std::printf("\n");
   for (std::size_t k = 0; k < start.walls.size(); ++k) {
     if (reference.pressure[k] == 0.0) continue;
-    std::printf("%-14s %10.1f %+8.2f%%", start.walls.name[k].c_str(), reference.pressure[k],
-                100 * relative(noise.pressure[k], reference.pressure[k]));
+    std::printf("%-14s %10.1f", start.walls.name[k].c_str(), reference.pressure[k]);
+    if (spread.reference_spread)
+      std::printf(" %+8.2f%%", 100 * relative(noise.pressure[k], reference.pressure[k]));
+    else
+      std::printf(" %9s", "");
     for (const WindowResult& m : multi)
       std::printf(" %10.1f %+7.2f%%", m.pressure[k],
                   100 * relative(m.pressure[k], reference.pressure[k]));
@@ -209,16 +241,23 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
     }
     std::printf("   largest %.3f %%", 100 * worst);
     if (open_outlet)
-      std::printf("; discharged %zu bodies, %.4f kg/m (%+.2f %%)", w.discharged, w.discharged_mass,
-                  100 * relative(w.discharged_mass, reference.discharged_mass));
+      std::printf("; discharged %zu bodies, %.4f kg/m (%+.2f %%), second half %.4f kg/m (%+.2f %%)",
+                  w.discharged, w.discharged_mass,
+                  100 * relative(w.discharged_mass, reference.discharged_mass),
+                  w.discharged_mass - w.half_mass,
+                  100 * relative(w.discharged_mass - w.half_mass,
+                                 reference.discharged_mass - reference.half_mass));
     std::printf("\n");
   };
   if (open_outlet)
-    std::printf("  single-rate discharged %zu bodies, %.4f kg/m\n", reference.discharged,
-                reference.discharged_mass);
-  report("perturbed single-rate", noise);
+    std::printf("  single-rate discharged %zu bodies, %.4f kg/m (%.4f kg/m in the second half)\n",
+                reference.discharged, reference.discharged_mass,
+                reference.discharged_mass - reference.half_mass);
+  if (spread.reference_spread) report("perturbed single-rate", noise);
   for (std::size_t i = 0; i < multi.size(); ++i)
     report(fmt::format("multi-rate N = {}", label(schemes[i])).c_str(), multi[i]);
+  for (std::size_t i = 0; i < spread_runs.size(); ++i)
+    report(fmt::format("N = {}, moved grain {}", label(schemes[0]), i + 1).c_str(), spread_runs[i]);
   return 0;
 }
 

@@ -14,10 +14,19 @@ struct SubstepScheme {
   int substeps = 0, inner_substeps = 1;
 };
 
+// How the chaos spread of the window is measured: the single-rate reference again with one grain
+// moved by 1 nm (reference_spread; as expensive as the reference), and/or the first multi-rate
+// scheme again `multi_spread` times, each with another grain moved by 1 nm (cheap: a long
+// window's spread among runs of the scheme that is being judged).
+struct SpreadRuns {
+  bool reference_spread = true;
+  int multi_spread = 0;
+};
+
 // Runs `window` seconds from `settled` (a multi-rate world) three ways and prints the comparison;
 // open_outlet removes the outlet plate first; schemes: the multi-rate schemes to try at the
 // case's grain step (empty: the case's and, if it nests, one level). Returns the exit code.
 int rate_error_main(const World& settled, double window, bool open_outlet,
-                    std::vector<SubstepScheme> schemes);
+                    std::vector<SubstepScheme> schemes, SpreadRuns spread = {});
 
 }  // namespace gf
