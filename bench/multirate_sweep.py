@@ -116,8 +116,9 @@ def main(argv=None):
     if not args.no_reference:
         jobs += [("single-rate (reference)", False, 1, seed, None)]
         jobs += [(f"multi-rate N = {n}", True, n, seed, None) for n in counts]
-        jobs += [(f"multi-rate N = {args.default_substeps}, seed {s}", True, args.default_substeps,
-                  s, None) for s in seeds]
+        if counts:
+            jobs += [(f"multi-rate N = {args.default_substeps}, seed {s}", True,
+                      args.default_substeps, s, None) for s in seeds]
     if args.nested:
         jobs += [("case's scheme (nested)" + (f", seed {s}" if s != seed else ""), True, None, s,
                   None) for s in [seed] + seeds]

@@ -724,10 +724,21 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
   // that of a single-rate run at that step (within 0.5 %), and differs from the single-rate run
   // at the dust's step by that contact's time resolution: measured 0.9072 against 0.9142
   // (-0.77 %; the one-level scheme 0.9127); 1 % is allowed for it.
+  //
+  // The reference is single rate at 0.25 of the dust's limit. At fast_safety_factor 0.5 (a
+  // case's choice; bench/RESULTS.md, section 5, session 23, measured it on paper_clump) this
+  // scene takes 7 x 3 sub-steps, the wall contact at 0.38 of its limit (the inner level: the
+  // restitution of a single-rate run at the inner step, within 0.5 %, and of the reference, within
+  // 0.5 %), the grain contact at 0.46 of its own, where a single-rate run at that step is refused
+  // (above the dust-dust limit). On the grain the restitution then comes out 1.55 % above the
+  // reference (0.9284 against 0.9142; 2 % allowed), the one level's on the wall 0.86 % below (1 %).
+  const double fast_factor = GENERATE(0.25, 0.5);
+  INFO("fast_safety_factor " << fast_factor);
   const test::ScopedThreads threads(1);
-  auto bounce = [](bool multi_rate, bool on_grain, Scheme scheme = Scheme::nested,
-                   std::optional<double> time_step = {}) {
+  auto bounce = [fast_factor](bool multi_rate, bool on_grain, Scheme scheme = Scheme::nested,
+                              std::optional<double> time_step = {}) {
     WorldDef def = paper_materials_def(0.05, multi_rate, scheme);
+    def.fast_safety_factor = fast_factor;
     def.time_step = time_step;
     def.gravity = {0.0, 0.0};
     def.walls.push_back(test::wall("floor", "wall", -0.02, 0.0, 0.02, 0.0));
@@ -750,23 +761,35 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
       step(w);
     return w.bodies.vy[dust] / impact_speed;
   };
-  const World nested_world = build_world(paper_materials_def(0.05, true));
+  WorldDef nested_def = paper_materials_def(0.05, true);
+  nested_def.fast_safety_factor = fast_factor;
+  const World nested_world = build_world(nested_def);
   REQUIRE(nested_world.rates.inner_substeps > 1);
   const double coarse_step = nested_world.settings.dt / nested_world.rates.substeps;
+  const double inner_step = coarse_step / nested_world.rates.inner_substeps;
   for (const bool on_grain : {false, true}) {
-    const double e_single = bounce(false, on_grain);
+    // The reference: single rate at 0.25 of the dust's limit, the finest the cases ran at.
+    const double e_single =
+        bounce(false, on_grain, Scheme::nested, 0.25 * nested_world.rates.fast_critical_dt);
     const double e_one_level = bounce(true, on_grain, Scheme::one_level);
     const double e_nested = bounce(true, on_grain, Scheme::nested);
-    const double e_single_coarse = bounce(false, on_grain, Scheme::nested, coarse_step);
+    // A single-rate run at the coarse sub-step, where it is below the global limit.
+    const bool coarse_allowed = coarse_step < nested_world.critical_dt;
+    const double e_single_coarse =
+        coarse_allowed ? bounce(false, on_grain, Scheme::nested, coarse_step) : 0.0;
+    const double e_single_inner = bounce(false, on_grain, Scheme::nested, inner_step);
     INFO((on_grain ? "on a grain" : "on the wall")
          << ": e single " << e_single << ", one level " << e_one_level << ", nested " << e_nested
-         << ", single at the coarse sub-step " << e_single_coarse);
+         << ", single at the coarse sub-step " << e_single_coarse << ", at the inner one "
+         << e_single_inner << "; " << nested_world.rates.substeps << " x "
+         << nested_world.rates.inner_substeps);
     CHECK(e_single > 0.5);
-    CHECK(e_one_level == Approx(e_single).epsilon(0.005));
+    CHECK(e_one_level == Approx(e_single).epsilon(fast_factor > 0.25 ? 0.01 : 0.005));
     if (on_grain) {
-      CHECK(e_nested == Approx(e_single_coarse).epsilon(0.005));
-      CHECK(e_nested == Approx(e_single).epsilon(0.01));
+      if (coarse_allowed) CHECK(e_nested == Approx(e_single_coarse).epsilon(0.005));
+      CHECK(e_nested == Approx(e_single).epsilon(fast_factor > 0.25 ? 0.02 : 0.01));
     } else {
+      CHECK(e_nested == Approx(e_single_inner).epsilon(0.005));
       CHECK(e_nested == Approx(e_single).epsilon(0.005));
     }
   }
