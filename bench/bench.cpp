@@ -708,6 +708,9 @@ int bench_main(const std::vector<std::string>& args) {
               std::move(copy));
         }
       } else {
+        if (!substep_counts.empty())
+          std::printf("  %s: no fast class; --substeps does not apply, timed as it is\n",
+                      name.c_str());
         variants.emplace_back(name, std::move(start));
       }
       for (auto& [label, pack] : variants) {
