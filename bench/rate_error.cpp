@@ -71,16 +71,21 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
   WindowResult r;
   const auto steps = static_cast<std::uint64_t>(std::llround(window / world.settings.dt));
   std::vector<std::uint8_t> remove;
-  // The mass below the outlet now: removed, and still in the domain under the outlet.
-  auto mass_out = [&] {
-    double below = r.discharged_mass;
+  // Adds the bodies still in the domain below the outlet to count and mass (kg/m).
+  auto add_below_outlet = [&](std::size_t& count, double& mass) {
     for (std::size_t b = 0; b < world.bodies.size(); ++b)
-      if (world.bodies.y[b] < outlet_y) below += world.bodies.mass[b];
-    return below;
+      if (world.bodies.y[b] < outlet_y) {
+        ++count;
+        mass += world.bodies.mass[b];
+      }
   };
   const auto t0 = std::chrono::steady_clock::now();
   for (std::uint64_t s = 0; s < steps; ++s) {
-    if (s == steps / 2) r.half_mass = mass_out();
+    if (s == steps / 2) {  // the mass out by the middle: removed, and still under the outlet
+      std::size_t count = 0;
+      r.half_mass = r.discharged_mass;
+      add_below_outlet(count, r.half_mass);
+    }
     step(world);
     for (std::size_t k = 0; k < walls; ++k) {
       const double tx = world.walls.x1[k] - world.walls.x0[k],
@@ -104,11 +109,7 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
     }
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  for (std::size_t b = 0; b < world.bodies.size(); ++b)
-    if (world.bodies.y[b] < outlet_y) {
-      ++r.discharged;
-      r.discharged_mass += world.bodies.mass[b];
-    }
+  add_below_outlet(r.discharged, r.discharged_mass);
   const double elapsed = static_cast<double>(steps) * world.settings.dt;
   for (std::size_t k = 0; k < walls; ++k) {
     const double length =
