@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/integrate.h"
 #include "engine/step.h"
 
 namespace gf {
@@ -57,8 +58,8 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
                         SubstepScheme scheme = {}) {
   if (single_rate) {
     world.settings.dt = h;
+    fold_partner_swings(world);  // the partners' end velocities, which single rate carries on
     world.rates.active = false;
-    world.rates.partner_means_valid = false;
   } else {
     world.rates.requested_substeps = scheme.substeps;
     configure_fast_levels(world, scheme.inner_substeps);

@@ -738,6 +738,20 @@ void build_fast_lists(World& world) {
   rc.idle_partner_bodies.clear();
   for (const std::uint32_t k : rc.partner_candidates)
     (active[k] ? rc.partner_bodies : rc.idle_partner_bodies).push_back(k);
+  // A body with a pending swing that is no partner now drifts with the slow bodies from its end
+  // velocity: the swing goes back into its velocity here (the partners take theirs at their
+  // kick). Both lists increase.
+  Bodies& b = world.bodies;
+  std::size_t next = 0;
+  for (const std::uint32_t k : rc.swung_bodies) {
+    while (next < rc.partner_bodies.size() && rc.partner_bodies[next] < k)
+      ++next;
+    if (next < rc.partner_bodies.size() && rc.partner_bodies[next] == k) continue;
+    b.vx[k] += rc.swing_vx[k];
+    b.vy[k] += rc.swing_vy[k];
+    b.omega[k] += rc.swing_omega[k];
+    rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+  }
   // The gather set: fast bodies and active partners, merged in increasing order.
   rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
   std::merge(rc.fast_bodies.begin(), rc.fast_bodies.end(), rc.partner_bodies.begin(),
@@ -749,9 +763,8 @@ void build_fast_lists(World& world) {
   build_body_lists(pl, 0, rc.active_fast_pairs.size(), pl.fast_wall_begin, pl.wall_pair_count(),
                    slot_of, rc.fast_gather_bodies.size(), rc.fast_start, rc.fast_entries,
                    world.scratch.color_fill, rc.active_fast_pairs.data());
-  for (auto* v :
-       {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0, &rc.partner_y0,
-        &rc.partner_angle0, &rc.partner_mean_vx, &rc.partner_mean_vy, &rc.partner_mean_omega})
+  for (auto* v : {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0,
+                  &rc.partner_y0, &rc.partner_angle0})
     v->resize(rc.partner_bodies.size());
 }
 
@@ -1024,7 +1037,9 @@ void prepare_rate_lists(World& world) {
     else
       (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
   }
-  rc.partner_means_valid = false;
+  // Bodies added since the last build have no swing (RateClasses::swing_vx).
+  for (auto* v : {&rc.swing_vx, &rc.swing_vy, &rc.swing_omega})
+    v->resize(bodies, 0.0);
   // Only the fast set is checked with a margin (update_travel_margins sets its bodies').
   rc.excess_margin.assign(bodies, -std::numeric_limits<double>::infinity());
   rc.fast_vx0.resize(rc.fast_bodies.size());
@@ -1175,7 +1190,6 @@ void sum_wall_forces(World& world) {
 
 void select_fast_contacts(World& world) {
   RateClasses& rc = world.rates;
-  rc.partner_means_valid = false;
   rc.reach_exceeded = false;
   // Off: prepare_rate_lists made every fast pair active at the list build.
   if (!world.settings.select_fast_pairs) return;
@@ -1194,10 +1208,12 @@ void select_fast_contacts(World& world) {
   double partner_speed = 0.0, fast_speed = 0.0;  // m/s, now
   for (const std::uint32_t k : rc.partner_candidates) {
     const double lever = world.templates[b.template_id[k]].max_offset * b.scale[k];
+    // From its end velocity (the swing of a partner of the last step included).
     const double speed =
-        std::hypot(b.vx[k], b.vy[k]) +
+        std::hypot(b.vx[k] + rc.swing_vx[k], b.vy[k] + rc.swing_vy[k]) +
         std::hypot(b.fx[k] * b.inv_mass[k] + gx, b.fy[k] * b.inv_mass[k] + gy) * dt;
-    const double spin = std::abs(b.omega[k]) + std::abs(b.torque[k] * b.inv_inertia[k]) * dt;
+    const double spin =
+        std::abs(b.omega[k] + rc.swing_omega[k]) + std::abs(b.torque[k] * b.inv_inertia[k]) * dt;
     reach[k] = 2.0 * dt * (speed + spin * lever);
     partner_speed = std::max(partner_speed, speed);
   }

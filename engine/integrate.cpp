@@ -444,8 +444,9 @@ void update_travel_margins(World& world) {
       margin[k] = bound[k];
     } else {
       const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
-      const double linear = speed(b.vx[k], b.vy[k]);
-      bound[k] = 2.0 * (linear + std::abs(b.omega[k]) * lever(k));
+      // The velocity its next step starts from: the end velocity, swing included.
+      const double linear = speed(b.vx[k] + rc.swing_vx[k], b.vy[k] + rc.swing_vy[k]);
+      bound[k] = 2.0 * (linear + std::abs(b.omega[k] + rc.swing_omega[k]) * lever(k));
       // Its pebbles' check: twice its travel at its speed, turn times its largest lever.
       excess_margin[k] = partner_check_margin(world, k, linear);
     }
@@ -554,15 +555,38 @@ double integrate(World& world) {
 // single-rate run comes to rest; tests/test_multirate.cpp).
 namespace {
 
-// Partner i of the step: its start pose and damped force kept, then its undamped slow kick.
+// Partner i of the step: its start pose and damped force kept, its velocity back at its end
+// velocity (the swing added to the mean the slow contacts read; zero for a body that was no
+// partner on the last step), then its undamped slow kick. With moves > 0 the kick is deferred to
+// the partner's first move of the step, which kicks by its accumulated force times dt / moves:
+// the slow force (and gravity) are left there times `moves`. The first sub-step's contacts then
+// read the velocity that brought the partner where it is, as every later sub-step's do (their
+// shear springs grow by that velocity times the sub-step); kicked here, a partner's first
+// sub-step had slid each dust contact's spring by the slow kick times the sub-step. With moves
+// == 0 (a partner joining within a step, which drifts to catch up) the kick is taken now.
 inline void start_partner_step(World& world, std::size_t i, double dt, double gx, double gy,
-                               bool damp_gravity) {
+                               bool damp_gravity, double moves) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
   const std::uint32_t k = rc.partner_bodies[i];
   rc.partner_x0[i] = b.x[k];
   rc.partner_y0[i] = b.y[k];
   rc.partner_angle0[i] = b.angle[k];
+  b.vx[k] += rc.swing_vx[k];
+  b.vy[k] += rc.swing_vy[k];
+  b.omega[k] += rc.swing_omega[k];
+  rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+  if (moves > 0.0) {
+    // The moves add their share (1 / moves) of the preloaded force to the damped force: that
+    // holds here the rest of it, gravity if the scene does not damp it.
+    rc.partner_fx[i] = damp_gravity ? 0.0 : -b.mass[k] * gx;
+    rc.partner_fy[i] = damp_gravity ? 0.0 : -b.mass[k] * gy;
+    rc.partner_torque[i] = 0.0;
+    b.fx[k] = (b.fx[k] + b.mass[k] * gx) * moves;
+    b.fy[k] = (b.fy[k] + b.mass[k] * gy) * moves;
+    b.torque[k] *= moves;
+    return;
+  }
   // The damped force: contacts, and gravity if the scene damps it.
   rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
   rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
@@ -642,7 +666,7 @@ void load_coarse_motion(World& world) {
 
 void kick_slow_partners(World& world) {
   RateClasses& rc = world.rates;
-  const Bodies& b = world.bodies;
+  Bodies& b = world.bodies;
   const double dt = world.settings.dt;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
   const bool damp_gravity = world.settings.damp_gravity;
@@ -669,12 +693,38 @@ void kick_slow_partners(World& world) {
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j)
-    start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity);
+    start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity,
+                       static_cast<double>(rc.substeps));
+#pragma omp single nowait
+  rc.swung_bodies.clear();  // every pending swing taken (build_fast_lists folded the others)
   team_barrier();
   if (rc.inner_substeps > 1) {
+    // The fine partners move on the inner sub-steps only: their first move is the first inner
+    // one, dt / (substeps x inner_substeps).
+    const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
+    const double inner = rc.inner_substeps;
+#pragma omp for schedule(static) nowait
+    for (std::ptrdiff_t slot = 0; slot < kick_only; ++slot) {
+      const std::uint32_t k = rc.coarse_slot_body[static_cast<std::size_t>(slot)];
+      b.fx[k] *= inner;
+      b.fy[k] *= inner;
+      b.torque[k] *= inner;
+    }
     load_coarse_motion(world);
     team_barrier();
   }
+}
+
+void fold_partner_swings(World& world) {
+  RateClasses& rc = world.rates;
+  Bodies& b = world.bodies;
+  for (const std::uint32_t k : rc.swung_bodies) {
+    b.vx[k] += rc.swing_vx[k];
+    b.vy[k] += rc.swing_vy[k];
+    b.omega[k] += rc.swing_omega[k];
+    rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+  }
+  rc.swung_bodies.clear();
 }
 
 void damp_slow_partners(World& world) {
@@ -707,20 +757,23 @@ void damp_slow_partners(World& world) {
     // In the leapfrog the step's velocity acts over the whole step: the position follows.
     const double dvx = damping_x * b.inv_mass[k] * dt, dvy = damping_y * b.inv_mass[k] * dt;
     const double domega = damping_moment * b.inv_inertia[k] * dt;
-    b.vx[k] += dvx;
-    b.vy[k] += dvy;
-    b.omega[k] += domega;
     b.x[k] += dvx * dt;
     b.y[k] += dvy * dt;
     b.angle[k] += domega * dt;
     if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
-    rc.partner_mean_vx[i] = ux + dvx;  // the correction moved it by dv dt
-    rc.partner_mean_vy[i] = uy + dvy;
-    rc.partner_mean_omega[i] = u_omega + domega;
+    // The body keeps its mean velocity (the correction moved it by dv dt), the swing of its end
+    // velocity waits for the next kick (RateClasses::swing_vx).
+    const double mean_vx = ux + dvx, mean_vy = uy + dvy, mean_omega = u_omega + domega;
+    rc.swing_vx[k] = (b.vx[k] + dvx) - mean_vx;
+    rc.swing_vy[k] = (b.vy[k] + dvy) - mean_vy;
+    rc.swing_omega[k] = (b.omega[k] + domega) - mean_omega;
+    b.vx[k] = mean_vx;
+    b.vy[k] = mean_vy;
+    b.omega[k] = mean_omega;
   }
-  team_barrier();
 #pragma omp single nowait
-  rc.partner_means_valid = true;
+  rc.swung_bodies.assign(rc.partner_bodies.begin(), rc.partner_bodies.end());
+  team_barrier();
 }
 
 namespace {
@@ -856,7 +909,7 @@ void include_every_fast_pair(World& world, int done) {
       ++kept;
       continue;
     }
-    start_partner_step(world, i, dt, gx, gy, world.settings.damp_gravity);
+    start_partner_step(world, i, dt, gx, gy, world.settings.damp_gravity, 0.0);
     for (int sub = 0; sub < done; ++sub)
       drift<Clumps>(b, k, h);
     partner_speed2 = std::max(partner_speed2, b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
@@ -1092,14 +1145,17 @@ void advance_nested_sub_step(World& world, int substep) {
   // Both by world.balance's shares, timed for it.
   const double coarse_start = omp_get_wtime();
   const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.coarse_kick_only);
+  // A fine partner's coarse kick joins its first inner kick (as its slow kick: start_partner_step),
+  // so that the inner contacts read the velocity of its last drift: its coarse contacts times the
+  // inner sub-steps of h, which that kick multiplies by h / inner_substeps.
+  const double inner_moves = inner;
   for (std::size_t slot = kick_run.first; slot < kick_run.second; ++slot) {
     const std::uint32_t k = rc.coarse_slot_body[slot];
     const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), rc.coarse_start[slot],
                                         rc.coarse_start[slot + 1]);
-    a.fx[k] += sum.fx;
-    a.fy[k] += sum.fy;
-    a.torque[k] += sum.torque;
-    kick_partner(a, rc, rc.coarse_slot_partner[slot], k, share, h);
+    a.fx[k] += sum.fx * inner_moves;
+    a.fy[k] += sum.fy * inner_moves;
+    a.torque[k] += sum.torque * inner_moves;
   }
   const CoarseMaxima coarse =
       move_coarse_slots<Mode, DampGravity, Clumps>(world, h, share, last_coarse);

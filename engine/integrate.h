@@ -51,9 +51,13 @@ double finish_disk_step(World& world, const DiskMaxima& maxima);
 void kick_slow_partners(World& world);
 
 // Multi-rate, after the sub-steps: PFC local damping of the partners' total force over the step
-// (slow, gravity, mean fast), against their mean velocity over the step; then records that mean
-// (RateClasses::partner_mean_vx) for the measurements.
+// (slow, gravity, mean fast), against their mean velocity over the step; then leaves each partner
+// at that mean velocity, its end velocity's swing kept for its next kick (RateClasses::swing_vx).
 void damp_slow_partners(World& world);
+
+// Multi-rate: every pending swing back into its body's velocity (the velocities then the end
+// velocities the integrator carries), for a world about to leave the multi-rate scheme.
+void fold_partner_swings(World& world);
 
 // Multi-rate, sub-step `substep` (0-based) of the step: kicks and drifts by dt / substeps the
 // fast bodies (contact force and gravity, damped) and their slow partners (the fast contacts'

@@ -57,26 +57,14 @@ double boundary_contribution(const Disk& circle, std::span<const Disk> others, c
 }  // namespace
 
 Energies kinetic_energy(const World& world) {
+  // Between steps every body's velocity is its leapfrog velocity over the last step, the slow
+  // partners of the dust included (their end-of-step swing is kept apart: RateClasses::swing_vx).
   const Bodies& b = world.bodies;
-  const RateClasses& rc = world.rates;
   Energies e;
-  auto add = [&](std::size_t k, double vx, double vy, double omega) {
-    e.translational += 0.5 * b.mass[k] * (vx * vx + vy * vy);
-    e.rotational += 0.5 * b.inertia[k] * omega * omega;
-  };
-  if (!rc.active || !rc.partner_means_valid) {
-    for (std::size_t k = 0; k < b.size(); ++k)
-      add(k, b.vx[k], b.vy[k], b.omega[k]);
-    return e;
+  for (std::size_t k = 0; k < b.size(); ++k) {
+    e.translational += 0.5 * b.mass[k] * (b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
+    e.rotational += 0.5 * b.inertia[k] * b.omega[k] * b.omega[k];
   }
-  // Multi-rate: the slow partners of the dust move with their mean velocity over the step
-  // (RateClasses::partner_mean_vx), the other bodies with their own.
-  for (const auto* list : {&rc.fast_bodies, &rc.free_slow_bodies})
-    for (const std::uint32_t k : *list)
-      add(k, b.vx[k], b.vy[k], b.omega[k]);
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i)
-    add(rc.partner_bodies[i], rc.partner_mean_vx[i], rc.partner_mean_vy[i],
-        rc.partner_mean_omega[i]);
   return e;
 }
 

@@ -432,6 +432,17 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
     margin.resize(b.size(), 0.0);  // bodies added since the last step have none yet
     gather_all(new_order, margin);
   }
+  if (RateClasses& rc = world.rates; !rc.swing_vx.empty()) {
+    for (auto* swing : {&rc.swing_vx, &rc.swing_vy, &rc.swing_omega}) {
+      swing->resize(b.size(), 0.0);  // bodies added since the last build have none
+      gather_all(new_order, *swing);
+    }
+    // The pending swings under the bodies' new numbers, in increasing order.
+    rc.swung_bodies.clear();
+    for (std::uint32_t k = 0; k < body_count; ++k)
+      if (rc.swing_vx[k] != 0.0 || rc.swing_vy[k] != 0.0 || rc.swing_omega[k] != 0.0)
+        rc.swung_bodies.push_back(k);
+  }
   if (std::vector<std::uint8_t>& marked = world.rates.fine_by_speed; !marked.empty()) {
     marked.resize(b.size(), 0);  // nor a mark, until the build their insertion asks for
     gather_all(new_order, marked);

@@ -101,9 +101,13 @@ struct Walls {
 // once and kick the slow bodies by dt; then `substeps` sub-steps of h = dt / substeps evaluate
 // the contacts that involve a fast body, and kick and drift by h the fast bodies and their slow
 // partners (the slow bodies those contacts touch); last, the other slow bodies drift by dt.
-// Every contact force acts on both of its sides over the same interval, so momentum is exchanged
-// exactly, and with one sub-step the scheme is the single-rate step. A scene without a fast
-// class uses none of this (active = false).
+// A partner's slow kick is taken with its first sub-step's kick, after that sub-step's contacts,
+// so that every contact reads the velocity that moved the bodies since it was last evaluated (its
+// shear spring grows by that velocity times its interval); between steps a partner holds its mean
+// velocity over the step, for the same reason (swing_vx below). Every contact force acts on both
+// of its sides over the same interval, so momentum is exchanged exactly, and with one sub-step
+// the scheme is the single-rate step (to rounding: tests/test_multirate.cpp). A scene without a
+// fast class uses none of this (active = false).
 struct RateClasses {
   bool active = false;
   int substeps = 1;  // fast sub-steps per step (the coarse level)
@@ -200,16 +204,24 @@ struct RateClasses {
   std::array<std::vector<double>, 6> kept_partner_data;
   // Per partner, over the current step: the force to damp (N/m, N m/m).
   std::vector<double> partner_fx, partner_fy, partner_torque;
-  // Per partner: its pose at the step's start (m, rad), then, once the step is done, its mean
-  // velocity over the step (m/s, rad/s), the leapfrog's velocity (x_end - x_start) / dt. The
-  // velocity a partner ends its last sub-step with also carries the in-step swing of its slow
-  // kick against its dust (about the slow force x dt / mass, proportional to the step, while the
-  // partner stays put): its local damping (engine/integrate.cpp) and the measurements of motion
-  // (kinetic energy, the settle criterion; engine/measure.cpp) use the mean. Valid while
-  // partner_means_valid.
+  // Per partner: its pose at the step's start (m, rad).
   std::vector<double> partner_x0, partner_y0, partner_angle0;
-  std::vector<double> partner_mean_vx, partner_mean_vy, partner_mean_omega;
-  bool partner_means_valid = false;
+  // Per body (m/s, rad/s): a partner's velocity at the end of its last sub-step less its mean
+  // velocity over the step, zero for every other body. The velocity a partner ends its sub-steps
+  // with carries the in-step swing of its slow kick against its dust (about slow force x dt /
+  // mass, while the partner stays put; a grain lying on dust ends every step at +g dt / 2), so
+  // between steps the body arrays hold every body's leapfrog velocity, (x_end - x_start) / dt,
+  // and the swing waits here (damp_slow_partners). The next step's slow contacts read that
+  // velocity: their shear spring grows by it times dt, and it must be the velocity that moved
+  // the body (with the end velocity, the springs of every grain touching dust slid by the swing
+  // each step, and the wall pressures of a discharging clump silo came out 5-7 % high:
+  // bench/RESULTS.md, section 5, session 24). So do the partners' local damping and the
+  // measurements (kinetic energy, the settle criterion, output). The next kick adds a partner's
+  // swing back (start_partner_step); a body that is no partner on that step gets it back where
+  // the partner list is made (build_fast_lists), before it drifts with the slow bodies. State:
+  // written in checkpoints, permuted with the bodies.
+  std::vector<double> swing_vx, swing_vy, swing_omega;
+  std::vector<std::uint32_t> swung_bodies;  // the bodies whose swing is set, increasing
   // Nested sub-steps (inner_substeps > 1), derived at each list build (prepare_force_accumulation;
   // every fast pair and candidate takes part): the fast pairs and fast wall pairs of each level,
   // in increasing order; the fast bodies on the inner level (fine_bodies), the others

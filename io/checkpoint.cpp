@@ -59,7 +59,8 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
 // body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step, excess_margin
 // is set at each list build and step's end.
-// fine_by_speed (the inner level's members by speed at the last build) is written.
+// fine_by_speed (the inner level's members by speed at the last build) and the partners' pending
+// swings (swing_vx .. swung_bodies) are written; partner_x0 .. partner_torque are a step's.
 // BroadphaseScratch::thread_fill, pebble_slot and placed_* are scratch of a list build,
 // shear_before of a step (full_list); settings.pair_kernel a choice of the benchmark's (a restored
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
@@ -72,7 +73,7 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // benchmark's choice. fast_rebuild_count is a statistic, settings.fast_rebuilds the benchmark's
 // choice; BroadphaseScratch::fast_pebbles .. slow_reach are scratch of a fast pairs' rebuild,
 // whose choice and block depend only on what is written (broadphase/fast_pairs.h).
-static_assert(sizeof(World) == 6368, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 6384, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>
@@ -395,6 +396,10 @@ void world_fields(A& ar, W& w) {
   if (ar.version >= 4) {
     ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed, w.rates.body_margin,
        w.rates.fine_by_speed);
+    // Version 4 kept the partners' end velocities in the body arrays: read as a world without
+    // pending swings, its next step's slow contacts read those, as version 4's engine did.
+    if (ar.version >= 5)
+      ar(w.rates.swing_vx, w.rates.swing_vy, w.rates.swing_omega, w.rates.swung_bodies);
   } else if (ar.version == 3) {
     ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
   } else {
@@ -465,6 +470,14 @@ void check_world(const World& w, const std::string& where) {
   // Bodies added after the last step have no travel margin yet; none may have one beyond them.
   if (w.rates.body_margin.size() > nb) fail("more travel margins than bodies");
   if (w.rates.fine_by_speed.size() > nb) fail("more fast-mover marks than bodies");
+  const RateClasses& rc = w.rates;
+  if (rc.swing_vx.size() > nb || rc.swing_vy.size() != rc.swing_vx.size() ||
+      rc.swing_omega.size() != rc.swing_vx.size())
+    fail("partner swing columns of different lengths, or longer than the bodies'");
+  for (std::size_t i = 0; i < rc.swung_bodies.size(); ++i)
+    if (rc.swung_bodies[i] >= rc.swing_vx.size() ||
+        (i > 0 && rc.swung_bodies[i] <= rc.swung_bodies[i - 1]))
+      fail("a pending swing's body out of range or out of order");
   std::size_t next = 0;
   for (std::size_t k = 0; k < nb; ++k) {
     if (b.first_pebble[k] != next) fail("bodies' pebbles are not contiguous");

@@ -104,10 +104,20 @@ void run_for(World& w, double seconds) {
   advance(w, steps);
 }
 
+// The velocity a body's next step starts from: between steps a partner of the dust holds its
+// mean velocity over the last step and its end velocity's swing waits apart
+// (RateClasses::swing_vx); the swing is what the next kick adds back.
+double end_velocity(const World& w, std::size_t b, int axis) {
+  const RateClasses& rc = w.rates;
+  const double swing = b < rc.swing_vx.size() ? (axis == 0 ? rc.swing_vx[b] : rc.swing_vy[b]) : 0.0;
+  return (axis == 0 ? w.bodies.vx[b] : w.bodies.vy[b]) + swing;
+}
+
+// The momentum the scheme exchanges, in the velocities it carries (the end velocities).
 double total_momentum(const World& w, int axis) {
   double p = 0.0;
   for (std::size_t b = 0; b < w.bodies.size(); ++b)
-    p += w.bodies.mass[b] * (axis == 0 ? w.bodies.vx[b] : w.bodies.vy[b]);
+    p += w.bodies.mass[b] * end_velocity(w, b, axis);
   return p;
 }
 
@@ -578,13 +588,15 @@ TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selectio
   // grains touch nothing slow here, so their partner sub-steps are the single-rate steps and the
   // speeds agree to rounding; 5 % leaves room for the order of the sums, and fails by far
   // without the guard (the upper grain stays at rest, the disk leaves upward at 2.7 m/s).
+  // The multi-rate grains' end velocities: a partner's mean over a step in which it was pushed
+  // is another number.
   REQUIRE(single.bodies.vy[2] > 0.0);
-  CHECK(multi.bodies.vy[2] == Approx(single.bodies.vy[2]).epsilon(0.05));
-  CHECK(multi.bodies.vy[1] == Approx(single.bodies.vy[1]).epsilon(0.05));
+  CHECK(end_velocity(multi, 2, 1) == Approx(single.bodies.vy[2]).epsilon(0.05));
+  CHECK(end_velocity(multi, 1, 1) == Approx(single.bodies.vy[1]).epsilon(0.05));
   // Momentum: no gravity, no walls, so it stays zero (to rounding of the 29 N/m forces).
   double momentum = 0.0;
   for (std::size_t k = 0; k < 3; ++k)
-    momentum += multi.bodies.mass[k] * multi.bodies.vy[k];
+    momentum += multi.bodies.mass[k] * end_velocity(multi, k, 1);
   CHECK(std::abs(momentum) < 1e-12);
 }
 
@@ -602,8 +614,12 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // detail, within 30 % (0.03 % measured; 17 % in the sanitizer build, whose rounding settles
   // another pack). The grain positions are compared 1 ms in (8 grain steps at the default): the
   // largest centroid difference is of first order in the grain step (fitted order within
-  // 0.8-1.3), below 5 % of the default step's at one sub-step, and below 5 micrometres at the
-  // default step. Measured: 0.52, 0.24, 0.11, 0.047, 0.018, 0.011 um, order 1.08. At 10 ms (as
+  // 0.8-1.3), below 1 % of the default step's at one sub-step (rounding: the scheme is then the
+  // single-rate step), and below 5 micrometres at the default step. Measured: 0.152, 0.082,
+  // 0.037, 0.018, 0.0037, 0.0002 um, order 1.22 over the first five (before session 24: 0.52,
+  // 0.24, 0.11, 0.047, 0.018, 0.011, order 1.08: the slow contacts read the partners' end
+  // velocities, and the first sub-step's contacts their kicked ones; bench/RESULTS.md, section
+  // 5, session 24). At 10 ms (as
   // this test first did) the comparison measured the pack's chaos more than the step: stick-slip
   // flips of contacts near the Coulomb limit make the differences saturate (one pack: order 0.46
   // with 1.3 um left at one sub-step). A pack settled multi-rate is another matter: its floor
@@ -690,10 +706,17 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // First order in the grain step: the least-squares slope of log(error) against log(N). One
   // sub-step is the single-rate scheme itself; what is left there is rounding, amplified by the
   // stick-slip of the friction (the lists are rebuilt at other steps, so sums run in another
-  // order). The pairwise ratios scatter (1.44 to 2.7 per halving), so the test fits all six.
+  // order). The pairwise ratios scatter, so the test fits every count whose error stands above
+  // three times the one-sub-step error (at least three of them: a floor would flatten the fit).
+  // Until session 24 that floor was 0.011 um, 2 % of the 40 h error, and it was not rounding:
+  // the partners' slow kick came before the first sub-step's contacts, which read the kicked
+  // velocity, so one sub-step was not the single-rate step. With the kick deferred to the first
+  // move (engine/integrate.cpp, start_partner_step) it is 0.0002 um.
   double sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
-  const auto count = static_cast<double>(errors.size());
-  for (std::size_t k = 0; k < errors.size(); ++k) {
+  double count = 0.0;
+  for (std::size_t k = 0; k + 1 < errors.size(); ++k) {
+    if (errors[k] < 3.0 * errors.back()) continue;
+    count += 1.0;
     const double x = std::log(substep_counts[k]), y = std::log(errors[k]);
     sx += x;
     sy += y;
@@ -704,10 +727,11 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   INFO("grain errors (um) at 40, 20, 10, 5, 2, 1 sub-steps: "
        << errors[0] * 1e6 << ", " << errors[1] * 1e6 << ", " << errors[2] * 1e6 << ", "
        << errors[3] * 1e6 << ", " << errors[4] * 1e6 << ", " << errors[5] * 1e6 << "; order "
-       << order);
+       << order << " over " << count << " counts");
+  REQUIRE(count >= 3.0);
   CHECK(order > 0.8);
   CHECK(order < 1.3);
-  CHECK(errors[5] < 0.05 * errors[0]);
+  CHECK(errors[5] < 0.01 * errors[0]);
 }
 
 TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain keeps its restitution",
@@ -801,7 +825,8 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
   // grain's only slow force is gravity, kicked once per step: within each step its velocity
   // swings by g dt while its position comes back, so at rest it ends every step at +g dt / 2
   // (0.6 mm/s at the default step), halving with the step. Its mean velocity over the step,
-  // (x_end - x_start) / dt, is what its local damping and kinetic_energy() use. With the
+  // (x_end - x_start) / dt, is what its local damping, its slow contacts and kinetic_energy()
+  // use, and what the body arrays hold between steps (the swing waits apart). With the
   // end-of-step velocity in the damping's sign the grain kept bouncing on the dust at 0.3-0.8
   // mm/s (0.15 um) after 0.2 s under damping 0.7, at the default and at half the step, where the
   // single-rate run is at rest to 1e-14 m/s. Tolerances: the end-of-step speed within 0.3-0.7
@@ -832,9 +857,9 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
   REQUIRE(w.rates.active);
   REQUIRE(w.rates.partner_bodies.size() == 1);
   const double g_dt = 9.81 * w.settings.dt;
-  const double end_speed = std::hypot(w.bodies.vx[0], w.bodies.vy[0]);
+  const double end_speed = std::hypot(end_velocity(w, 0, 0), end_velocity(w, 0, 1));
   const double end_energy = 0.5 * w.bodies.mass[0] * end_speed * end_speed;
-  const double mean_speed = std::hypot(w.rates.partner_mean_vx[0], w.rates.partner_mean_vy[0]);
+  const double mean_speed = std::hypot(w.bodies.vx[0], w.bodies.vy[0]);
   // The dust's own energy, then the grain's as kinetic_energy() counts it.
   double dust_energy = 0.0;
   for (std::size_t b = 1; b < 3; ++b)
@@ -842,7 +867,7 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
                    (w.bodies.vx[b] * w.bodies.vx[b] + w.bodies.vy[b] * w.bodies.vy[b]);
   const double measured_grain_energy = kinetic_energy(w).translational - dust_energy;
   const World half = settle(0.5);
-  const double half_end_speed = std::hypot(half.bodies.vx[0], half.bodies.vy[0]);
+  const double half_end_speed = std::hypot(end_velocity(half, 0, 0), end_velocity(half, 0, 1));
   INFO("end-of-step speed " << end_speed << " m/s (g dt " << g_dt << "), at half the step "
                             << half_end_speed << "; mean over the step " << mean_speed
                             << "; grain energy measured " << measured_grain_energy
