@@ -1107,6 +1107,10 @@ void prepare_force_accumulation(World& world) {
   if (world.rates.active) prepare_rate_lists(world);
 }
 
+void relevel_fast_movers(World& world) {
+  if (world.accumulation_ready) prepare_rate_lists(world);
+}
+
 void prepare_after_fast_rebuild(World& world, std::size_t old_pair_count) {
   PairList& pl = world.pairs;
   // A slow body's wall entries are 2P + j: P, the pair count, changed with the fast block.

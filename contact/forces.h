@@ -20,6 +20,12 @@ namespace gf {
 // of the gather strategy and, with multi-rate, the classes' body lists).
 void prepare_force_accumulation(World& world);
 
+// Nested sub-steps: the multi-rate lists made again on the same pair list, after
+// mark_new_fast_movers (engine/world.h) put fast bodies on the inner level; the slow lists and
+// the near pairs stay. Nothing to do while the lists are not ready (the next
+// prepare_force_accumulation reads the marks).
+void relevel_fast_movers(World& world);
+
 // The same after a rebuild of the fast block alone (broadphase/fast_pairs.h) on a world whose
 // lists were ready: the slow lists stay (their wall entries move with the pair count, which was
 // old_pair_count), the multi-rate lists are made again.

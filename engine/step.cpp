@@ -146,6 +146,8 @@ StepReport step(World& world, StepProfile* profile) {
       report.rebuilt = true;
       if (profile) ++profile->rebuilds;
     }
+    // A dust disk squeezed out of a pore since the last build takes the inner level now.
+    if (mark_new_fast_movers(world)) relevel_fast_movers(world);
     if (uses_near_pairs(world)) update_near_pairs(world);
   }
   if (gathers_disks_in_step_team(world))

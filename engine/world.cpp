@@ -475,6 +475,21 @@ void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag) {
   reorder_bodies(world, kept);
 }
 
+namespace {
+
+// m/s: a fast body above this speed takes the inner level: more than an eighth of its class's
+// smallest radius per coarse sub-step (3.5 m/s for the paper's dust at 7 coarse sub-steps). The
+// step's travel check (a quarter radius per sub-step) then holds while it less than doubles its
+// speed before the next build. Dust squeezed out of closing pores in the small clump silo
+// reached 7.5-8.7 m/s; on the coarse sub-step alone that was 37 steps over the check in one e2e
+// run.
+double fast_mover_speed(const World& world) {
+  const RateClasses& rc = world.rates;
+  return 0.125 * rc.fast_min_radius / (world.settings.dt / rc.substeps);
+}
+
+}  // namespace
+
 void mark_fast_movers(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -483,17 +498,25 @@ void mark_fast_movers(World& world) {
     return;
   }
   rc.fine_by_speed.assign(b.size(), 0);
-  // A fast body moving more than an eighth of its class's smallest radius per coarse sub-step
-  // (3.5 m/s for the paper's dust) takes the inner level: the step's travel check (a quarter
-  // radius per sub-step) holds while it less than doubles its speed before the next build. Dust
-  // squeezed out of closing pores in the small clump silo reached 7.5-8.7 m/s; on the coarse
-  // sub-step alone that was 37 steps over the check in one e2e run.
-  const double coarse_step = world.settings.dt / rc.substeps;
-  const double fast_speed = 0.125 * rc.fast_min_radius / coarse_step;  // m/s
+  const double fast_speed = fast_mover_speed(world);
   for (std::size_t k = 0; k < b.size(); ++k)
     if (rc.template_fast[b.template_id[k]] != 0 &&
         b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed)
       rc.fine_by_speed[k] = 1;
+}
+
+bool mark_new_fast_movers(World& world) {
+  RateClasses& rc = world.rates;
+  const Bodies& b = world.bodies;
+  if (!rc.active || rc.inner_substeps <= 1 || rc.fine_by_speed.size() != b.size()) return false;
+  const double fast_speed = fast_mover_speed(world);
+  bool marked = false;
+  for (const std::uint32_t k : rc.coarse_fast_bodies)
+    if (b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed) {
+      rc.fine_by_speed[k] = 1;
+      marked = true;
+    }
+  return marked;
 }
 
 void sort_bodies_spatially(World& world) {

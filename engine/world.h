@@ -285,9 +285,10 @@ struct RateClasses {
   };
   CoarseMotion coarse_motion;
   // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
-  // per coarse sub-step at the last list build (mark_fast_movers), so on the inner level until
-  // the next. State: a restore or a refresh after removals must not re-derive it from the
-  // speeds of that moment (the checkpoint writes it).
+  // per coarse sub-step at the last list build (mark_fast_movers), or at the start of a step
+  // since (mark_new_fast_movers), so on the inner level until the next build. State: a restore or a
+  // refresh after removals must not re-derive it from the speeds of that moment (the checkpoint
+  // writes it).
   std::vector<std::uint8_t> fine_by_speed;
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
 };
@@ -444,6 +445,13 @@ void sort_bodies_spatially(World& world);
 // Nested sub-steps: at a list build, records the fast bodies that move fast enough to take the
 // inner level (RateClasses::fine_by_speed). Called by rebuild_pair_list.
 void mark_fast_movers(World& world);
+
+// Nested sub-steps, at a step's start: marks the coarse-level fast bodies that now move as fast
+// as mark_fast_movers' threshold (dust squeezed out of a closing pore since the last list
+// build) and returns true if it marked any; the caller then rebuilds the nested lists
+// (prepare_rate_lists) so that they take the inner level from this step on, not from the next
+// list build. Reads only state (the speeds and the marks), so a restored run marks the same.
+bool mark_new_fast_movers(World& world);
 
 // Refreshes pebble world positions from their bodies.
 void update_pebble_positions(World& world);
