@@ -1015,6 +1015,53 @@ TEST_CASE("multi-rate: nested sub-steps check every body of the fast set for a s
   }
 }
 
+TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner level at once",
+          "[multirate]") {
+  // A dust disk 0.1 mm off a grain's end (their pair listed, of the coarse kind) is on the coarse
+  // level. Given a speed above the fast-mover threshold (an eighth of its radius per coarse
+  // sub-step) between two steps, as dust squeezed out of a closing pore gets within a step, it
+  // must be on the inner level for the next step, before any list build: the re-levelling at
+  // the step's start (mark_new_fast_movers). Without it the disk stayed coarse until the next
+  // build, and the kinematic check counted its fast sub-steps (the reduced clump silo: 5
+  // warnings a run at fast_safety_factor 0.25, 124 at 0.5; with it 0 and 24).
+  const test::ScopedThreads threads(1);
+  WorldDef def = paper_materials_def(0.0, true);
+  def.gravity = {0.0, 0.0};
+  def.domain_min = {-0.02, -0.02};
+  def.domain_max = {0.02, 0.02};
+  World w = build_world(def);
+  REQUIRE(w.rates.inner_substeps > 1);
+  add_body(w, 0, 0.0, 0.0, 0.0);
+  const std::uint32_t dust = add_body(w, 1, 3.0e-3 + kDustRadius + 0.1e-3, 0.0, 0.0);
+  auto on_level = [&](const std::vector<std::uint32_t>& bodies) {
+    return std::find(bodies.begin(), bodies.end(), dust) != bodies.end();
+  };
+  for (int k = 0; k < 3; ++k)
+    step(w);
+  REQUIRE(on_level(w.rates.coarse_fast_bodies));
+  REQUIRE_FALSE(on_level(w.rates.fine_bodies));
+  const double threshold =
+      0.125 * w.rates.fast_min_radius / (w.settings.dt / w.rates.substeps);  // m/s
+  w.bodies.vx[dust] = 1.5 * threshold;                                       // away from the grain
+  const std::uint64_t builds = w.rebuild_count, fast_builds = w.fast_rebuild_count;
+  step(w);
+  INFO("threshold " << threshold << " m/s, list builds " << builds << " -> " << w.rebuild_count
+                    << ", of the fast pairs alone " << fast_builds << " -> "
+                    << w.fast_rebuild_count);
+  // No build of either kind on the way (each marks the fast movers): the re-levelling did it.
+  CHECK(w.rebuild_count == builds);
+  CHECK(w.fast_rebuild_count == fast_builds);
+  CHECK(w.rates.fine_by_speed[dust] == 1);
+  CHECK(on_level(w.rates.fine_bodies));
+  CHECK_FALSE(on_level(w.rates.coarse_fast_bodies));
+  // Below the threshold nothing is marked: a disk at rest beside it stays coarse.
+  const std::uint32_t slow_dust = add_body(w, 1, -(3.0e-3 + kDustRadius + 0.1e-3), 0.0, 0.0);
+  for (int k = 0; k < 3; ++k)
+    step(w);
+  CHECK(std::find(w.rates.coarse_fast_bodies.begin(), w.rates.coarse_fast_bodies.end(),
+                  slow_dust) != w.rates.coarse_fast_bodies.end());
+}
+
 TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels", "[multirate]") {
   // Two dust sizes, both fast: 0.1 mm against 0.1 mm (and 0.1 against 0.5) needs the inner
   // sub-step, 0.5 against 0.5 only the coarse one. Disk B1 (0.5 mm) touches a small disk, so it
