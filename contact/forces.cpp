@@ -747,10 +747,7 @@ void build_fast_lists(World& world) {
     while (next < rc.partner_bodies.size() && rc.partner_bodies[next] < k)
       ++next;
     if (next < rc.partner_bodies.size() && rc.partner_bodies[next] == k) continue;
-    b.vx[k] += rc.swing_vx[k];
-    b.vy[k] += rc.swing_vy[k];
-    b.omega[k] += rc.swing_omega[k];
-    rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+    take_back_swing(b, rc, k);
   }
   // The gather set: fast bodies and active partners, merged in increasing order.
   rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());

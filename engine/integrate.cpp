@@ -572,10 +572,7 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
   rc.partner_x0[i] = b.x[k];
   rc.partner_y0[i] = b.y[k];
   rc.partner_angle0[i] = b.angle[k];
-  b.vx[k] += rc.swing_vx[k];
-  b.vy[k] += rc.swing_vy[k];
-  b.omega[k] += rc.swing_omega[k];
-  rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+  take_back_swing(b, rc, k);
   if (moves > 0.0) {
     // The moves add their share (1 / moves) of the preloaded force to the damped force: that
     // holds here the rest of it, gravity if the scene does not damp it.
@@ -718,12 +715,8 @@ void kick_slow_partners(World& world) {
 void fold_partner_swings(World& world) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
-  for (const std::uint32_t k : rc.swung_bodies) {
-    b.vx[k] += rc.swing_vx[k];
-    b.vy[k] += rc.swing_vy[k];
-    b.omega[k] += rc.swing_omega[k];
-    rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
-  }
+  for (const std::uint32_t k : rc.swung_bodies)
+    take_back_swing(b, rc, k);
   rc.swung_bodies.clear();
 }
 

@@ -293,6 +293,15 @@ struct RateClasses {
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
 };
 
+// Body k's pending swing (RateClasses::swing_vx) back into its velocity, and cleared: a
+// partner's at its kick, a former partner's where it leaves the partner list.
+inline void take_back_swing(Bodies& b, RateClasses& rc, std::uint32_t k) {
+  b.vx[k] += rc.swing_vx[k];
+  b.vy[k] += rc.swing_vy[k];
+  b.omega[k] += rc.swing_omega[k];
+  rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+}
+
 // A fast contact kind whose limit is within this factor of the fast class's shortest limit
 // takes the inner sub-steps (RateClasses::inner_substeps).
 inline constexpr double kFineRatio = 2.0;
