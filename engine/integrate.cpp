@@ -1112,10 +1112,10 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
 }
 
 // Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
-// contacts (compute_coarse_contact_forces). The fine partners first take the kick of their
-// coarse contacts and the coarse fast bodies and partners kick and drift by h on their compact
-// copy (move_coarse_slots); then the inner sub-steps (the fine contacts, the fine bodies' damped
-// kick and drift, the fine partners' undamped kick and drift by h / inner_substeps). The two
+// contacts (compute_coarse_contact_forces). The fine partners first add their coarse contacts
+// to their next inner kick and the coarse fast bodies and partners kick and drift by h on their
+// compact copy (move_coarse_slots); then the inner sub-steps (the fine contacts, the fine bodies'
+// damped kick and drift, the fine partners' undamped kick and drift by h / inner_substeps). The two
 // sets share no body and no pair (build_nested_lists), so the coarse motion need not wait for
 // the inner level.
 // Each body's arithmetic is the same whichever thread does it, and the maxima are exact in any
@@ -1132,10 +1132,10 @@ void advance_nested_sub_step(World& world, int substep) {
   double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;  // this thread's maxima
   const PairList& pl = world.pairs;
   const bool last_coarse = substep + 1 == rc.substeps;
-  // The fine partners sum their coarse contacts and take them as one kick; the coarse fast bodies
-  // and partners sum theirs and move by h (this thread's share of each; the inner level touches
-  // neither their bodies nor their pairs, so they move first, while their sums are in cache).
-  // Both by world.balance's shares, timed for it.
+  // The fine partners sum their coarse contacts for their first inner kick; the coarse fast
+  // bodies and partners sum theirs and move by h (this thread's share of each; the inner level
+  // touches neither their bodies nor their pairs, so they move first, while their sums are in
+  // cache). Both by world.balance's shares, timed for it.
   const double coarse_start = omp_get_wtime();
   const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.coarse_kick_only);
   // A fine partner's coarse kick joins its first inner kick (as its slow kick: start_partner_step),
