@@ -91,7 +91,9 @@ options:
                      gather+near: the near pairs on every step, even where the automatic
                      rule rests them;
                      gather+fullbuild: multi-rate, every list rebuild a full one, without
-                     the rebuilds of the fast pairs alone (broadphase/fast_pairs.h)
+                     the rebuilds of the fast pairs alone (broadphase/fast_pairs.h);
+                     gather+split: disks on one rate, the gather storing each body's sum
+                     and the integration reading it, instead of one pass doing both
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -292,6 +294,7 @@ struct Config {
   bool equal_shares = false;  // the threads' shares fixed equal (no TeamBalance)
   NearPairs near_pairs = NearPairs::automatic;  // WorldSettings::near_pairs
   bool fast_rebuilds = true;                    // WorldSettings::fast_rebuilds
+  bool fuse_disk_gather = true;                 // WorldSettings::fuse_disk_gather
 };
 
 struct Result {
@@ -350,6 +353,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.settings.pair_kernel = config.pair_kernel;
   world.settings.near_pairs = config.near_pairs;
   world.settings.fast_rebuilds = config.fast_rebuilds;
+  world.settings.fuse_disk_gather = config.fuse_disk_gather;
   world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
@@ -413,6 +417,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.near_pairs == NearPairs::off      ? "+all"
                   : config.near_pairs == NearPairs::always   ? "+near"
                   : !config.fast_rebuilds                    ? "+fullbuild"
+                  : !config.fuse_disk_gather                 ? "+split"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -552,6 +557,10 @@ int bench_main(const std::vector<std::string>& args) {
             Config full{0, ForceStrategy::gather};
             full.fast_rebuilds = false;
             strategies.push_back(full);
+          } else if (n == "gather+split") {
+            Config split{0, ForceStrategy::gather};
+            split.fuse_disk_gather = false;
+            strategies.push_back(split);
           } else if (n == "gather+equal") {
             Config equal{0, ForceStrategy::gather};
             equal.equal_shares = true;

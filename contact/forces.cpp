@@ -1181,6 +1181,23 @@ void gather_disk_contacts_in_team(World& world) {
     slow_contacts_in_team<false, SideSign::branch>(world, view, PairKernel::automatic, false);
 }
 
+void evaluate_disk_contacts_in_team(World& world) {
+  const ForceView view = make_view(world);
+  PairList& pl = world.pairs;
+  TeamBalance* const balance = &world.balance;
+  const double evaluate_start = omp_get_wtime();
+  auto evaluate = [&]<bool Viscous>() {
+    evaluate_pair_set<Viscous>(world, view, PairKernel::automatic, 0,
+                               static_cast<std::ptrdiff_t>(pl.fast_pair_begin), nullptr, balance);
+    evaluate_wall_pairs<Viscous>(view, pl, world.walls, 0,
+                                 static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr, balance);
+  };
+  world.settings.viscous ? evaluate.template operator()<true>()
+                         : evaluate.template operator()<false>();
+  balance->add_busy(omp_get_wtime() - evaluate_start);
+  team_barrier();  // every result stored before any body sums its own
+}
+
 void sum_wall_forces(World& world) {
   Walls& walls = world.walls;
   std::fill(walls.force_x.begin(), walls.force_x.end(), 0.0);

@@ -42,8 +42,11 @@ void compute_contact_forces(World& world);
 // as orphaned loops, called by every thread of that team; it ends without a barrier (each
 // thread's bodies summed: the team's next loop takes the same shares). Then, on one thread,
 // sum_wall_forces sets walls.force_x/force_y/moment, as compute_contact_forces does.
+// evaluate_disk_contacts_in_team is the evaluation alone, ending at the team's barrier (the
+// bodies sum their contacts in the pass that moves them: gather_and_advance_disks_in_team).
 bool gathers_disks_in_step_team(const World& world);
 void gather_disk_contacts_in_team(World& world);
+void evaluate_disk_contacts_in_team(World& world);
 void sum_wall_forces(World& world);
 
 // Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it), with

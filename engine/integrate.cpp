@@ -123,13 +123,15 @@ inline __attribute__((always_inline)) KickForce damped_force(double fx, double f
   return {force_x, force_y};
 }
 
-// Body k by dt: damped kick, drift, accumulators zeroed. Returns its squared speed (m^2/s^2).
+// Body k by dt under the contact force (fx, fy; N/m) and moment (N m/m): damped kick, drift.
+// Returns its squared speed (m^2/s^2).
 template <DampingMode Mode, bool DampGravity, bool Clumps>
-inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
-                                                          double dt) {
-  const KickForce force = damped_force<Mode, DampGravity>(a.fx[k], a.fy[k], a.vx[k], a.vy[k],
-                                                          a.mass[k], a.alpha[k], a.gx, a.gy);
-  const double moment = local_damping(a.torque[k], a.omega[k], a.alpha[k]);
+inline __attribute__((always_inline)) double kick_and_drift(const BodyArrays& a, std::ptrdiff_t k,
+                                                            double dt, double fx, double fy,
+                                                            double torque) {
+  const KickForce force =
+      damped_force<Mode, DampGravity>(fx, fy, a.vx[k], a.vy[k], a.mass[k], a.alpha[k], a.gx, a.gy);
+  const double moment = local_damping(torque, a.omega[k], a.alpha[k]);
   a.vx[k] += force.x * a.inv_mass[k] * dt;
   a.vy[k] += force.y * a.inv_mass[k] * dt;
   a.omega[k] += moment * a.inv_inertia[k] * dt;
@@ -137,10 +139,20 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
   a.y[k] += a.vy[k] * dt;
   a.angle[k] += a.omega[k] * dt;
   if constexpr (Clumps) turn(a.cos_angle[k], a.sin_angle[k], a.omega[k] * dt);
+  return a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k];
+}
+
+// Body k by dt under its accumulated force: kick_and_drift, accumulators zeroed. Returns its
+// squared speed (m^2/s^2).
+template <DampingMode Mode, bool DampGravity, bool Clumps>
+inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
+                                                          double dt) {
+  const double speed2 =
+      kick_and_drift<Mode, DampGravity, Clumps>(a, k, dt, a.fx[k], a.fy[k], a.torque[k]);
   a.fx[k] = 0.0;
   a.fy[k] = 0.0;
   a.torque[k] = 0.0;
-  return a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k];
+  return speed2;
 }
 
 // advance_body for the bodies list[first .. last) (Listed) or first .. last, in a vector loop:
@@ -310,10 +322,23 @@ PebblePass select_pebble_pass(const World& world) {
 // positions instead of two (refresh_pebbles<false> did the second). A vector loop: its
 // translation unit rounds its lanes and its remainder alike (CMakeLists.txt). Orphaned: this
 // thread's run (world.balance's share), timed for the balance; the maxima are this thread's.
-template <DampingMode Mode, bool DampGravity>
+//
+// Gathers (WorldSettings::fuse_disk_gather): the gather in the same pass. Each body sums its own
+// contacts (sum_contacts over its list, as gather_in_team) and is kicked by the sum, so the force
+// accumulators are neither written nor read; unfused, the gather read and wrote them and this
+// pass read and zeroed them: 96 B per body on a pack beyond the caches. The ball pack ran 3-4 %
+// faster, the 16k scaling pack 5-9 %, the 1M one alike (bench/RESULTS.md, section 3, session 25).
+// In chunks: the sums (a scalar loop, each body's list its own length) into this thread's stack,
+// then the vector loop over the chunk. Needs the accumulators at +0 (as every step leaves them)
+// and the contact results stored (the team's barrier after the evaluation). The same bits as
+// the unfused passes, whose `+0 + sum` is the sum itself (a sum that starts at +0 is never -0).
+template <DampingMode Mode, bool DampGravity, bool Gathers>
 void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const BodyArrays arrays(world);
   Pebbles& p = world.pebbles;
+  const PairList& pl = world.pairs;
+  const std::uint32_t* const start = pl.body_start.data();
+  const std::uint32_t* const entries = pl.body_entries.data();
   double* const px = p.x.data();
   double* const py = p.y.data();
   const double* const x_at_build = p.x_at_build.data();
@@ -324,31 +349,53 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
   const auto first = static_cast<std::ptrdiff_t>(run.first);
   const auto last = static_cast<std::ptrdiff_t>(run.second);
-  const double start = omp_get_wtime();
+  const double start_time = omp_get_wtime();
   double max_speed2 = maxima.speed2, max_excess = maxima.halo_excess;
+  // 3 x 8 kB on the stack, in L1 for the vector loop. Chunks of 1024 and 4096 ran the 16k and 1M
+  // scaling packs alike; of 256, the 1M pack 4 % slower than the unfused passes.
+  constexpr std::ptrdiff_t kChunk = 1024;
+  double sum_fx[kChunk], sum_fy[kChunk], sum_torque[kChunk];
+  for (std::ptrdiff_t chunk = first; chunk < last; chunk += kChunk) {
+    const std::ptrdiff_t count = std::min(kChunk, last - chunk);
+    if constexpr (Gathers) {
+      for (std::ptrdiff_t i = 0; i < count; ++i) {
+        const auto k = static_cast<std::size_t>(chunk + i);
+        const ContactSum sum = sum_contacts(pl, entries, start[k], start[k + 1]);
+        sum_fx[i] = sum.fx;
+        sum_fy[i] = sum.fy;
+        sum_torque[i] = sum.torque;
+      }
+    }
 #pragma omp simd reduction(max : max_speed2, max_excess)
-  for (std::ptrdiff_t k = first; k < last; ++k) {
-    const double speed2 = advance_body<Mode, DampGravity, false>(arrays, k, dt);
-    max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
-    px[k] = arrays.x[k];
-    py[k] = arrays.y[k];
-    const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
-    const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
-    max_excess = excess > max_excess ? excess : max_excess;
+    for (std::ptrdiff_t i = 0; i < count; ++i) {
+      const std::ptrdiff_t k = chunk + i;
+      const double speed2 = Gathers ? kick_and_drift<Mode, DampGravity, false>(
+                                          arrays, k, dt, sum_fx[i], sum_fy[i], sum_torque[i])
+                                    : advance_body<Mode, DampGravity, false>(arrays, k, dt);
+      max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
+      px[k] = arrays.x[k];
+      py[k] = arrays.y[k];
+      const double dx = px[k] - x_at_build[k], dy = py[k] - y_at_build[k];
+      const double excess = std::sqrt(dx * dx + dy * dy) - halo[k];
+      max_excess = excess > max_excess ? excess : max_excess;
+    }
   }
   maxima.speed2 = max_speed2;
   maxima.halo_excess = max_excess;
-  balance.add_busy(omp_get_wtime() - start);
+  balance.add_busy(omp_get_wtime() - start_time);
 }
 
 using DiskRun = void (*)(World&, double, DiskMaxima&);
 
+// The disk pass for the scene's damping options, with the gather in it (Gathers) or not.
+template <bool Gathers = false>
 DiskRun select_disk_run(const World& world) {
   const WorldSettings& s = world.settings;
   static constexpr DiskRun runs[2][2] = {
-      {advance_disk_run<DampingMode::per_component, false>,
-       advance_disk_run<DampingMode::per_component, true>},
-      {advance_disk_run<DampingMode::vector, false>, advance_disk_run<DampingMode::vector, true>}};
+      {advance_disk_run<DampingMode::per_component, false, Gathers>,
+       advance_disk_run<DampingMode::per_component, true, Gathers>},
+      {advance_disk_run<DampingMode::vector, false, Gathers>,
+       advance_disk_run<DampingMode::vector, true, Gathers>}};
   return runs[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
 }
 
@@ -1253,6 +1300,10 @@ void run_sub_step(World& world, int substep) {
 
 void advance_disks_in_team(World& world, DiskMaxima& maxima) {
   select_disk_run(world)(world, world.settings.dt, maxima);
+}
+
+void gather_and_advance_disks_in_team(World& world, DiskMaxima& maxima) {
+  select_disk_run<true>(world)(world, world.settings.dt, maxima);
 }
 
 double finish_disk_step(World& world, const DiskMaxima& maxima) {

@@ -346,6 +346,10 @@ struct WorldSettings {
   // Multi-rate: rebuild the fast pairs alone when they alone need it (broadphase/fast_pairs.h);
   // false: every rebuild a full one (the benchmark's comparison).
   bool fast_rebuilds = true;
+  // A scene of disks on one rate: each body sums its contacts in the pass that moves it
+  // (gather_and_advance_disks_in_team); false: the gather stores the sums in the accumulators and
+  // the integrator reads them (the benchmark's comparison). The same bits.
+  bool fuse_disk_gather = true;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.

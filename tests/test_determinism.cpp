@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "broadphase/broadphase.h"
+#include "contact/forces.h"
 #include "engine/step.h"
 #include "engine/world.h"
 #include "io/checkpoint.h"
@@ -275,6 +276,16 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   compare(one, two);
   compare(one, uneven);
   compare(one, reversed);
+  // The gather fused into the integration (the default: each body sums its contacts in the pass
+  // that moves it) against the gather storing its sums for the integrator: the same sums in the
+  // same order, so the same bits, at 1 and 2 threads and with the cut elsewhere.
+  REQUIRE(gathers_disks_in_step_team(start));
+  REQUIRE(start.settings.fuse_disk_gather);
+  World split_start = start;
+  split_start.settings.fuse_disk_gather = false;
+  compare(one, advance_copy(split_start, 1, 600));
+  compare(one, advance_copy(split_start, 2, 600));
+  compare(one, advance_copy(split_start, 2, 600, {0.137, 0.863}));
   // The full-list strategy on disks: the scalar general kernel's arithmetic, so the bits of gather
   // with that kernel (gather itself takes the disk kernel, which rounds differently).
   auto run_with = [&](ForceStrategy strategy, PairKernel kernel) {
