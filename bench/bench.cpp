@@ -93,7 +93,9 @@ options:
                      gather+fullbuild: multi-rate, every list rebuild a full one, without
                      the rebuilds of the fast pairs alone (broadphase/fast_pairs.h);
                      gather+split: disks on one rate, the gather storing each body's sum
-                     and the integration reading it, instead of one pass doing both
+                     and the integration reading it, instead of one pass doing both;
+                     gather+mixed: identical disks read from their per-body columns
+                     (radius, mass, inertia, damping), as a mixed scene's are
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -295,6 +297,7 @@ struct Config {
   NearPairs near_pairs = NearPairs::automatic;  // WorldSettings::near_pairs
   bool fast_rebuilds = true;                    // WorldSettings::fast_rebuilds
   bool fuse_disk_gather = true;                 // WorldSettings::fuse_disk_gather
+  bool uniform_disks = true;                    // WorldSettings::uniform_disks
 };
 
 struct Result {
@@ -354,6 +357,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.settings.near_pairs = config.near_pairs;
   world.settings.fast_rebuilds = config.fast_rebuilds;
   world.settings.fuse_disk_gather = config.fuse_disk_gather;
+  world.settings.uniform_disks = config.uniform_disks;
   world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
@@ -418,6 +422,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.near_pairs == NearPairs::always   ? "+near"
                   : !config.fast_rebuilds                    ? "+fullbuild"
                   : !config.fuse_disk_gather                 ? "+split"
+                  : !config.uniform_disks                    ? "+mixed"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -561,6 +566,10 @@ int bench_main(const std::vector<std::string>& args) {
             Config split{0, ForceStrategy::gather};
             split.fuse_disk_gather = false;
             strategies.push_back(split);
+          } else if (n == "gather+mixed") {
+            Config mixed{0, ForceStrategy::gather};
+            mixed.uniform_disks = false;
+            strategies.push_back(mixed);
           } else if (n == "gather+equal") {
             Config equal{0, ForceStrategy::gather};
             equal.equal_shares = true;

@@ -1096,6 +1096,7 @@ void build_own_body_lists(World& world) {
 
 void prepare_force_accumulation(World& world) {
   world.accumulation_ready = true;
+  world.uniform_disks = find_uniform_disks(world);
   world.pairs.near_valid = false;  // found again from the new lists (broadphase/near_pairs.h)
   const ForceStrategy strategy = world.settings.force_strategy;
   if (strategy != ForceStrategy::gather && strategy != ForceStrategy::full_list) return;

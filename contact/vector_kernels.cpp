@@ -46,9 +46,10 @@ struct PairGeometry {
 };
 
 inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColumns& c,
-                                                                 std::uint32_t a, std::uint32_t b) {
+                                                                 std::uint32_t a, std::uint32_t b,
+                                                                 double radius_a, double radius_b) {
   const double dx = c.px[b] - c.px[a], dy = c.py[b] - c.py[a];
-  const double radius_sum = c.radius[a] + c.radius[b];
+  const double radius_sum = radius_a + radius_b;
   const double distance2 = dx * dx + dy * dy;
   const double distance = std::sqrt(distance2);
   // Coincident centres have no direction; any unit normal keeps the force finite.
@@ -58,23 +59,28 @@ inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColum
 }
 
 // One pair k of a scene of disks (pebble index = body index). OneMaterial: every pair has the
-// parameters first (one material in the scene), read once instead of per pair.
-template <bool Viscous, bool OneMaterial>
+// parameters first (one material in the scene), read once instead of per pair. Uniform: every
+// disk is `disk` (World::uniform_disks), its radius and inverse mass read once.
+template <bool Viscous, bool OneMaterial, bool Uniform>
 inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& c,
-                                                             const PairParams& first, double dt,
+                                                             const PairParams& first,
+                                                             const UniformDisks& disk, double dt,
                                                              std::ptrdiff_t k) {
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
-  const PairGeometry g = pair_geometry(c, a, b);
+  const double radius_a = Uniform ? disk.radius : c.radius[a];
+  const double radius_b = Uniform ? disk.radius : c.radius[b];
+  const PairGeometry g = pair_geometry(c, a, b, radius_a, radius_b);
   const bool touching = g.touching;
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
-  const double radius_a = c.radius[a], radius_b = c.radius[b];
   const double lever_a = radius_a - 0.5 * overlap, lever_b = radius_b - 0.5 * overlap;
   const double dvx = c.vx[a] - c.vx[b], dvy = c.vy[a] - c.vy[b];
   const double approach_speed = dvx * nx + dvy * ny;
   const double tangential_speed = dvy * nx - dvx * ny + c.omega[a] * lever_a + c.omega[b] * lever_b;
   double effective_mass = 0.0;
-  if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[a] + c.inv_mass[b]);
+  if constexpr (Viscous)
+    effective_mass =
+        Uniform ? 1.0 / (disk.inv_mass + disk.inv_mass) : 1.0 / (c.inv_mass[a] + c.inv_mass[b]);
   const contact::LinearContactForce law = contact::linear_contact<Viscous>(
       p, overlap, approach_speed, tangential_speed, c.shear[k], dt, effective_mass);
   const double normal = law.normal, applied = law.shear;
@@ -109,7 +115,7 @@ inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const 
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const std::uint32_t body_a = c.body_a[k], body_b = c.body_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
-  const PairGeometry g = pair_geometry(c, a, b);
+  const PairGeometry g = pair_geometry(c, a, b, c.radius[a], c.radius[b]);
   const bool touching = g.touching;
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
   // Contact point in the middle of the overlap; the levers run from each body's centroid to it.
@@ -167,17 +173,21 @@ inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns
 enum class Shape { disk, pebble };
 
 // InSet (pebbles only): pair k keeps its shear unless in_set[k - begin] is 1.0 (pebble_pair).
-template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
+// Uniform (disks only): every disk is `disk` (disk_pair).
+template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false, bool Uniform = false>
 inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& columns,
-                                                           const PairParams& common, double dt,
+                                                           const PairParams& common,
+                                                           const UniformDisks& disk, double dt,
                                                            std::ptrdiff_t begin, std::ptrdiff_t end,
                                                            const TeamBalance* balance,
                                                            const double* __restrict in_set) {
   static_assert(!InSet || S == Shape::pebble);
+  static_assert(!Uniform || S == Shape::disk);
   // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
   // alias the caller's struct.
   const PairColumns c = columns;
   const PairParams first = common;
+  const UniformDisks one_disk = disk;
   // Chunks of pairs: a vector loop over the chunk, its sliding flags kept as 32-bit lanes on the
   // stack, then stored as bytes. With byte stores in the vector loop, it took 64 lanes and
   // spilled its registers.
@@ -197,12 +207,15 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
       for (std::ptrdiff_t i = 0; i < count; ++i)
         sliding[i] = pebble_pair<Viscous, OneMaterial, true>(c, first, dt, first_pair + i,
                                                              chunk_in_set[i] != 0.0);
+    } else if constexpr (S == Shape::disk) {
+#pragma omp simd
+      for (std::ptrdiff_t i = 0; i < count; ++i)
+        sliding[i] =
+            disk_pair<Viscous, OneMaterial, Uniform>(c, first, one_disk, dt, first_pair + i);
     } else {
 #pragma omp simd
       for (std::ptrdiff_t i = 0; i < count; ++i)
-        sliding[i] = S == Shape::disk
-                         ? disk_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i)
-                         : pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
+        sliding[i] = pebble_pair<Viscous, OneMaterial>(c, first, dt, first_pair + i);
     }
     for (std::ptrdiff_t i = 0; i < count; ++i)
       c.sliding[first_pair + i] = static_cast<std::uint8_t>(sliding[i]);
@@ -222,11 +235,12 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
 #define GRAINFLOW_PEBBLE_VECTOR_WIDTH
 #endif
 
-template <bool Viscous, bool OneMaterial>
-void evaluate_disk_chunks(const PairColumns& columns, const PairParams& common, double dt,
-                          std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
-  evaluate_chunks<Shape::disk, Viscous, OneMaterial>(columns, common, dt, begin, end, balance,
-                                                     nullptr);
+template <bool Viscous, bool OneMaterial, bool Uniform>
+void evaluate_disk_chunks(const PairColumns& columns, const PairParams& common,
+                          const UniformDisks& disk, double dt, std::ptrdiff_t begin,
+                          std::ptrdiff_t end, const TeamBalance* balance) {
+  evaluate_chunks<Shape::disk, Viscous, OneMaterial, false, Uniform>(columns, common, disk, dt,
+                                                                     begin, end, balance, nullptr);
 }
 
 template <bool Viscous, bool OneMaterial, bool InSet>
@@ -235,8 +249,8 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& col
                                                           std::ptrdiff_t begin, std::ptrdiff_t end,
                                                           const TeamBalance* balance,
                                                           const double* __restrict in_set) {
-  evaluate_chunks<Shape::pebble, Viscous, OneMaterial, InSet>(columns, common, dt, begin, end,
-                                                              balance, in_set);
+  evaluate_chunks<Shape::pebble, Viscous, OneMaterial, InSet>(columns, common, UniformDisks{}, dt,
+                                                              begin, end, balance, in_set);
 }
 
 // The near pairs (broadphase/near_pairs.h): lane i reads its pebbles, bodies and parameters
@@ -288,15 +302,22 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_near_pebble_chunks(const PairColumns
   }
 }
 
+// Disks: with the one disk of a uniform scene (disk.valid) or the columns.
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
-void evaluate_pairs(const PairColumns& columns, const PairParams& common, double dt,
-                    std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
+void evaluate_pairs(const PairColumns& columns, const PairParams& common, const UniformDisks& disk,
+                    double dt, std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
                     const double* in_set = nullptr) {
-  if constexpr (S == Shape::disk)
-    evaluate_disk_chunks<Viscous, OneMaterial>(columns, common, dt, begin, end, balance);
-  else
+  if constexpr (S == Shape::disk) {
+    if (disk.valid)
+      evaluate_disk_chunks<Viscous, OneMaterial, true>(columns, common, disk, dt, begin, end,
+                                                       balance);
+    else
+      evaluate_disk_chunks<Viscous, OneMaterial, false>(columns, common, disk, dt, begin, end,
+                                                        balance);
+  } else {
     evaluate_pebble_chunks<Viscous, OneMaterial, InSet>(columns, common, dt, begin, end, balance,
                                                         in_set);
+  }
 }
 
 // Calls kernel(viscous, one_material, common) with std::bool_constant tags for the scene's
@@ -324,7 +345,7 @@ void dispatch_columns(const World& world, const PairColumns& columns, double dt,
                       const double* in_set = nullptr) {
   with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
     evaluate_pairs<S, decltype(viscous)::value, decltype(one_material)::value, InSet>(
-        columns, common, dt, begin, end, balance, in_set);
+        columns, common, world.uniform_disks, dt, begin, end, balance, in_set);
   });
 }
 

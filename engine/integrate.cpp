@@ -123,18 +123,25 @@ inline __attribute__((always_inline)) KickForce damped_force(double fx, double f
   return {force_x, force_y};
 }
 
-// Body k by dt under the contact force (fx, fy; N/m) and moment (N m/m): damped kick, drift.
-// Returns its squared speed (m^2/s^2).
+// A body's mass (kg/m), local damping, inverse mass and inverse inertia.
+struct BodyProperties {
+  double mass, alpha, inv_mass, inv_inertia;
+};
+
+// Body k by dt under the contact force (fx, fy; N/m) and moment (N m/m), with its properties
+// (its columns', or a uniform scene's one disk's): damped kick, drift. Returns its squared speed
+// (m^2/s^2).
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 inline __attribute__((always_inline)) double kick_and_drift(const BodyArrays& a, std::ptrdiff_t k,
                                                             double dt, double fx, double fy,
-                                                            double torque) {
+                                                            double torque,
+                                                            const BodyProperties& body) {
   const KickForce force =
-      damped_force<Mode, DampGravity>(fx, fy, a.vx[k], a.vy[k], a.mass[k], a.alpha[k], a.gx, a.gy);
-  const double moment = local_damping(torque, a.omega[k], a.alpha[k]);
-  a.vx[k] += force.x * a.inv_mass[k] * dt;
-  a.vy[k] += force.y * a.inv_mass[k] * dt;
-  a.omega[k] += moment * a.inv_inertia[k] * dt;
+      damped_force<Mode, DampGravity>(fx, fy, a.vx[k], a.vy[k], body.mass, body.alpha, a.gx, a.gy);
+  const double moment = local_damping(torque, a.omega[k], body.alpha);
+  a.vx[k] += force.x * body.inv_mass * dt;
+  a.vy[k] += force.y * body.inv_mass * dt;
+  a.omega[k] += moment * body.inv_inertia * dt;
   a.x[k] += a.vx[k] * dt;
   a.y[k] += a.vy[k] * dt;
   a.angle[k] += a.omega[k] * dt;
@@ -147,8 +154,9 @@ inline __attribute__((always_inline)) double kick_and_drift(const BodyArrays& a,
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
                                                           double dt) {
-  const double speed2 =
-      kick_and_drift<Mode, DampGravity, Clumps>(a, k, dt, a.fx[k], a.fy[k], a.torque[k]);
+  const double speed2 = kick_and_drift<Mode, DampGravity, Clumps>(
+      a, k, dt, a.fx[k], a.fy[k], a.torque[k],
+      {a.mass[k], a.alpha[k], a.inv_mass[k], a.inv_inertia[k]});
   a.fx[k] = 0.0;
   a.fy[k] = 0.0;
   a.torque[k] = 0.0;
@@ -332,9 +340,14 @@ PebblePass select_pebble_pass(const World& world) {
 // then the vector loop over the chunk. Needs the accumulators at +0 (as every step leaves them)
 // and the contact results stored (the team's barrier after the evaluation). The same bits as
 // the unfused passes, whose `+0 + sum` is the sum itself (a sum that starts at +0 is never -0).
-template <DampingMode Mode, bool DampGravity, bool Gathers>
+//
+// Uniform (World::uniform_disks): every body is the one disk, whose mass, damping and inverses
+// are read once instead of from four columns.
+template <DampingMode Mode, bool DampGravity, bool Gathers, bool Uniform>
 void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const BodyArrays arrays(world);
+  const UniformDisks& disk = world.uniform_disks;
+  const BodyProperties one_disk{disk.mass, disk.local_damping, disk.inv_mass, disk.inv_inertia};
   Pebbles& p = world.pebbles;
   const PairList& pl = world.pairs;
   const std::uint32_t* const start = pl.body_start.data();
@@ -369,9 +382,18 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
 #pragma omp simd reduction(max : max_speed2, max_excess)
     for (std::ptrdiff_t i = 0; i < count; ++i) {
       const std::ptrdiff_t k = chunk + i;
-      const double speed2 = Gathers ? kick_and_drift<Mode, DampGravity, false>(
-                                          arrays, k, dt, sum_fx[i], sum_fy[i], sum_torque[i])
-                                    : advance_body<Mode, DampGravity, false>(arrays, k, dt);
+      const BodyProperties body = Uniform
+                                      ? one_disk
+                                      : BodyProperties{arrays.mass[k], arrays.alpha[k],
+                                                       arrays.inv_mass[k], arrays.inv_inertia[k]};
+      const double speed2 = kick_and_drift<Mode, DampGravity, false>(
+          arrays, k, dt, Gathers ? sum_fx[i] : arrays.fx[k], Gathers ? sum_fy[i] : arrays.fy[k],
+          Gathers ? sum_torque[i] : arrays.torque[k], body);
+      if constexpr (!Gathers) {  // as advance_body leaves them
+        arrays.fx[k] = 0.0;
+        arrays.fy[k] = 0.0;
+        arrays.torque[k] = 0.0;
+      }
       max_speed2 = speed2 > max_speed2 ? speed2 : max_speed2;
       px[k] = arrays.x[k];
       py[k] = arrays.y[k];
@@ -387,16 +409,22 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
 
 using DiskRun = void (*)(World&, double, DiskMaxima&);
 
-// The disk pass for the scene's damping options, with the gather in it (Gathers) or not.
+// The disk pass for the scene's damping options and for a uniform scene or not, with the
+// gather in it (Gathers) or not.
+template <bool Gathers, bool Uniform>
+DiskRun select_damped_disk_run(const WorldSettings& s) {
+  static constexpr DiskRun runs[2][2] = {
+      {advance_disk_run<DampingMode::per_component, false, Gathers, Uniform>,
+       advance_disk_run<DampingMode::per_component, true, Gathers, Uniform>},
+      {advance_disk_run<DampingMode::vector, false, Gathers, Uniform>,
+       advance_disk_run<DampingMode::vector, true, Gathers, Uniform>}};
+  return runs[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
+}
+
 template <bool Gathers = false>
 DiskRun select_disk_run(const World& world) {
-  const WorldSettings& s = world.settings;
-  static constexpr DiskRun runs[2][2] = {
-      {advance_disk_run<DampingMode::per_component, false, Gathers>,
-       advance_disk_run<DampingMode::per_component, true, Gathers>},
-      {advance_disk_run<DampingMode::vector, false, Gathers>,
-       advance_disk_run<DampingMode::vector, true, Gathers>}};
-  return runs[s.damping_mode == DampingMode::per_component ? 0 : 1][s.damp_gravity ? 1 : 0];
+  return world.uniform_disks.valid ? select_damped_disk_run<Gathers, true>(world.settings)
+                                   : select_damped_disk_run<Gathers, false>(world.settings);
 }
 
 // The disk pass with a team of its own (integrate()); short lists on one thread.

@@ -411,6 +411,24 @@ void update_pebble_positions(World& world) {
   world.pairs.near_valid = false;
 }
 
+UniformDisks find_uniform_disks(const World& world) {
+  const Bodies& b = world.bodies;
+  const Pebbles& p = world.pebbles;
+  if (!world.settings.uniform_disks || world.has_clumps || b.size() == 0 || p.size() != b.size())
+    return {};
+  const UniformDisks first{true,          p.radius[0],      b.mass[0],
+                           b.inv_mass[0], b.inv_inertia[0], b.local_damping[0]};
+  // Exact comparisons: the kernels must compute with the very values of every body.
+  auto all_equal = [](const std::vector<double>& column, double value) {
+    return std::all_of(column.begin(), column.end(), [value](double v) { return v == value; });
+  };
+  if (all_equal(p.radius, first.radius) && all_equal(b.mass, first.mass) &&
+      all_equal(b.inv_mass, first.inv_mass) && all_equal(b.inv_inertia, first.inv_inertia) &&
+      all_equal(b.local_damping, first.local_damping))
+    return first;
+  return {};
+}
+
 void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
   Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;

@@ -350,6 +350,21 @@ struct WorldSettings {
   // (gather_and_advance_disks_in_team); false: the gather stores the sums in the accumulators and
   // the integrator reads them (the benchmark's comparison). The same bits.
   bool fuse_disk_gather = true;
+  // A scene of identical disks reads their one radius, mass, inertia and damping instead of the
+  // per-body columns (World::uniform_disks); false: the columns (the benchmark's comparison).
+  // The same bits.
+  bool uniform_disks = true;
+};
+
+// A scene whose bodies are all one disk: the same pebble radius (m), mass (kg/m), inverse mass and
+// inertia, and local damping, value for value (the paper's ball model, the scaling packs). The
+// disk kernels then read these five numbers instead of five columns per body: the ball pack 8-10 %
+// faster, the 1M scaling pack 12 % (bench/RESULTS.md, section 3, session 25). Found again by
+// prepare_force_accumulation, which every change of the body set (add_body, remove_bodies,
+// reorder_bodies, a restore) precedes with a list build or a refresh.
+struct UniformDisks {
+  bool valid = false;
+  double radius = 0.0, mass = 0.0, inv_mass = 0.0, inv_inertia = 0.0, local_damping = 0.0;
 };
 
 // Counters of things that should not happen; the scenario reports them, never ignores them.
@@ -423,9 +438,14 @@ struct World {
   std::uint64_t fast_rebuild_count = 0;
   double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
   bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation
+  UniformDisks uniform_disks;     // valid: every body is one disk (UniformDisks)
   double critical_dt = 0.0;       // s, the stable limit estimated when the world was built
   std::string critical_dt_limit;  // which contact sets it
 };
+
+// Whether every body of the world is the same disk (UniformDisks), with its values; never valid
+// for a scene with clumps, without bodies, or with settings.uniform_disks off.
+UniformDisks find_uniform_disks(const World& world);
 
 // Derives the fast class's sub-step counts from its contact kinds' limits, the step and the
 // requests (integration.substeps, integration.inner_substeps: 0 derived, 1 one level); sets the

@@ -73,7 +73,10 @@ static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
 // benchmark's choice. fast_rebuild_count is a statistic, settings.fast_rebuilds the benchmark's
 // choice; BroadphaseScratch::fast_pebbles .. slow_reach are scratch of a fast pairs' rebuild,
 // whose choice and block depend only on what is written (broadphase/fast_pairs.h).
-static_assert(sizeof(World) == 6384, "World changed: update io/checkpoint.cpp");
+// settings.fuse_disk_gather and settings.uniform_disks are the benchmark's choices (the same
+// bits); World::uniform_disks is found again from the written bodies on a restored world's first
+// step (prepare_force_accumulation).
+static_assert(sizeof(World) == 6432, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

@@ -301,6 +301,68 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
           run_with(ForceStrategy::full_list, PairKernel::automatic));
 }
 
+TEST_CASE("determinism: identical disks read once give the bits of their per-body columns",
+          "[determinism]") {
+  // A scene of one disk (the paper's ball model, the scaling packs) reads its radius, mass,
+  // inertia and damping once (World::uniform_disks) instead of per body; the values are the
+  // same, so the bits must be too: 1600 identical disks dropped into a box and let fall, with
+  // and without viscous dashpots (whose effective mass reads the inverse masses), at 1 and 2
+  // threads and against uniform_disks off.
+  for (const bool viscous : {false, true}) {
+    WorldDef def;
+    def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1),
+                     test::material("steel", 7800, 1e6, 5e5, 0.3)};
+    def.templates = {test::disk_template("a", "a", 0.002)};
+    def.viscous = {viscous, viscous ? 0.2 : 0.0, viscous ? 0.1 : 0.0};
+    test::add_box(def, "steel", 0.0, 0.0, 0.2, 0.3);
+    def.domain_min = {-0.01, -0.01};
+    def.domain_max = {0.21, 0.31};
+    def.sort_interval = 10;
+    World start = build_world(def);
+    std::mt19937_64 rng(8);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (int j = 0; j < 40; ++j)
+      for (int i = 0; i < 40; ++i)
+        add_body(start, 0, 0.0025 + 0.005 * i, 0.0025 + 0.005 * j, 0.0, 0.2 * (unit(rng) - 0.5),
+                 0.2 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
+    {
+      test::ScopedThreads scoped(1);
+      while (start.time < 0.05)
+        step(start);
+    }
+    INFO("viscous " << viscous);
+    REQUIRE(start.settings.viscous == viscous);
+    REQUIRE(start.uniform_disks.valid);
+    CHECK(start.uniform_disks.radius == 0.002);
+    World columns_start = start;
+    columns_start.settings.uniform_disks = false;
+    columns_start.accumulation_ready = false;  // found again at the next step: not valid
+    const World uniform = advance_copy(start, 1, 600);
+    const World by_columns = advance_copy(columns_start, 1, 600);
+    CHECK(uniform.uniform_disks.valid);
+    CHECK_FALSE(by_columns.uniform_disks.valid);
+    CHECK(touching_pairs(uniform) > 1600);
+    compare(uniform, by_columns);
+    compare(uniform, advance_copy(start, 2, 600));
+    compare(uniform, advance_copy(columns_start, 2, 600, {0.3, 0.7}));
+  }
+  // One body of another size makes the scene mixed at the next list build.
+  WorldDef def;
+  def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1)};
+  def.templates = {test::disk_template("a", "a", 0.002)};
+  def.domain_min = {-0.1, -0.1};
+  def.domain_max = {0.1, 0.1};
+  const double min_scale[] = {0.5};
+  World w = build_world(def, min_scale);
+  add_body(w, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+  add_body(w, 0, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
+  step(w);
+  CHECK(w.uniform_disks.valid);
+  add_body(w, 0, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.9);
+  step(w);
+  CHECK_FALSE(w.uniform_disks.valid);
+}
+
 TEST_CASE("determinism: 1 and 2 threads give identical bits on a domain several strips wide",
           "[determinism]") {
   // A band 3 m wide (667 cells of 4.5 mm: two strips of the cell numbering, broadphase/
