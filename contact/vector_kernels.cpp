@@ -45,11 +45,14 @@ struct PairGeometry {
   double nx, ny, overlap;
 };
 
+// radius_of(q): pebble q's radius (m), read after the positions (the order the lanes load in
+// matters to the pebble kernels' speed).
+template <class RadiusOf>
 inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColumns& c,
                                                                  std::uint32_t a, std::uint32_t b,
-                                                                 double radius_a, double radius_b) {
+                                                                 RadiusOf radius_of) {
   const double dx = c.px[b] - c.px[a], dy = c.py[b] - c.py[a];
-  const double radius_sum = radius_a + radius_b;
+  const double radius_sum = radius_of(a) + radius_of(b);
   const double distance2 = dx * dx + dy * dy;
   const double distance = std::sqrt(distance2);
   // Coincident centres have no direction; any unit normal keeps the force finite.
@@ -68,11 +71,11 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& 
                                                              std::ptrdiff_t k) {
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
-  const double radius_a = Uniform ? disk.radius : c.radius[a];
-  const double radius_b = Uniform ? disk.radius : c.radius[b];
-  const PairGeometry g = pair_geometry(c, a, b, radius_a, radius_b);
+  auto radius_of = [&](std::uint32_t q) { return Uniform ? disk.radius : c.radius[q]; };
+  const PairGeometry g = pair_geometry(c, a, b, radius_of);
   const bool touching = g.touching;
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
+  const double radius_a = radius_of(a), radius_b = radius_of(b);
   const double lever_a = radius_a - 0.5 * overlap, lever_b = radius_b - 0.5 * overlap;
   const double dvx = c.vx[a] - c.vx[b], dvy = c.vy[a] - c.vy[b];
   const double approach_speed = dvx * nx + dvy * ny;
@@ -115,7 +118,7 @@ inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const 
   const std::uint32_t a = c.pebble_a[k], b = c.pebble_b[k];
   const std::uint32_t body_a = c.body_a[k], body_b = c.body_b[k];
   const PairParams& p = OneMaterial ? first : c.pair_params[c.params[k]];
-  const PairGeometry g = pair_geometry(c, a, b, c.radius[a], c.radius[b]);
+  const PairGeometry g = pair_geometry(c, a, b, [&](std::uint32_t q) { return c.radius[q]; });
   const bool touching = g.touching;
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
   // Contact point in the middle of the overlap; the levers run from each body's centroid to it.
