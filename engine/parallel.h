@@ -234,15 +234,16 @@ inline void team_barrier() {
 }
 
 // A list built in parallel in the serial order (CSR over n items): each of `team` threads has
-// counted its own static range of entries per item in fill[u * n + i]. This turns the counts
-// into the places where thread u's entries of item i begin, in thread order, sets start[i]
-// (n + 1 values) and returns the total. With `last` (per item, a count of entries filled
-// serially after every thread's), those follow the threads' entries of their item and `last`
-// becomes their places.
+// counted its own static range of entries per item in fill[u * n + i]. This turns the counts of
+// items [first, last_item) into the places where thread u's entries of item i begin, in thread
+// order, from `place` on, and sets start[i] for those items. With `last` (per item, a count of
+// entries filled serially after every thread's), those follow the threads' entries of their item
+// and `last` becomes their places. Returns the place after the range.
 inline std::uint32_t places_in_thread_order(std::uint32_t* fill, std::size_t team, std::size_t n,
-                                            std::uint32_t* start, std::uint32_t* last = nullptr) {
-  std::uint32_t place = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+                                            std::size_t first, std::size_t last_item,
+                                            std::uint32_t place, std::uint32_t* start,
+                                            std::uint32_t* last) {
+  for (std::size_t i = first; i < last_item; ++i) {
     start[i] = place;
     for (std::size_t u = 0; u < team; ++u) {
       const std::uint32_t count = fill[u * n + i];
@@ -255,7 +256,6 @@ inline std::uint32_t places_in_thread_order(std::uint32_t* fill, std::size_t tea
       place += count;
     }
   }
-  start[n] = place;
   return place;
 }
 
@@ -265,14 +265,21 @@ inline std::uint32_t places_in_thread_order(std::uint32_t* fill, std::size_t tea
 // order (places_in_thread_order with `last`), placed(total) runs on one thread (resize the
 // entries there), and each thread places its items again (fill_item(k, fill): entries[fill[slot]++]
 // = ... for each entry). `last` as in places_in_thread_order (nullptr: none). The lists are the
-// serial ones at any thread count. fill: scratch, threads x slots.
+// serial ones at any thread count. fill: scratch, threads x slots + threads.
+//
+// The places are found in parallel too, each thread over its static range of slots: it sums
+// their counts, and after a barrier starts from the sums of the ranges before its own. On one
+// thread the places read every other thread's counts, each line from the other core's cache:
+// for the history of the discharging ball silo's list build 97 us at 2 threads against 19 at 1,
+// and 40 us in parallel (bench/RESULTS.md, section 3, session 25).
 template <class Count, class Placed, class FillItem>
 void fill_in_thread_order(std::size_t items, std::size_t slots, std::vector<std::uint32_t>& fill,
                           std::uint32_t* start, std::uint32_t* last, Count count, Placed placed,
                           FillItem fill_item) {
   const int threads =
       items > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
-  fill.assign(static_cast<std::size_t>(threads) * slots, 0);
+  const std::size_t counts = static_cast<std::size_t>(threads) * slots;
+  fill.assign(counts + static_cast<std::size_t>(threads), 0);  // the ranges' sums after the counts
 #pragma omp parallel num_threads(threads)
   {
     const auto t = static_cast<std::size_t>(omp_get_thread_num());
@@ -283,9 +290,33 @@ void fill_in_thread_order(std::size_t items, std::size_t slots, std::vector<std:
     for (std::size_t k = k0; k < k1; ++k)
       count(k, mine);
 #pragma omp barrier
+    const std::pair<std::size_t, std::size_t> slot_share = thread_share(slots);
+    std::uint32_t* const range_sum = fill.data() + counts;
+    if (team > 1) {  // one thread's range starts at 0
+      std::uint32_t sum = 0;
+      for (std::size_t i = slot_share.first; i < slot_share.second; ++i) {
+        for (std::size_t u = 0; u < team; ++u)
+          sum += fill[u * slots + i];
+        if (last) sum += last[i];
+      }
+      range_sum[t] = sum;
+    }
+#pragma omp barrier
+    std::uint32_t place = 0;
+    for (std::size_t u = 0; u < t; ++u)
+      place += range_sum[u];
+    const std::uint32_t end = places_in_thread_order(fill.data(), team, slots, slot_share.first,
+                                                     slot_share.second, place, start, last);
+    if (team == 1) range_sum[0] = end;  // one thread's range is every slot
 #pragma omp single
-    placed(places_in_thread_order(fill.data(), team, slots, start, last));
-    // implied barrier
+    {
+      std::uint32_t total = 0;
+      for (std::size_t u = 0; u < team; ++u)
+        total += range_sum[u];
+      start[slots] = total;
+      placed(total);
+    }
+    // implied barrier: every place found, the entries sized
     for (std::size_t k = k0; k < k1; ++k)
       fill_item(k, mine);
   }
