@@ -334,8 +334,8 @@ PebblePass select_pebble_pass(const World& world) {
 // Gathers (WorldSettings::fuse_disk_gather): the gather in the same pass. Each body sums its own
 // contacts (sum_contacts over its list, as gather_in_team) and is kicked by the sum, so the force
 // accumulators are neither written nor read; unfused, the gather read and wrote them and this
-// pass read and zeroed them: 96 B per body on a pack beyond the caches. The ball pack ran 3-4 %
-// faster, the 16k scaling pack 5-9 %, the 1M one alike (bench/RESULTS.md, section 3, session 25).
+// pass read and zeroed them: 96 B per body on a pack beyond the caches. 2-4 % faster where the
+// pack is in the caches, alike on the 1M scaling pack (bench/RESULTS.md, section 3, session 25).
 // In chunks: the sums (a scalar loop, each body's list its own length) into this thread's stack,
 // then the vector loop over the chunk. Needs the accumulators at +0 (as every step leaves them)
 // and the contact results stored (the team's barrier after the evaluation). The same bits as
