@@ -362,21 +362,17 @@ void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32
 }
 
 // Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,
-// wall_end); given pair_index and wall_index, the pairs they list at those places), then every body
-// of the set sums its own contacts (gather_in_team). Orphaned loops: called by every thread of a
-// team, or by one thread outside a parallel region; ends with a barrier unless closing_barrier
-// is false. With balance, each thread takes its runs from it and reports the time it spent in
-// them (TeamBalance::add_busy). Near: the pebble pairs are the near pairs (pair_begin, pair_end
-// and pair_index unused).
-template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch, bool Near = false>
-void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
-                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                                 const std::uint32_t* bodies, std::ptrdiff_t count,
-                                 const std::uint32_t* start, const std::uint32_t* entries,
-                                 const std::uint32_t* pair_index = nullptr,
-                                 const std::uint32_t* wall_index = nullptr,
-                                 TeamBalance* balance = nullptr, bool closing_barrier = true) {
+// wall_end); given pair_index and wall_index, the pairs they list at those places) and ends with
+// a barrier: every result stored. Orphaned loops: called by every thread of a team, or by one
+// thread outside a parallel region. With balance, each thread takes its runs from it and reports
+// the time it spent in them (TeamBalance::add_busy). Near: the pebble pairs are the near pairs
+// (pair_begin, pair_end and pair_index unused).
+template <bool Viscous, bool Near = false>
+void evaluate_set_in_team(World& world, const ForceView& view, PairKernel kernel,
+                          std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                          std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                          const std::uint32_t* pair_index, const std::uint32_t* wall_index,
+                          TeamBalance* balance) {
   const double evaluate_start = balance ? omp_get_wtime() : 0.0;
   if constexpr (Near)
     evaluate_near_pair_set<Viscous>(world, view, kernel, balance);
@@ -386,6 +382,21 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
                                balance);
   if (balance) balance->add_busy(omp_get_wtime() - evaluate_start);
   team_barrier();
+}
+
+// evaluate_set_in_team, then every body of the set sums its own contacts (gather_in_team); ends
+// with a barrier unless closing_barrier is false.
+template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch, bool Near = false>
+void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
+                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
+                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
+                                 const std::uint32_t* bodies, std::ptrdiff_t count,
+                                 const std::uint32_t* start, const std::uint32_t* entries,
+                                 const std::uint32_t* pair_index = nullptr,
+                                 const std::uint32_t* wall_index = nullptr,
+                                 TeamBalance* balance = nullptr, bool closing_barrier = true) {
+  evaluate_set_in_team<Viscous, Near>(world, view, kernel, pair_begin, pair_end, wall_begin,
+                                      wall_end, pair_index, wall_index, balance);
   const double gather_start = balance ? omp_get_wtime() : 0.0;
   gather_in_team<Listed, Sign>(view, world.pairs, bodies, count, start, entries, balance);
   if (balance) balance->add_busy(omp_get_wtime() - gather_start);
@@ -1184,19 +1195,16 @@ void gather_disk_contacts_in_team(World& world) {
 
 void evaluate_disk_contacts_in_team(World& world) {
   const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  TeamBalance* const balance = &world.balance;
-  const double evaluate_start = omp_get_wtime();
-  auto evaluate = [&]<bool Viscous>() {
-    evaluate_pair_set<Viscous>(world, view, PairKernel::automatic, 0,
-                               static_cast<std::ptrdiff_t>(pl.fast_pair_begin), nullptr, balance);
-    evaluate_wall_pairs<Viscous>(view, pl, world.walls, 0,
-                                 static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr, balance);
-  };
-  world.settings.viscous ? evaluate.template operator()<true>()
-                         : evaluate.template operator()<false>();
-  balance->add_busy(omp_get_wtime() - evaluate_start);
-  team_barrier();  // every result stored before any body sums its own
+  const PairList& pl = world.pairs;
+  const auto pairs = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
+  const auto walls = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
+  // As slow_contacts_in_team evaluates a scene of disks (no near pairs), without the gather.
+  if (world.settings.viscous)
+    evaluate_set_in_team<true>(world, view, PairKernel::automatic, 0, pairs, 0, walls, nullptr,
+                               nullptr, &world.balance);
+  else
+    evaluate_set_in_team<false>(world, view, PairKernel::automatic, 0, pairs, 0, walls, nullptr,
+                                nullptr, &world.balance);
 }
 
 void sum_wall_forces(World& world) {

@@ -358,8 +358,8 @@ struct WorldSettings {
 
 // A scene whose bodies are all one disk: the same pebble radius (m), mass (kg/m), inverse mass and
 // inertia, and local damping, value for value (the paper's ball model, the scaling packs). The
-// disk kernels then read these five numbers instead of five columns per body: the ball pack 8-10 %
-// faster, the 1M scaling pack 12 % (bench/RESULTS.md, section 3, session 25). Found again by
+// disk kernels then read these five numbers instead of five columns per body: the ball pack 7-11 %
+// faster, the 1M scaling pack 10 % (bench/RESULTS.md, section 3, session 25). Found again by
 // prepare_force_accumulation, which every change of the body set (add_body, remove_bodies,
 // reorder_bodies, a restore) precedes with a list build or a refresh.
 struct UniformDisks {
