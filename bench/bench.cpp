@@ -60,7 +60,9 @@ benchmarks (default: ball flow clump):
   clump_flow  the clump silo 2 s after the outlet opened (made once: ~10 min)
   small     the README's default case, settled (quick)
   scaling   scale4k scale16k scale64k scale256k scale1m: disk packs in a flat box
-  machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2) and FMA peak
+  machine   what the machine delivers: STREAM triad bandwidth (DRAM, L2), FMA peak, the
+            triad by working set, a barrier's cost, DRAM bandwidth by the number of arrays
+            swept at once, scattered line reads
   rates     multi-rate against single-rate on the clump pack: the same window of time from the
             same bits (wall pressures, discharge; --window S, default 0.05; --open: outlet open;
             --substeps LIST: dust sub-step schemes to try at the case's grain step: N for

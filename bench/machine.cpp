@@ -7,9 +7,10 @@
 // Then the triad over working sets from L2's size to far beyond the last-level cache, at each
 // thread count side by side: the bandwidth a memory-bound step of that size can have, and the
 // speed-up that bandwidth allows a second thread (the bound on a pack's 2-thread speed-up).
-// Last, scattered reads of one word per random cache line over the same working sets: the rate
-// at which a stage whose bodies lie scattered over the pack can fetch their lines; and what a
-// barrier of the team costs.
+// Then what a barrier of the team costs; the DRAM bandwidth as the number of arrays swept at once
+// grows (a step sweeps many columns together); last, scattered reads of one word per random
+// cache line over the same working sets: the rate at which a stage whose bodies lie scattered
+// over the pack can fetch their lines.
 #include "bench/machine.h"
 
 #include <omp.h>
@@ -17,6 +18,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstdio>
+#include <utility>
 #include <vector>
 
 #include "engine/parallel.h"
@@ -116,6 +118,51 @@ double scattered_lines(std::size_t lines, std::size_t reads, int repeats) {
   return best;
 }
 
+// Many streams at once: `reads` arrays read and `writes` arrays written, each `elements` doubles,
+// swept together in blocks of 512 (each block summed over the read arrays into a buffer, then
+// written to every written array), as a step's loops sweep the per-body and per-pair columns.
+// Best GB/s over `repeats`, a written array counted twice (its line is read for ownership).
+double stream_bandwidth(std::size_t elements, int reads, int writes, int repeats) {
+  std::vector<std::vector<double>> in(static_cast<std::size_t>(reads),
+                                      std::vector<double>(elements, 1.0));
+  std::vector<std::vector<double>> out(static_cast<std::size_t>(writes),
+                                       std::vector<double>(elements, 0.0));
+  const auto n = static_cast<std::ptrdiff_t>(elements);
+  double best = 0.0;
+  for (int r = 0; r < repeats; ++r) {
+    const double start = omp_get_wtime();
+#pragma omp parallel
+    {
+      constexpr std::ptrdiff_t kBlock = 512;
+      double sum[kBlock];
+      const std::pair<std::size_t, std::size_t> share = thread_share(elements);
+      const auto last = static_cast<std::ptrdiff_t>(share.second);
+      for (auto block = static_cast<std::ptrdiff_t>(share.first); block < last; block += kBlock) {
+        const std::ptrdiff_t count = std::min(kBlock, last - block);
+        std::fill(sum, sum + count, 0.0);
+        for (const std::vector<double>& column : in) {
+          const double* const from = column.data() + block;
+#pragma omp simd
+          for (std::ptrdiff_t i = 0; i < count; ++i)
+            sum[i] += from[i];
+        }
+        for (std::vector<double>& column : out) {
+          double* const to = column.data() + block;
+#pragma omp simd
+          for (std::ptrdiff_t i = 0; i < count; ++i)
+            to[i] = sum[i];
+        }
+      }
+    }
+    const double seconds = omp_get_wtime() - start;
+    best = std::max(best, 8.0 * static_cast<double>(n) * (reads + 2 * writes) / seconds / 1e9);
+  }
+  for (const std::vector<double>& column : out)
+    if (column[elements / 2] != static_cast<double>(reads))
+      std::fprintf(stderr, "streams: wrong result\n");
+  return best;
+}
+
 // Nanoseconds per barrier of a team of the current size: the engine's spinning barrier (the dust
 // sub-steps' stages wait at it, engine/parallel.h) and OpenMP's; the best of `repeats` runs of
 // `count` barriers each.
@@ -195,6 +242,22 @@ void probe_machine(const std::vector<int>& threads) {
     std::printf(
         "barrier of %d threads (best of 5 runs of 100000): spinning %.0f ns, OpenMP's %.0f ns\n", t,
         cost.spin_ns, cost.openmp_ns);
+  }
+  // The disk kernel sweeps 7 columns a pair, the disk pass about 15 a body (bench/RESULTS.md,
+  // section 3, session 26): the DRAM bandwidth with that many streams at once.
+  std::printf("streams from DRAM (read + written arrays of 3M doubles each, best of 3), GB/s:\n");
+  std::printf("  %14s", "arrays");
+  for (const int t : threads)
+    std::printf(" %9d thr", t);
+  std::printf("\n");
+  constexpr int kStreams[][2] = {{2, 1}, {4, 3}, {6, 4}, {9, 6}, {16, 8}};
+  for (const auto& [reads, writes] : kStreams) {
+    std::printf("  %6d + %-6d", reads, writes);
+    for (const int t : threads) {
+      omp_set_num_threads(t);
+      std::printf(" %13.1f", stream_bandwidth(std::size_t{3} << 20, reads, writes, 3));
+    }
+    std::printf("\n");
   }
   by_working_set("scattered line reads by working set, million lines/s", [](double bytes) {
     return scattered_lines(static_cast<std::size_t>(bytes / 64.0), std::size_t{1} << 24,
