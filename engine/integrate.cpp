@@ -128,6 +128,12 @@ struct BodyProperties {
   double mass, alpha, inv_mass, inv_inertia;
 };
 
+// Body k's properties from its columns.
+inline __attribute__((always_inline)) BodyProperties column_properties(const BodyArrays& a,
+                                                                       std::ptrdiff_t k) {
+  return {a.mass[k], a.alpha[k], a.inv_mass[k], a.inv_inertia[k]};
+}
+
 // Body k by dt under the contact force (fx, fy; N/m) and moment (N m/m), with its properties
 // (its columns', or a uniform scene's one disk's): damped kick, drift. Returns its squared speed
 // (m^2/s^2).
@@ -155,8 +161,7 @@ template <DampingMode Mode, bool DampGravity, bool Clumps>
 inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, std::ptrdiff_t k,
                                                           double dt) {
   const double speed2 = kick_and_drift<Mode, DampGravity, Clumps>(
-      a, k, dt, a.fx[k], a.fy[k], a.torque[k],
-      {a.mass[k], a.alpha[k], a.inv_mass[k], a.inv_inertia[k]});
+      a, k, dt, a.fx[k], a.fy[k], a.torque[k], column_properties(a, k));
   a.fx[k] = 0.0;
   a.fy[k] = 0.0;
   a.torque[k] = 0.0;
@@ -382,10 +387,7 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
 #pragma omp simd reduction(max : max_speed2, max_excess)
     for (std::ptrdiff_t i = 0; i < count; ++i) {
       const std::ptrdiff_t k = chunk + i;
-      const BodyProperties body = Uniform
-                                      ? one_disk
-                                      : BodyProperties{arrays.mass[k], arrays.alpha[k],
-                                                       arrays.inv_mass[k], arrays.inv_inertia[k]};
+      const BodyProperties body = Uniform ? one_disk : column_properties(arrays, k);
       const double speed2 = kick_and_drift<Mode, DampGravity, false>(
           arrays, k, dt, Gathers ? sum_fx[i] : arrays.fx[k], Gathers ? sum_fy[i] : arrays.fy[k],
           Gathers ? sum_torque[i] : arrays.torque[k], body);
