@@ -76,6 +76,32 @@ double wall_normal_pressure(const World& world, std::size_t wall) {
   return normal_force / length;  // unit thickness: N/m over m
 }
 
+WallLoad measure_wall_load(const World& world, std::span<const std::size_t> cylinder,
+                           std::span<const std::size_t> hopper, std::size_t outlet, double weight) {
+  const Walls& w = world.walls;
+  WallLoad load;
+  load.weight = weight;
+  std::vector<std::uint8_t> is_cylinder(w.size(), 0);
+  for (const std::size_t k : cylinder) {
+    is_cylinder[k] = 1;
+    load.cylinder_vertical -= w.force_y[k];
+    const double ex = w.x1[k] - w.x0[k], ey = w.y1[k] - w.y0[k];
+    load.cylinder_normal += std::abs(w.force_x[k] * ey - w.force_y[k] * ex) / std::hypot(ex, ey);
+  }
+  for (const std::size_t k : hopper)
+    load.hopper_vertical -= w.force_y[k];
+  if (outlet < w.size() && w.active[outlet]) load.outlet_vertical = -w.force_y[outlet];
+  const PairList& pl = world.pairs;
+  for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
+    if (!is_cylinder[pl.wall_index[k]] || pl.wall_normal_force[k] <= 0.0) continue;
+    ++load.contacts;
+    load.sliding += pl.wall_sliding[k] ? 1u : 0u;
+    load.contact_normal += pl.wall_normal_force[k];
+    load.contact_shear += std::abs(pl.wall_shear[k]);
+  }
+  return load;
+}
+
 ContactCounts count_contacts(const World& world) {
   const PairList& pl = world.pairs;
   ContactCounts counts;

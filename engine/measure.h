@@ -22,6 +22,42 @@ Energies kinetic_energy(const World& world);
 // Normal force a wall carries (|F . n_wall|, N/m) divided by its length: pressure in Pa.
 double wall_normal_pressure(const World& world, std::size_t wall);
 
+// What the silo's walls carry of the pack, right now. The walls' forces are those of the last
+// step (Walls::force_x, force_y: the force each wall receives); the contact sums are over the
+// touching wall contacts of the pair list.
+struct WallLoad {
+  double weight = 0.0;             // N/m: weight of the bodies in the silo
+  double cylinder_vertical = 0.0;  // N/m: downward force on the cylinder walls (their friction)
+  double cylinder_normal = 0.0;    // N/m: sum of the cylinder walls' normal forces (|F . n_wall|)
+  double hopper_vertical = 0.0;    // N/m: downward force on the hopper walls
+  double outlet_vertical = 0.0;    // N/m: downward force on the outlet plate (0 once open)
+  // Over the cylinder walls' touching contacts: sum of |F_t| and of F_n (N/m), their count and
+  // how many slide (|F_t| at the Coulomb limit).
+  double contact_shear = 0.0, contact_normal = 0.0;
+  std::uint64_t contacts = 0, sliding = 0;
+
+  // Shares of the weight (dimensionless).
+  double cylinder_share() const { return weight > 0.0 ? cylinder_vertical / weight : 0.0; }
+  double hopper_share() const { return weight > 0.0 ? hopper_vertical / weight : 0.0; }
+  double outlet_share() const { return weight > 0.0 ? outlet_vertical / weight : 0.0; }
+  // The mobilised wall friction: sum |F_t| / sum F_n over the cylinder walls' contacts.
+  double mobilised_friction() const {
+    return contact_normal > 0.0 ? contact_shear / contact_normal : 0.0;
+  }
+  // Janssen's tau_w / p_w on the cylinder walls: their net downward force over their net normal
+  // force (the part of the contacts' friction that holds the pack up).
+  double shear_to_normal() const {
+    return cylinder_normal > 0.0 ? cylinder_vertical / cylinder_normal : 0.0;
+  }
+  double sliding_share() const {
+    return contacts ? static_cast<double>(sliding) / static_cast<double>(contacts) : 0.0;
+  }
+};
+// `cylinder` and `hopper` are wall indices; `outlet` the outlet plate's (or none past the end);
+// `weight` the weight of the bodies in the silo (N/m).
+WallLoad measure_wall_load(const World& world, std::span<const std::size_t> cylinder,
+                           std::span<const std::size_t> hopper, std::size_t outlet, double weight);
+
 // Touching contacts right now (normal force > 0).
 struct ContactCounts {
   std::uint64_t particle_particle = 0;  // pebble-pebble contacts

@@ -67,6 +67,11 @@ SiloScenario::SiloScenario(World& world, const CaseDef& def, SiloLayout layout)
   pressure_window_end_ = world_.time + def_.output.pressure_interval;
   set_particle_friction(world_, def_.fill.friction);
   phase_start_ = world_.time;
+  next_wall_load_sample_ = world_.time;
+  cylinder_walls_ = layout_.left_sections;
+  cylinder_walls_.insert(cylinder_walls_.end(), layout_.right_sections.begin(),
+                         layout_.right_sections.end());
+  hopper_walls_ = {layout_.left_hopper, layout_.right_hopper};
 }
 
 double SiloScenario::next_uniform() {
@@ -108,6 +113,19 @@ std::uint64_t SiloScenario::bodies_in_silo(double* mass) const {
   }
   if (mass) *mass = total;
   return count;
+}
+
+WallLoad SiloScenario::wall_load() const {
+  double mass = 0.0;
+  bodies_in_silo(&mass);
+  return measure_wall_load(world_, cylinder_walls_, hopper_walls_, layout_.outlet_plate,
+                           mass * std::abs(world_.settings.gravity.y()));
+}
+
+void SiloScenario::sample_wall_load() {
+  if (world_.time + 1e-12 < next_wall_load_sample_) return;
+  next_wall_load_sample_ += def_.output.discharge_interval;
+  results_.wall_load.push_back({world_.time, wall_load()});
 }
 
 void SiloScenario::begin_phase(Phase phase) {
@@ -336,6 +354,7 @@ void SiloScenario::record_static_state() {
   }
   s.solid_area = area;
   s.bulk_density = area > 0.0 ? (1.0 - s.mean_porosity_2d) * mass / area : 0.0;
+  s.wall_load = wall_load();
   const std::size_t sections = layout_.left_sections.size();
   s.pressure_left.assign(sections, 0.0);
   s.pressure_right.assign(sections, 0.0);
@@ -389,6 +408,7 @@ Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
     if (report.travel_per_radius > 0.25) ++results_.kinematic_warnings;
     if (report.rebuilt) remove_escaped();
     sample_pressure();
+    sample_wall_load();
 
     switch (phase_) {
       case Phase::fill:
@@ -454,10 +474,99 @@ Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
 
 namespace gf {
 
+StaticProfile static_profile(const StaticState& state, const SiloLayout& layout) {
+  StaticProfile profile;
+  if (state.pressure_left.empty()) return profile;
+  for (std::size_t k = 0; k < layout.left_sections.size(); ++k) {
+    const double h = layout.section_centre(static_cast<int>(k) + 1);
+    if (h > state.storage_height) continue;
+    profile.height.push_back(h);
+    profile.depth.push_back(state.storage_height - h);
+    profile.pressure.push_back(0.5 * (state.pressure_left[k] + state.pressure_right[k]));
+  }
+  return profile;
+}
+
+JanssenFit fit_static_janssen(const StaticProfile& profile, const StaticState& state,
+                              const SiloLayout& layout, double gravity, double wall_friction) {
+  JanssenFit fit;
+  fit.unit_weight = state.bulk_density * std::abs(gravity);
+  fit.wall_friction = wall_friction;
+  fit.half_width = layout.half_width;
+  if (profile.depth.empty() || !(wall_friction > 0.0)) return fit;
+  fit.valid = true;
+  fit.lateral_ratio = fit_janssen_ratio(profile.depth, profile.pressure, fit.unit_weight,
+                                        layout.half_width, wall_friction);
+  return fit;
+}
+
+double case_wall_friction(const World& world, const CaseDef& def) {
+  if (!def.silo || def.generation.empty()) return 0.0;
+  const int t = find_template(world, def.generation.front().template_name);
+  const int wm = world.materials.find(def.silo->wall_material);
+  if (t < 0 || wm < 0) return 0.0;
+  return world.materials
+      .wall_pairs[world.materials.index(world.templates[static_cast<std::size_t>(t)].material,
+                                        static_cast<std::size_t>(wm))]
+      .case_friction;
+}
+
+namespace {
+
+// The densest packing fraction a poured pack of disks or grains reaches (random close packing
+// of disks is 0.82-0.86; the paper's own packs are 0.85-0.86): a fill that needs more than this
+// of the silo's interior cannot be poured into it.
+constexpr double kMaxPackingFraction = 0.86;
+
+// Refuses a generation whose bodies cannot fit into the silo, and measurement circles that do
+// not lie inside it, before anything runs.
+void check_fits_silo(const CaseDef& def, const SiloLayout& layout, const World& world) {
+  const SiloDef& silo = *def.silo;
+  double solid = 0.0;  // m^2, the generated bodies' area (a spread s scales the mean by 1 + s^2/3)
+  std::uint64_t bodies = 0;
+  for (const GenerationDef& g : def.generation) {
+    const int t = find_template(world, g.template_name);
+    if (t < 0) continue;  // named by the scenario
+    const double mean_scale2 = 1.0 + g.size_spread * g.size_spread / 3.0;
+    solid += static_cast<double>(g.count) * world.templates[static_cast<std::size_t>(t)].area *
+             mean_scale2;
+    bodies += static_cast<std::uint64_t>(g.count);
+  }
+  const double hopper = (layout.half_width + layout.outlet_half_width) * -layout.outlet_y;
+  const double interior = hopper + 2.0 * layout.half_width * layout.top_y;
+  if (solid > kMaxPackingFraction * interior)
+    throw DefinitionError(
+        "generation",
+        fmt::format("{} bodies of {:.4g} m^2 in all cannot fit into the silo: its interior up to "
+                    "the top of its walls (silo.cylinder_height + silo.extra_wall_height = "
+                    "{:.4g} m, silo.half_width = {:.4g} m, the hopper included) is {:.4g} m^2, "
+                    "which holds at most {:.4g} m^2 of bodies at a packing fraction of {:.2f}; "
+                    "use fewer bodies or a larger silo",
+                    bodies, solid, layout.top_y, layout.half_width, interior,
+                    kMaxPackingFraction * interior, kMaxPackingFraction));
+  for (std::size_t i = 0; i < def.output.circles.size(); ++i) {
+    const MeasureCircleDef& c = def.output.circles[i];
+    const bool inside = std::abs(c.centre[0]) + c.radius <= silo.half_width &&
+                        c.centre[1] - c.radius >= layout.outlet_y &&
+                        c.centre[1] + c.radius <= layout.top_y;
+    if (!inside)
+      throw DefinitionError(
+          fmt::format("output.circles[{}]", i),
+          fmt::format("the circle (centre [{:.4g}, {:.4g}] m, radius {:.4g} m) must lie inside "
+                      "the silo: |x| + radius <= silo.half_width = {:.4g} m, and between the "
+                      "outlet (y = {:.4g} m) and the top of the walls (y = {:.4g} m)",
+                      c.centre[0], c.centre[1], c.radius, silo.half_width, layout.outlet_y,
+                      layout.top_y));
+  }
+}
+
+}  // namespace
+
 World build_case_world(const CaseDef& def, SiloLayout* layout) {
   WorldDef world_def = def.world;
+  SiloLayout made;
   if (def.silo) {
-    SiloLayout made = make_silo(*def.silo, world_def.walls);
+    made = make_silo(*def.silo, world_def.walls);
     if (layout) *layout = made;
   }
   std::vector<double> min_scale(world_def.templates.size(), 1.0);
@@ -467,6 +576,7 @@ World build_case_world(const CaseDef& def, SiloLayout* layout) {
         min_scale[t] = std::min(min_scale[t], 1.0 - def.generation[g].size_spread);
   }
   World world = build_world(world_def, min_scale);
+  if (def.silo) check_fits_silo(def, made, world);
   for (std::size_t k = 0; k < def.bodies.size(); ++k) {
     const BodyDef& b = def.bodies[k];
     const int t = find_template(world, b.template_name);

@@ -40,6 +40,12 @@ struct DischargeRow {
   double mass_flow_rate = 0.0;   // kg/s per m, over the last sampling interval
 };
 
+// The walls' load, sampled every output.discharge_interval through the whole run.
+struct WallLoadRow {
+  double time = 0.0;  // s
+  WallLoad load;
+};
+
 struct StaticState {
   double time = 0.0;
   double storage_height = 0.0;  // m above the hopper transition
@@ -52,6 +58,7 @@ struct StaticState {
   std::uint64_t bodies_in_silo = 0, bodies_total = 0;
   double solid_area = 0.0;    // m^2 of all bodies
   double bulk_density = 0.0;  // kg/m^3, mean over the measurement circles
+  WallLoad wall_load;         // just before the opening
 };
 
 struct SiloResults {
@@ -75,6 +82,7 @@ struct SiloResults {
   std::uint64_t bodies_at_force_chain_time = 0;
   std::vector<PressureRow> pressure;
   std::vector<DischargeRow> discharge;
+  std::vector<WallLoadRow> wall_load;
   std::uint64_t kinematic_warnings = 0;  // steps where a body moved > 1/4 of the smallest radius
   double max_speed_seen = 0.0;
 };
@@ -123,13 +131,15 @@ class SiloScenario {
       s.rng_state_, s.last_max_speed_, s.pressure_sum_left_, s.pressure_sum_right_,
       s.pressure_samples_, s.pressure_window_end_, s.next_discharge_sample_,
       s.last_discharge_sample_time_, s.last_discharge_sample_mass_, s.initial_mass_,
-      s.steps_in_phase_);
+      s.steps_in_phase_, s.next_wall_load_sample_);
   }
   void fill_step_hook();
   void settle_check();
   void discharge_step_hook();
   void sample_pressure();
   void sample_discharge(bool force);
+  void sample_wall_load();
+  WallLoad wall_load() const;
   void begin_phase(Phase phase);
   void record_static_state();
   void remove_escaped();
@@ -158,6 +168,8 @@ class SiloScenario {
   double last_discharge_sample_time_ = 0.0, last_discharge_sample_mass_ = 0.0;
   double initial_mass_ = 0.0;
   std::uint64_t steps_in_phase_ = 0;
+  double next_wall_load_sample_ = 0.0;
+  std::vector<std::size_t> cylinder_walls_, hopper_walls_;
   std::vector<std::uint8_t> remove_flag_;
   std::vector<std::uint32_t> strays_;  // pebbles inside the inlet band (fill; scratch)
   // A fill batch waits while more pebbles than this are in the band (the last batch is still
@@ -171,6 +183,31 @@ class SiloScenario {
 }  // namespace gf
 
 namespace gf {
+
+// The static wall pressure profile of a settled silo, under its fill surface: per section
+// centre, its height above the hopper transition and depth below the surface (m), and the mean
+// of the two walls' pressures (Pa).
+struct StaticProfile {
+  std::vector<double> height, depth, pressure;
+};
+StaticProfile static_profile(const StaticState& state, const SiloLayout& layout);
+
+// Janssen's slot curve (engine/measure.h) least-squares fitted to a static profile for a given
+// wall friction, with the pack's measured unit weight gamma = bulk density x |g|.
+struct JanssenFit {
+  bool valid = false;          // a profile and a positive wall friction
+  double lateral_ratio = 0.0;  // K, fitted
+  double unit_weight = 0.0;    // N/m^3
+  double wall_friction = 0.0;
+  double half_width = 0.0;  // m, the slot's hydraulic radius
+  double p_infinity() const { return unit_weight * half_width / wall_friction; }  // Pa
+};
+JanssenFit fit_static_janssen(const StaticProfile& profile, const StaticState& state,
+                              const SiloLayout& layout, double gravity, double wall_friction);
+
+// The case's grain-wall friction coefficient: the first generated template's material against
+// the silo's wall material (0 without a silo or a generation).
+double case_wall_friction(const World& world, const CaseDef& def);
 
 // Builds the world a case describes: its walls plus the silo's (when it has one), the time step
 // from the smallest body the generation can create, and the explicit bodies. `layout` receives

@@ -46,12 +46,16 @@ static_assert(sizeof(CircleMeasurement) == 9 * 8,
               "CircleMeasurement changed: update io/checkpoint.cpp");
 static_assert(sizeof(PressureRow) == 8 + 2 * 24, "PressureRow changed: update io/checkpoint.cpp");
 static_assert(sizeof(DischargeRow) == 5 * 8, "DischargeRow changed: update io/checkpoint.cpp");
+static_assert(sizeof(WallLoad) == 9 * 8, "WallLoad changed: update io/checkpoint.cpp");
+static_assert(sizeof(WallLoadRow) == 10 * 8, "WallLoadRow changed: update io/checkpoint.cpp");
 // StepProfile::substep_seconds (bench/ only) is not written: a resumed run's summary reads seconds.
 static_assert(sizeof(StepProfile) == 8 * 8, "StepProfile changed: update io/checkpoint.cpp");
-static_assert(sizeof(StaticState) == 8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 * 8,
+static_assert(sizeof(StaticState) ==
+                  8 * 8 + 3 * 24 + sizeof(ContactCounts) + 3 * 8 + sizeof(WallLoad),
               "StaticState changed: update io/checkpoint.cpp");
-static_assert(sizeof(SiloResults) == 552, "SiloResults changed: update io/checkpoint.cpp");
-static_assert(sizeof(SiloScenario) == 944,  // strays_ is scratch, not state
+static_assert(sizeof(SiloResults) == 648, "SiloResults changed: update io/checkpoint.cpp");
+static_assert(sizeof(SiloScenario) ==
+                  1096,  // strays_ is scratch; the wall lists come from the layout
               "SiloScenario changed: update SiloScenario::visit_state and this size");
 // RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
 // a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
@@ -130,13 +134,30 @@ struct Fields<DischargeRow> {
 };
 
 template <>
+struct Fields<WallLoad> {
+  template <class A, class S>
+  static void visit(A& ar, S& s) {
+    ar(s.weight, s.cylinder_vertical, s.cylinder_normal, s.hopper_vertical, s.outlet_vertical,
+       s.contact_shear, s.contact_normal, s.contacts, s.sliding);
+  }
+};
+
+template <>
+struct Fields<WallLoadRow> {
+  template <class A, class S>
+  static void visit(A& ar, S& s) {
+    ar(s.time, s.load);
+  }
+};
+
+template <>
 struct Fields<StaticState> {
   template <class A, class S>
   static void visit(A& ar, S& s) {
     ar(s.time, s.storage_height, s.circles, s.mean_porosity_2d, s.mean_porosity_3d,
        s.mean_coordination, s.mean_coordination_without_rattlers, s.contacts, s.global_coordination,
        s.pressure_left, s.pressure_right, s.bodies_in_silo, s.bodies_total, s.solid_area,
-       s.bulk_density);
+       s.bulk_density, s.wall_load);
   }
 };
 
@@ -149,7 +170,7 @@ struct Fields<SiloResults> {
        s.time_to_95_percent, s.discharge_end_time, s.discharge_end_reason, s.discharged_count,
        s.residual_count, s.lost_count, s.discharged_mass, s.residual_mass, s.lost_mass, s.peak_left,
        s.peak_right, s.force_chain_recorded, s.force_chain_time, s.contacts_at_force_chain_time,
-       s.bodies_at_force_chain_time, s.pressure, s.discharge, s.kinematic_warnings,
+       s.bodies_at_force_chain_time, s.pressure, s.discharge, s.wall_load, s.kinematic_warnings,
        s.max_speed_seen);
   }
 };
