@@ -33,6 +33,27 @@
 #include "io/case_json.h"
 
 namespace gf {
+
+std::string short_number(double x) {
+  if (!std::isfinite(x)) return std::isnan(x) ? "nan" : (x > 0 ? "inf" : "-inf");
+  if (x == 0.0) return "0";
+  char buffer[64];
+  const double magnitude = std::abs(x);
+  if (magnitude >= 1e-4 && magnitude < 1e5) {
+    const auto r = std::to_chars(buffer, buffer + sizeof buffer, x, std::chars_format::fixed);
+    return std::string(buffer, r.ptr);
+  }
+  // Shortest scientific digits, then the exponent without its '+' and leading zeros.
+  const auto r = std::to_chars(buffer, buffer + sizeof buffer, x, std::chars_format::scientific);
+  const std::string text(buffer, r.ptr);
+  const std::size_t e = text.find('e');
+  std::string exponent = text.substr(e + 1);
+  const bool negative = exponent[0] == '-';
+  exponent.erase(0, exponent[0] == '-' || exponent[0] == '+' ? 1 : 0);
+  exponent.erase(0, std::min(exponent.find_first_not_of('0'), exponent.size() - 1));
+  return text.substr(0, e) + "e" + (negative ? "-" : "") + exponent;
+}
+
 namespace {
 
 using nlohmann::json;
@@ -82,6 +103,7 @@ std::string number_text(double x) {
 
 // How a value was written, for messages: strings without quotes, anything else as JSON.
 std::string shown(const json& v) {
+  if (v.is_number_float()) return short_number(v.get<double>());
   return v.is_string() ? v.get<std::string>() : v.dump();
 }
 
@@ -230,11 +252,56 @@ std::string_view trim(std::string_view s) {
 
 // A dimensional value: a plain JSON number (in the first unit of the dimension) or a string
 // "<number> <unit>".
+// The largest magnitude a value of each dimension may have in a case (SI): beyond it the case
+// describes no granular flow this engine is meant for (cases/README.md, "Plausible ranges").
+double plausible_limit(Dim dim) {
+  switch (dim) {
+    case Dim::length:
+      return 1e3;  // m
+    case Dim::stiffness:
+      return 1e12;  // N/m
+    case Dim::density:
+      return 1e5;  // kg/m^3
+    case Dim::time:
+      return 1e6;  // s
+    case Dim::velocity:
+      return 1e3;  // m/s
+    case Dim::acceleration:
+      return 1e3;  // m/s^2, about 100 g
+    case Dim::angle:
+    case Dim::angle_deg:
+      return 1e6;  // rad or deg
+    case Dim::angular_velocity:
+      return 1e6;  // rad/s
+    case Dim::pressure:
+      return 1e10;  // Pa
+    case Dim::energy:
+      return 1e6;  // J
+    case Dim::rate:
+      return 1e9;  // 1/s
+    case Dim::none:
+      return std::numeric_limits<double>::infinity();
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+double plausible(double x, Dim dim, const std::string& path, const std::string& as_written) {
+  const double limit = plausible_limit(dim);
+  if (std::abs(x) > limit) {
+    const DimInfo d = info(dim);
+    const bool vowel = d.name.front() == 'a' || d.name.front() == 'e';
+    fail(path, "must be within +-" + short_number(limit) + " " + std::string(d.units[0].name) +
+                   " (the plausible range of " + (vowel ? "an " : "a ") + std::string(d.name) +
+                   "; cases/README.md) (got " + as_written + ")");
+  }
+  return x;
+}
+
 double quantity(const json& v, const std::string& path, Dim dim) {
   if (v.is_number()) {
     const double x = v.get<double>();
     if (!std::isfinite(x)) fail(path, "must be finite (got " + shown(v) + ")");
-    return x;
+    return plausible(x, dim, path, shown(v));
   }
   if (dim == Dim::none) {
     fail(path,
@@ -259,7 +326,9 @@ double quantity(const json& v, const std::string& path, Dim dim) {
     fail(path, in_quotes(text) + " has no unit; this key takes " + accepted(dim));
   }
   for (const Unit& u : info(dim).units) {
-    if (u.name == unit) return u.mul == 1.0 ? number / u.div : number * u.mul / u.div;
+    if (u.name == unit)
+      return plausible(u.mul == 1.0 ? number / u.div : number * u.mul / u.div, dim, path,
+                       in_quotes(text));
   }
   for (Dim other : kAllDims) {
     for (const Unit& u : info(other).units) {
@@ -321,6 +390,7 @@ enum class Check {
   non_negative,  // >= 0
   damping,       // [0, 1)
   fraction,      // [0, 1]
+  friction,      // [0, 10]: a Coulomb coefficient
 };
 
 void apply(Check check, double x, const json& v, const std::string& path) {
@@ -339,6 +409,10 @@ void apply(Check check, double x, const json& v, const std::string& path) {
       return;
     case Check::fraction:
       if (!(x >= 0.0 && x <= 1.0)) fail(path, "must be in [0, 1]" + got);
+      return;
+    case Check::friction:
+      if (!(x >= 0.0 && x <= 10.0))
+        fail(path, "must be in [0, 10] (a Coulomb friction coefficient)" + got);
       return;
   }
 }
@@ -634,7 +708,7 @@ class CaseParser {
       d.density = m.get("density", Dim::density, 0.0, Check::positive);
       d.normal_stiffness = m.req("kn", Dim::stiffness, Check::positive);
       d.shear_stiffness = m.req("ks", Dim::stiffness, Check::positive);
-      d.friction = m.req("friction", Dim::none, Check::non_negative);
+      d.friction = m.req("friction", Dim::none, Check::friction);
       d.local_damping = m.get("local_damping", Dim::none, 0.0, Check::damping);
       c_.world.materials.push_back(d);
       material_names_.push_back(d.name);
@@ -667,7 +741,7 @@ class CaseParser {
           check_material(d.material_b, join_index(p.at("materials"), 1));
           d.normal_stiffness = p.opt("kn", Dim::stiffness, Check::positive);
           d.shear_stiffness = p.opt("ks", Dim::stiffness, Check::positive);
-          d.friction = p.opt("friction", Dim::none, Check::non_negative);
+          d.friction = p.opt("friction", Dim::none, Check::friction);
           if (!d.normal_stiffness && !d.shear_stiffness && !d.friction) {
             fail(p.path(), "gives none of kn, ks, friction");
           }
@@ -990,7 +1064,7 @@ class CaseParser {
     d.insertion_rate = f.get("insertion_rate", Dim::rate, d.insertion_rate, Check::non_negative);
     d.inlet_velocity =
         f.get("inlet_velocity", Dim::velocity, d.inlet_velocity, Check::non_negative);
-    d.friction = f.get("friction", Dim::none, d.friction, Check::non_negative);
+    d.friction = f.get("friction", Dim::none, d.friction, Check::friction);
     d.max_time = f.get("max_time", Dim::time, d.max_time, Check::positive);
     d.settle_speed = f.get("settle_speed", Dim::velocity, d.settle_speed, Check::positive);
     if (auto seed = f.opt_int("seed", 0)) d.seed = static_cast<std::uint64_t>(*seed);

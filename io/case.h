@@ -21,4 +21,9 @@ CaseDef load_case(const std::string& path);
 // without "name" is named after its stem.
 CaseDef parse_case_text(const std::string& text, const std::string& source_name);
 
+// A number as a message shows it: the shortest digits that read back to the same double, in
+// plain notation, or with an exponent ("-3.2e5", "1e-6") when its magnitude is 1e5 or more or
+// below 1e-4.
+std::string short_number(double x);
+
 }  // namespace gf

@@ -544,7 +544,7 @@ TEST_CASE("stiffness, density and radius must be positive", "[case][errors]") {
   CHECK(failure_of(j).path == "integration.time_step");
 }
 
-TEST_CASE("damping must be in [0, 1) and friction non-negative", "[case][errors]") {
+TEST_CASE("damping must be in [0, 1) and friction in [0, 10]", "[case][errors]") {
   json j = plain_case();
   j["materials"]["ball"]["local_damping"] = 1;
   CHECK(failure_of(j).what == "materials.ball.local_damping: must be in [0, 1) (got 1)");
@@ -559,7 +559,8 @@ TEST_CASE("damping must be in [0, 1) and friction non-negative", "[case][errors]
 
   j = plain_case();
   j["materials"]["ball"]["friction"] = -0.1;
-  CHECK(failure_of(j).what == "materials.ball.friction: must not be negative (got -0.1)");
+  CHECK(failure_of(j).what ==
+        "materials.ball.friction: must be in [0, 10] (a Coulomb friction coefficient) (got -0.1)");
 
   j = plain_case();
   j["contact"] = {{"pairs", {{{"materials", {"ball", "wall"}}, {"friction", -1}}}}};
