@@ -4,11 +4,11 @@
 #include <cairo-svg.h>
 #include <cairo.h>
 
+#include <fmt/format.h>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <fmt/format.h>
 #include <limits>
 #include <memory>
 #include <numbers>
@@ -25,9 +25,9 @@ struct Rgb {
   double r, g, b;
 };
 
-constexpr Rgb kGrainColor{0.871, 0.722, 0.529};   // burlywood
-constexpr Rgb kDiskColor{0.275, 0.510, 0.706};    // steel blue
-constexpr Rgb kDustColor{0.545, 0.0, 0.0};        // dark red
+constexpr Rgb kGrainColor{0.871, 0.722, 0.529};  // burlywood
+constexpr Rgb kDiskColor{0.275, 0.510, 0.706};   // steel blue
+constexpr Rgb kDustColor{0.545, 0.0, 0.0};       // dark red
 constexpr Rgb kWallColor{0.13, 0.13, 0.15};
 constexpr Rgb kTextColor{0.1, 0.1, 0.1};
 constexpr Rgb kChainColor{0.07, 0.07, 0.16};
@@ -55,7 +55,9 @@ Rgb viridis(double u) {
   return {a.r + f * (b.r - a.r), a.g + f * (b.g - a.g), a.b + f * (b.b - a.b)};
 }
 
-Rgb darker(const Rgb& c, double f) { return {c.r * f, c.g * f, c.b * f}; }
+Rgb darker(const Rgb& c, double f) {
+  return {c.r * f, c.g * f, c.b * f};
+}
 
 // Outline of a filled disk: darker for light fills, lighter for dark ones (viridis' low end).
 Rgb edge_of(const Rgb& c) {
@@ -85,7 +87,7 @@ struct Layout {
   double width = 0.0, height = 0.0;  // picture size
   double font = 0.0;                 // base font size
   double title_h = 0.0, legend_x = 0.0, margin = 0.0;
-  double scale = 0.0;                // px per m
+  double scale = 0.0;                     // px per m
   double origin_x = 0.0, origin_y = 0.0;  // picture position of the world point (xmin, ymax)
   double xmin = 0.0, ymax = 0.0;
   double plot_top = 0.0, plot_bottom = 0.0;
@@ -107,12 +109,6 @@ Layout make_layout(const World& world, const PictureOptions& options) {
     ymin = std::min(ymin, y - r);
     ymax = std::max(ymax, y + r);
   };
-  const Walls& walls = world.walls;
-  for (std::size_t w = 0; w < walls.size(); ++w) {
-    if (!walls.active[w]) continue;
-    include(walls.x0[w], walls.y0[w], 0.0);
-    include(walls.x1[w], walls.y1[w], 0.0);
-  }
   // Pebbles outside the domain box have escaped (the engine counts them); they would only
   // shrink the picture of the rest.
   const Pebbles& p = world.pebbles;
@@ -120,6 +116,16 @@ Layout make_layout(const World& world, const PictureOptions& options) {
   for (std::size_t k = 0; k < p.size(); ++k)
     if (p.x[k] >= lo.x() && p.x[k] <= hi.x() && p.y[k] >= lo.y() && p.y[k] <= hi.y())
       include(p.x[k], p.y[k], p.radius[k]);
+  // Cropped to the pack: the walls count up to a little above its top.
+  const double wall_top = options.crop_to_pack && ymax > ymin
+                              ? ymax + 0.05 * (ymax - ymin)
+                              : std::numeric_limits<double>::infinity();
+  const Walls& walls = world.walls;
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    if (!walls.active[w]) continue;
+    for (const auto& [x, y] : {std::pair{walls.x0[w], walls.y0[w]}, {walls.x1[w], walls.y1[w]}})
+      include(x, std::min(y, wall_top), 0.0);
+  }
   if (!(xmax >= xmin)) xmin = -0.5, xmax = 0.5, ymin = -0.5, ymax = 0.5;  // nothing to draw
   double extent = std::max(xmax - xmin, ymax - ymin);
   if (!(extent > 0.0)) extent = 1.0;
@@ -172,9 +178,8 @@ class Canvas {
     else if (format == "pdf")
       surface_.reset(cairo_pdf_surface_create(tmp_.c_str(), w, h));
     else
-      throw std::runtime_error(
-          fmt::format("cannot write picture {}: unknown format \"{}\" (png, svg or pdf)", path,
-                      format));
+      throw std::runtime_error(fmt::format(
+          "cannot write picture {}: unknown format \"{}\" (png, svg or pdf)", path, format));
     check_status(cairo_surface_status(surface_.get()), path_, "creating the surface");
     context_.reset(cairo_create(surface_.get()));
     check_status(cairo_status(context_.get()), path_, "creating the context");
@@ -223,10 +228,12 @@ class Canvas {
   bool finished_ = false;
 };
 
-void set_color(cairo_t* cr, const Rgb& c) { cairo_set_source_rgb(cr, c.r, c.g, c.b); }
+void set_color(cairo_t* cr, const Rgb& c) {
+  cairo_set_source_rgb(cr, c.r, c.g, c.b);
+}
 
-void text(cairo_t* cr, double x, double y, double size, const std::string& s,
-          double align = 0.0, bool bold = false) {
+void text(cairo_t* cr, double x, double y, double size, const std::string& s, double align = 0.0,
+          bool bold = false) {
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL,
                          bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
   cairo_set_font_size(cr, size);
@@ -268,6 +275,71 @@ std::string legend_number(double v) {
   return fmt::format("{:.2e}", v);
 }
 
+// Clips the drawing to the plot area (walls that run above a cropped view stay out of the
+// title band).
+void clip_to_plot(cairo_t* cr, const Layout& L) {
+  cairo_rectangle(cr, 0.0, L.plot_top, L.legend_x, L.plot_bottom - L.plot_top);
+  cairo_clip(cr);
+}
+
+// A scale bar of a round length (1, 2 or 5 x 10^n m) about a quarter of the legend's width,
+// drawn in the legend band at height y; returns the height it used.
+double draw_scale_bar(cairo_t* cr, const Layout& L, double y) {
+  const double x0 = L.legend_x + 0.8 * L.font;
+  const double target = 0.5 * (L.width - x0) / L.scale;  // m
+  const double decade = std::pow(10.0, std::floor(std::log10(target)));
+  double length = decade;
+  for (const double f : {2.0, 5.0})
+    if (f * decade <= target) length = f * decade;
+  const double bar = length * L.scale;
+  set_color(cr, kTextColor);
+  text(cr, x0, y, 0.9 * L.font, "scale", 0.0, true);
+  const double by = y + 1.0 * L.font;
+  cairo_set_line_width(cr, std::max(1.5, 0.25 * L.font));
+  cairo_set_line_cap(cr, CAIRO_LINE_CAP_BUTT);
+  cairo_move_to(cr, x0, by);
+  cairo_line_to(cr, x0 + bar, by);
+  for (const double x : {x0, x0 + bar}) {
+    cairo_move_to(cr, x, by - 0.35 * L.font);
+    cairo_line_to(cr, x, by + 0.35 * L.font);
+  }
+  cairo_stroke(cr);
+  const std::string label = length >= 1.0    ? fmt::format("{:g} m", length)
+                            : length >= 1e-3 ? fmt::format("{:g} mm", length * 1e3)
+                                             : fmt::format("{:g} um", length * 1e6);
+  text(cr, x0, by + 1.5 * L.font, 0.8 * L.font, label);
+  return 4.4 * L.font;
+}
+
+// Distinct bodies touching each body (walls excluded), from the pair list's touching pebble
+// pairs.
+std::vector<std::uint32_t> contact_counts(const World& world) {
+  const PairList& pl = world.pairs;
+  std::vector<std::uint64_t> keys;
+  const bool forces = pl.normal_force.size() == pl.pair_count();
+  for (std::size_t k = 0; forces && k < pl.pair_count(); ++k) {
+    if (!(pl.normal_force[k] > 0.0)) continue;
+    const std::uint64_t a = pl.body_a[k], b = pl.body_b[k];
+    keys.push_back(std::min(a, b) << 32 | std::max(a, b));
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  std::vector<std::uint32_t> count(world.bodies.size(), 0);
+  for (const std::uint64_t key : keys) {
+    ++count[key >> 32];
+    ++count[key & 0xffffffffu];
+  }
+  return count;
+}
+
+// Colours of the contact counts 0 .. kMaxCountColour (the last for that many and more).
+constexpr int kMaxCountColour = 7;
+Rgb count_color(std::uint32_t n) {
+  if (n == 0) return {0.85, 0.85, 0.85};  // rattlers: light grey
+  const double u = (std::min<double>(n, kMaxCountColour) - 1.0) / (kMaxCountColour - 1.0);
+  return viridis(u);
+}
+
 void draw_info(cairo_t* cr, const World& world, const Layout& L, double y) {
   set_color(cr, darker(kTextColor, 1.0));
   const double x = L.legend_x + 0.8 * L.font;
@@ -298,15 +370,21 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
   const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
   for (std::size_t k = 0; k < b.size(); ++k) {
     speed[k] = std::hypot(b.vx[k], b.vy[k]);
-    const bool inside = b.x[k] >= lo.x() && b.x[k] <= hi.x() && b.y[k] >= lo.y() && b.y[k] <= hi.y();
+    const bool inside =
+        b.x[k] >= lo.x() && b.x[k] <= hi.x() && b.y[k] >= lo.y() && b.y[k] <= hi.y();
     if (inside && std::isfinite(speed[k])) max_speed = std::max(max_speed, speed[k]);
   }
   const double speed_scale = max_speed > 0.0 ? max_speed : 1.0;
 
+  const std::vector<std::uint32_t> contacts =
+      by == ColorBy::contacts ? contact_counts(world) : std::vector<std::uint32_t>();
   auto fill_of = [&](std::uint32_t body) {
     if (by == ColorBy::speed) return viridis(speed[body] / speed_scale);
+    if (by == ColorBy::contacts) return count_color(contacts[body]);
     return kind_color[template_kind[b.template_id[body]]];
   };
+  cairo_save(cr);
+  clip_to_plot(cr, L);
 
   // Pass 1: every pebble slightly enlarged in a darker shade; pass 2: the fills. A clump then
   // shows the outline of its union only, not the arcs inside it.
@@ -324,11 +402,36 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
     cairo_fill(cr);
   }
   draw_walls(cr, world, L);
+  cairo_restore(cr);
   draw_title(cr, L, options.title);
 
   const double x0 = L.legend_x + 0.8 * L.font;
   double y = L.plot_top + 1.2 * L.font;
-  if (by == ColorBy::speed) {
+  if (by == ColorBy::contacts) {
+    std::array<std::size_t, kMaxCountColour + 1> count{};
+    for (const std::uint32_t n : contacts)
+      ++count[std::min<std::uint32_t>(n, kMaxCountColour)];
+    set_color(cr, kTextColor);
+    text(cr, x0, y, 0.9 * L.font, "contacts", 0.0, true);
+    y += 1.5 * L.font;
+    for (int n = 0; n <= kMaxCountColour; ++n) {
+      if (count[static_cast<std::size_t>(n)] == 0) continue;
+      const Rgb c = count_color(static_cast<std::uint32_t>(n));
+      set_color(cr, edge_of(c));
+      circle(cr, x0 + 0.5 * L.font, y - 0.3 * L.font, 0.5 * L.font + 1.0);
+      cairo_fill(cr);
+      set_color(cr, c);
+      circle(cr, x0 + 0.5 * L.font, y - 0.3 * L.font, 0.5 * L.font);
+      cairo_fill(cr);
+      set_color(cr, kTextColor);
+      text(cr, x0 + 1.5 * L.font, y, 0.8 * L.font,
+           fmt::format("{}{} ({})", n, n == kMaxCountColour ? "+" : "",
+                       count[static_cast<std::size_t>(n)]));
+      y += 1.4 * L.font;
+    }
+    text(cr, x0, y, 0.7 * L.font, "bodies touching each body");
+    y += 2.0 * L.font;
+  } else if (by == ColorBy::speed) {
     set_color(cr, kTextColor);
     text(cr, x0, y, 0.9 * L.font, "speed (m/s)", 0.0, true);
     const double bar_top = y + 1.0 * L.font;
@@ -359,7 +462,8 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
     y = bar_top + bar_h + 2.0 * L.font;
   } else {
     std::array<std::size_t, 3> count{};
-    for (std::size_t k = 0; k < b.size(); ++k) ++count[template_kind[b.template_id[k]]];
+    for (std::size_t k = 0; k < b.size(); ++k)
+      ++count[template_kind[b.template_id[k]]];
     const std::array<const char*, 3> names{"grain", "disk", "dust"};
     set_color(cr, kTextColor);
     text(cr, x0, y, 0.9 * L.font, "kind", 0.0, true);
@@ -378,6 +482,7 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
     }
     y += 1.0 * L.font;
   }
+  y += draw_scale_bar(cr, L, y);
   draw_info(cr, world, L, y);
   canvas.finish();
 }
@@ -403,14 +508,15 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
   for (std::size_t k = 0; wall_forces && k < pl.wall_pair_count(); ++k) {
     if (!(pl.wall_normal_force[k] > 0.0)) continue;
     const std::uint32_t a = pl.wall_pebble[k];
-    lines.push_back({p.x[a], p.y[a], pl.wall_point_x[k], pl.wall_point_y[k],
-                     pl.wall_normal_force[k]});
+    lines.push_back(
+        {p.x[a], p.y[a], pl.wall_point_x[k], pl.wall_point_y[k], pl.wall_normal_force[k]});
   }
   double max_force = 0.0;
   for (const Line& l : lines)
     if (std::isfinite(l.force)) max_force = std::max(max_force, l.force);
   double min_radius = std::numeric_limits<double>::infinity();
-  for (double r : p.radius) min_radius = std::min(min_radius, r);
+  for (double r : p.radius)
+    min_radius = std::min(min_radius, r);
   if (!std::isfinite(min_radius)) min_radius = world.min_pebble_radius;
 
   PictureOptions titled = options;
@@ -421,6 +527,8 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
   Canvas canvas(path, options.format, L.width, L.height);
   cairo_t* cr = canvas.cr();
 
+  cairo_save(cr);
+  clip_to_plot(cr, L);
   set_color(cr, kFaintPebble);
   for (std::size_t k = 0; k < p.size(); ++k) {
     circle(cr, L.px(p.x[k]), L.py(p.y[k]), p.radius[k] * L.scale);
@@ -443,6 +551,7 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
     cairo_stroke(cr);
     ++drawn;
   }
+  cairo_restore(cr);
   draw_title(cr, L, titled.title);
 
   // Legend: sample lines at 100%, 50% and 10% of the largest force.
@@ -451,7 +560,8 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
   set_color(cr, kTextColor);
   text(cr, x0, y, 0.9 * L.font, "normal force", 0.0, true);
   y += 1.6 * L.font;
-  const double sample_len = std::min(std::max(3.0 * L.font, 1.5 * max_width), 0.45 * (L.width - L.legend_x));
+  const double sample_len =
+      std::min(std::max(3.0 * L.font, 1.5 * max_width), 0.45 * (L.width - L.legend_x));
   if (max_force > 0.0) {
     for (double fraction : {1.0, 0.5, 0.1}) {
       const double lw = std::max(0.25, max_width * fraction);
@@ -473,6 +583,7 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
     text(cr, x0, y, 0.8 * L.font, "no touching contacts");
   }
   y += 2.0 * L.font;
+  y += draw_scale_bar(cr, L, y);
   draw_info(cr, world, L, y);
   canvas.finish();
 }
