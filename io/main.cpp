@@ -8,6 +8,7 @@
 #include "bench/bench.h"
 #include "io/cli_numbers.h"
 #include "io/run.h"
+#include "io/summary_schema.h"
 
 namespace {
 
@@ -19,6 +20,7 @@ usage:
   grainflow run --resume OUTDIR [opts]  continue an interrupted run from its checkpoint
   grainflow check CASE.json             validate a case and print what it derives
   grainflow plot OUTDIR [--format svg|pdf]  redraw the plots of a finished run
+  grainflow schema                      the keys of summary.json with units (Markdown)
   grainflow bench [NAME|CASE.json ...] [options]   benchmarks (see grainflow bench --help)
   grainflow --help | run --help
 
@@ -75,6 +77,11 @@ int main(int argc, char** argv) {
     gf::RunOptions options;
     for (std::size_t i = 1; i < args.size(); ++i) {
       const std::string& a = args[i];
+      const bool takes_value = a == "--out" || a == "--threads" || a == "--picture-format" ||
+                               a == "--resume" || a == "--checkpoint-every" ||
+                               a == "--stop-after-steps";
+      if (takes_value && i + 1 == args.size())
+        return fail(("option " + a + " needs a value").c_str());
       if (a == "-h" || a == "--help") {
         std::fputs(kRunUsage, stdout);
         return 0;
@@ -144,11 +151,22 @@ int main(int argc, char** argv) {
     return gf::check_case(args[1]);
   }
   if (command == "plot") {
+    if (args.size() == 2 && (args[1] == "-h" || args[1] == "--help")) {
+      std::puts(
+          "usage: grainflow plot OUTDIR [--format svg|pdf]\n\nRedraws the plots of a run "
+          "(io/plot.py, matplotlib) into OUTDIR/pictures.");
+      return 0;
+    }
     if (args.size() == 4 && args[2] == "--format" &&
         (args[3] == "png" || args[3] == "svg" || args[3] == "pdf"))
       return gf::plot_run(args[1], args[3]);
     if (args.size() != 2) return fail("plot takes one output folder [--format png|svg|pdf]");
     return gf::plot_run(args[1]);
+  }
+  if (command == "schema") {
+    // cases/summary_schema.md is this output.
+    std::fputs(gf::summary_schema_markdown().c_str(), stdout);
+    return 0;
   }
   if (command == "bench") {
     return gf::bench_main(std::vector<std::string>(args.begin() + 1, args.end()));

@@ -3,6 +3,8 @@
 #include <omp.h>
 
 #include <fmt/format.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -19,6 +21,7 @@
 #include "io/checkpoint.h"
 #include "io/pictures.h"
 #include "io/progress.h"
+#include "io/summary_schema.h"
 #include "io/vtk.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
@@ -32,7 +35,12 @@ using nlohmann::json;
 
 namespace {
 
-constexpr int kExitStopped = 3;  // --stop-after-steps: stopped with a checkpoint
+constexpr int kExitStopped = 3;
+
+// Ends a progress line left on a terminal (io/progress.h draws it with \r) before a message.
+const char* progress_line_break() {
+  return isatty(fileno(stderr)) ? "\n" : "";
+}  // --stop-after-steps: stopped with a checkpoint
 
 void write_text_atomically(const fs::path& path, const std::string& text) {
   const fs::path tmp = path.string() + ".tmp";
@@ -72,9 +80,86 @@ std::string discharge_csv(const SiloResults& r) {
   return s;
 }
 
+// The walls' load through the run (engine/measure.h, WallLoad).
+std::string wall_load_csv(const SiloResults& r) {
+  std::string s =
+      "time,weight,cylinder_share,hopper_share,outlet_share,mobilised_friction,"
+      "shear_to_normal,sliding_share,cylinder_contacts\n";
+  for (const WallLoadRow& row : r.wall_load) {
+    const WallLoad& w = row.load;
+    s += fmt::format("{:.6f},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{:.6g},{}\n", row.time,
+                     w.weight, w.cylinder_share(), w.hopper_share(), w.outlet_share(),
+                     w.mobilised_friction(), w.shear_to_normal(), w.sliding_share(), w.contacts);
+  }
+  return s;
+}
+
+json wall_load_json(const WallLoad& w) {
+  return {{"weight", w.weight},
+          {"cylinder_share", w.cylinder_share()},
+          {"hopper_share", w.hopper_share()},
+          {"outlet_share", w.outlet_share()},
+          {"mobilised_friction", w.mobilised_friction()},
+          {"shear_to_normal", w.shear_to_normal()},
+          {"sliding_share", w.sliding_share()},
+          {"cylinder_contacts", w.contacts}};
+}
+
 // Monitor point k = section k, the mean of the left and right walls.
 double monitor(const std::vector<double>& left, const std::vector<double>& right, int k) {
   return 0.5 * (left[static_cast<std::size_t>(k - 1)] + right[static_cast<std::size_t>(k - 1)]);
+}
+
+// The peaks' averaging windows (s) and the one the comparison with Table 3 uses.
+constexpr double kPeakWindows[] = {0.01, 0.05, 0.1};
+constexpr std::size_t kComparisonWindow = 0;
+
+std::vector<int> peak_window_rows(double pressure_interval) {
+  std::vector<int> rows;
+  for (const double w : kPeakWindows)
+    rows.push_back(std::max(1, static_cast<int>(std::lround(w / pressure_interval))));
+  return rows;
+}
+std::string window_label(std::size_t w) {
+  return fmt::format("{:.0f}ms", kPeakWindows[w] * 1e3);
+}
+std::string peak_key(std::size_t w) {
+  return w == kComparisonWindow ? "peak_discharge" : "peak_discharge_" + window_label(w);
+}
+
+// The mass flow between 20 % and 80 % of the discharged mass (kg/s per m), from the discharge
+// samples: the steady part of the discharge, without the start and the slow end.
+double steady_flow_rate(const SiloResults& r) {
+  if (r.discharge.empty()) return 0.0;
+  const double total = r.discharge.back().discharged_mass;
+  const DischargeRow* lo = nullptr;
+  const DischargeRow* hi = nullptr;
+  for (const DischargeRow& row : r.discharge) {
+    if (!lo && row.discharged_mass >= 0.2 * total) lo = &row;
+    if (!hi && row.discharged_mass >= 0.8 * total) hi = &row;
+  }
+  if (!lo || !hi || !(hi->time > lo->time)) return 0.0;
+  return (hi->discharged_mass - lo->discharged_mass) / (hi->time - lo->time);
+}
+
+// The largest mean of monitor point k over `rows` consecutive pressure rows after the opening.
+double peak_after_opening(const SiloResults& r, int k, double open, int rows) {
+  double best = 0.0, sum = 0.0;
+  std::size_t first = 0, count = 0;
+  for (std::size_t i = 0; i < r.pressure.size(); ++i) {
+    if (r.pressure[i].time <= open) {
+      first = i + 1;
+      continue;
+    }
+    sum += monitor(r.pressure[i].left, r.pressure[i].right, k);
+    if (++count > static_cast<std::size_t>(rows)) {
+      sum -= monitor(r.pressure[first].left, r.pressure[first].right, k);
+      ++first;
+      --count;
+    }
+    if (count == static_cast<std::size_t>(rows)) best = std::max(best, sum / rows);
+  }
+  return best;
 }
 
 json comparison(double ours, std::optional<double> paper) {
@@ -84,17 +169,6 @@ json comparison(double ours, std::optional<double> paper) {
     j["deviation"] = *paper != 0.0 ? (ours - *paper) / *paper : 0.0;
   }
   return j;
-}
-
-double wall_friction_of(const World& world, const CaseDef& def) {
-  if (!def.silo || def.generation.empty()) return 0.0;
-  const int t = find_template(world, def.generation.front().template_name);
-  const int wm = world.materials.find(def.silo->wall_material);
-  if (t < 0 || wm < 0) return 0.0;
-  return world.materials
-      .wall_pairs[world.materials.index(world.templates[static_cast<std::size_t>(t)].material,
-                                        static_cast<std::size_t>(wm))]
-      .case_friction;
 }
 
 json make_summary(const CaseDef& def, const World& world, const SiloScenario& scenario,
@@ -183,41 +257,33 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
                          {"particle_particle", st.contacts.particle_particle},
                          {"particle_wall", st.contacts.particle_wall},
                          {"body_pairs", st.contacts.body_pairs}}},
-                       {"bulk_density", st.bulk_density}};
+                       {"bulk_density", st.bulk_density},
+                       {"wall_load", wall_load_json(st.wall_load)}};
   j["static"] = static_state;
 
-  // Static profile and Janssen's curve for a slot with the measured bulk density and a fitted K.
+  // Static profile and Janssen's curve for a slot with the measured bulk density, K fitted with
+  // the nominal wall friction and with the friction the walls mobilised at the opening.
   const int sections = static_cast<int>(layout.left_sections.size());
-  std::vector<double> heights, depths, pressures;
-  for (int k = 1; k <= sections; ++k) {
-    const double h = layout.section_centre(k);
-    if (st.pressure_left.empty() || h > st.storage_height) continue;
-    heights.push_back(h);
-    depths.push_back(st.storage_height - h);
-    pressures.push_back(monitor(st.pressure_left, st.pressure_right, k));
-  }
-  const double mu_w = wall_friction_of(world, def);
-  const double gamma = st.bulk_density * std::abs(world.settings.gravity.y());
-  json janssen;
-  if (!depths.empty() && mu_w > 0.0) {
-    const double k_fit = fit_janssen_ratio(depths, pressures, gamma, layout.half_width, mu_w);
+  const StaticProfile static_p = static_profile(st, layout);
+  auto janssen_json = [&](double mu) {
+    const JanssenFit fit = fit_static_janssen(static_p, st, layout, world.settings.gravity.y(), mu);
+    if (!fit.valid) return json();
     std::vector<double> curve_h, curve_p;
     for (int i = 0; i <= 50; ++i) {
       const double h = st.storage_height * i / 50.0;
       curve_h.push_back(h);
-      curve_p.push_back(
-          janssen_pressure(st.storage_height - h, gamma, layout.half_width, mu_w, k_fit));
+      curve_p.push_back(janssen_pressure(st.storage_height - h, fit.unit_weight, fit.half_width, mu,
+                                         fit.lateral_ratio));
     }
-    janssen = {{"K", k_fit},
-               {"unit_weight", gamma},
-               {"wall_friction", mu_w},
-               {"half_width", layout.half_width},
-               {"p_infinity", gamma * layout.half_width / mu_w},
-               {"height", curve_h},
-               {"pressure", curve_p}};
-  }
-  j["static_pressure"] = {
-      {"section_centre_height", heights}, {"pressure", pressures}, {"janssen", janssen}};
+    return json{
+        {"K", fit.lateral_ratio},       {"unit_weight", fit.unit_weight}, {"wall_friction", mu},
+        {"half_width", fit.half_width}, {"p_infinity", fit.p_infinity()}, {"height", curve_h},
+        {"pressure", curve_p}};
+  };
+  j["static_pressure"] = {{"section_centre_height", static_p.height},
+                          {"pressure", static_p.pressure},
+                          {"janssen", janssen_json(case_wall_friction(world, def))},
+                          {"janssen_mobilised", janssen_json(st.wall_load.shear_to_normal())}};
 
   // Discharge.
   const double open = r.discharge_start_time;
@@ -234,22 +300,27 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
       {"residual_mass", r.residual_mass},
       {"residual_mass_fraction", initial > 0 ? r.residual_mass / initial : 0.0},
       {"lost_count", r.lost_count},
-      {"mean_flow_rate", discharge_time > 0 ? r.discharged_mass / discharge_time : 0.0}};
+      {"mean_flow_rate", discharge_time > 0 ? r.discharged_mass / discharge_time : 0.0},
+      {"steady_flow_rate", steady_flow_rate(r)}};
 
-  // Monitor points: static pressure and the peak during discharge.
+  // Monitor points: the static pressure just before the opening and the peaks after it, the
+  // largest running mean of the monitor series over each averaging window (a whole number of
+  // output.pressure_interval rows: 10, 50 and 100 ms at the default 10 ms).
   json points = json::object();
-  std::vector<double> peak(static_cast<std::size_t>(sections), 0.0);
-  for (const PressureRow& row : r.pressure)
-    if (row.time > open)
-      for (int k = 1; k <= sections; ++k)
-        peak[static_cast<std::size_t>(k - 1)] =
-            std::max(peak[static_cast<std::size_t>(k - 1)], monitor(row.left, row.right, k));
-  for (int k = 1; k <= sections; ++k)
-    points[std::to_string(k)] = {
+  const std::vector<int> window_rows = peak_window_rows(def.output.pressure_interval);
+  std::vector<std::vector<double>> peak(window_rows.size());  // [window][section]
+  for (std::size_t w = 0; w < window_rows.size(); ++w)
+    for (int k = 1; k <= sections; ++k)
+      peak[w].push_back(peak_after_opening(r, k, open, window_rows[w]));
+  for (int k = 1; k <= sections; ++k) {
+    json point = {
         {"height", layout.section_centre(k)},
         {"static",
-         st.pressure_left.empty() ? 0.0 : monitor(st.pressure_left, st.pressure_right, k)},
-        {"peak_discharge", peak[static_cast<std::size_t>(k - 1)]}};
+         st.pressure_left.empty() ? 0.0 : monitor(st.pressure_left, st.pressure_right, k)}};
+    for (std::size_t w = 0; w < window_rows.size(); ++w)
+      point[peak_key(w)] = peak[w][static_cast<std::size_t>(k - 1)];
+    points[std::to_string(k)] = point;
+  }
   j["monitor_points"] = points;
   j["force_chain"] = {{"time_after_opening", def.output.force_chain_time},
                       {"recorded", r.force_chain_recorded},
@@ -263,8 +334,16 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
                  {"overflow_contacts", world.conditions.overflow_contacts},
                  {"skin_overruns", world.conditions.skin_overruns}};
 
-  // The paper's values beside ours.
+  // The paper's values beside ours, for a case that lists them.
   const PaperValues& pv = def.paper;
+  const bool has_paper = pv.storage_height || pv.discharge_time || pv.porosity_3d ||
+                         pv.coordination_number || pv.contacts_at_force_chain_time ||
+                         !pv.peak_pressure.empty() || !pv.peak_pressure_test.empty();
+  json units = json::object();
+  for (const SummaryKey& key : summary_keys())
+    if (key.path != "units.*") units[std::string(key.path)] = std::string(key.unit);
+  j["units"] = units;
+  if (!has_paper) return j;
   json paper;
   paper["storage_height"] = comparison(st.storage_height, pv.storage_height);
   paper["discharge_time"] = comparison(discharge_time, pv.discharge_time);
@@ -272,33 +351,42 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   paper["coordination_number"] = comparison(st.mean_coordination, pv.coordination_number);
   paper["contacts_at_force_chain_time"] = comparison(
       static_cast<double>(r.contacts_at_force_chain_time.total()), pv.contacts_at_force_chain_time);
+  // Eq. 34 for each averaging window; the per-point table for the comparison's window.
   json peaks = json::object();
-  double eq34_test = 0.0, eq34_sim = 0.0;
-  int n_test = 0, n_sim = 0;
-  for (const auto& [k, value] : pv.peak_pressure_test) {
-    if (k < 1 || k > sections) continue;
-    const double ours = peak[static_cast<std::size_t>(k - 1)];
-    peaks[std::to_string(k)]["ours"] = ours;
-    peaks[std::to_string(k)]["test"] = value;
-    peaks[std::to_string(k)]["deviation_from_test"] = (ours - value) / value;
-    eq34_test += std::abs(ours - value) / value;
-    ++n_test;
-  }
-  for (const auto& [k, value] : pv.peak_pressure) {
-    if (k < 1 || k > sections) continue;
-    const double ours = peak[static_cast<std::size_t>(k - 1)];
-    peaks[std::to_string(k)]["ours"] = ours;
-    peaks[std::to_string(k)]["paper_simulation"] = value;
-    peaks[std::to_string(k)]["deviation_from_paper_simulation"] = (ours - value) / value;
-    eq34_sim += std::abs(ours - value) / value;
-    ++n_sim;
+  for (std::size_t w = 0; w < window_rows.size(); ++w) {
+    double eq34_test = 0.0, eq34_sim = 0.0;
+    int n_test = 0, n_sim = 0;
+    for (const auto& [k, value] : pv.peak_pressure_test) {
+      if (k < 1 || k > sections) continue;
+      const double ours = peak[w][static_cast<std::size_t>(k - 1)];
+      if (w == kComparisonWindow) {
+        peaks[std::to_string(k)]["ours"] = ours;
+        peaks[std::to_string(k)]["test"] = value;
+        peaks[std::to_string(k)]["deviation_from_test"] = (ours - value) / value;
+      }
+      eq34_test += std::abs(ours - value) / value;
+      ++n_test;
+    }
+    for (const auto& [k, value] : pv.peak_pressure) {
+      if (k < 1 || k > sections) continue;
+      const double ours = peak[w][static_cast<std::size_t>(k - 1)];
+      if (w == kComparisonWindow) {
+        peaks[std::to_string(k)]["ours"] = ours;
+        peaks[std::to_string(k)]["paper_simulation"] = value;
+        peaks[std::to_string(k)]["deviation_from_paper_simulation"] = (ours - value) / value;
+      }
+      eq34_sim += std::abs(ours - value) / value;
+      ++n_sim;
+    }
+    const std::string suffix = w == kComparisonWindow ? "" : "_" + window_label(w);
+    if (n_test) paper["eq34_error_vs_test" + suffix] = eq34_test / n_test;
+    if (n_sim) paper["eq34_error_vs_paper_simulation" + suffix] = eq34_sim / n_sim;
   }
   paper["peak_pressure"] = peaks;
-  paper["peak_pressure_points_note"] =
-      "Table 3's monitor points 1, 3, 5, 7 are taken as sections 1, 3, 5, 7 (0.1 m each, "
-      "numbered from the hopper transition up); each is the mean of the left and right walls.";
-  if (n_test) paper["eq34_error_vs_test"] = eq34_test / n_test;
-  if (n_sim) paper["eq34_error_vs_paper_simulation"] = eq34_sim / n_sim;
+  paper["peak_pressure_points_note"] = fmt::format(
+      "Table 3's monitor points 1, 3, 5, 7 are taken as sections 1, 3, 5, 7 ({:.3g} m each, "
+      "numbered from the hopper transition up); each is the mean of the left and right walls.",
+      layout.section_length);
   json raw;
   for (const auto& [k, v] : pv.peak_pressure)
     raw["peak_pressure"][std::to_string(k)] = v;
@@ -358,11 +446,12 @@ class Outputs {
   }
 
   void picture(const World& world, const std::string& name, const std::string& title, ColorBy by,
-               bool force_chains = false) {
+               bool force_chains = false, bool crop_to_pack = false) {
     if (!options_.pictures) return;
     PictureOptions po;
     po.title = title;
     po.width_px = 900;
+    po.crop_to_pack = crop_to_pack;
     // PNG always (quick look, the README); a vector copy beside it when asked.
     for (const std::string& format : {std::string("png"), options_.picture_format}) {
       po.format = format;
@@ -463,6 +552,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     const SiloResults& results = scenario.results();
     write_text_atomically(out / "pressure.csv", pressure_csv(results));
     write_text_atomically(out / "discharge.csv", discharge_csv(results));
+    write_text_atomically(out / "wall_load.csv", wall_load_csv(results));
     json summary = make_summary(def, world, scenario, elapsed(), threads, profile);
     summary["complete"] = complete;
     if (!complete)
@@ -530,17 +620,25 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
             r.settle_converged ? "" : " (settle.max_time reached before the rest criteria)",
             st.storage_height, st.mean_porosity_2d, st.mean_porosity_3d, st.mean_coordination,
             st.contacts.total()));
+        const WallLoad& w = st.wall_load;
+        progress.message(fmt::format(
+            "  walls at the opening: the cylinder carries {:.1f} % of the weight, the hopper "
+            "{:.1f} %, the outlet plate {:.1f} %; mobilised wall friction {:.3f} "
+            "(tau/p {:.3f}), {:.1f} % of {} wall contacts sliding",
+            100.0 * w.cylinder_share(), 100.0 * w.hopper_share(), 100.0 * w.outlet_share(),
+            w.mobilised_friction(), w.shear_to_normal(), 100.0 * w.sliding_share(), w.contacts));
         // The static state, as the paper's Fig. 9 (the outlet plate was just removed: the
         // picture shows the pack as it stood on it).
-        outputs.picture(world, "static_pack", def.name + ": static pack after settling",
-                        ColorBy::kind);
+        outputs.picture(world, "static_pack",
+                        def.name + ": static pack after settling, coloured by contact count",
+                        ColorBy::contacts, false, true);
         outputs.snapshot(world);
       }
     } else if (event == Event::force_chain_time) {
       outputs.picture(world, "force_chains",
                       fmt::format("{}: force chains {:.1f} s after opening", def.name,
                                   def.output.force_chain_time),
-                      ColorBy::kind, true);
+                      ColorBy::kind, true, true);
       outputs.snapshot(world);
     } else if (event == Event::finished) {
       break;
@@ -639,6 +737,12 @@ int run_plain(const RunOptions& options, const CaseDef& def, World& world, const
 }  // namespace
 
 int plot_run(const std::string& out_dir, const std::string& extra_format) {
+  std::error_code ec;
+  if (!fs::is_directory(out_dir, ec)) {
+    std::fprintf(stderr, "grainflow: plot: %s is not a folder (give a run's output folder)\n",
+                 out_dir.c_str());
+    return 2;
+  }
   const std::string script = find_plot_script();
   if (script.empty()) {
     std::fprintf(stderr, "grainflow: io/plot.py not found; plots skipped\n");
@@ -648,14 +752,16 @@ int plot_run(const std::string& out_dir, const std::string& extra_format) {
       fmt::format("/usr/bin/python3 '{}' '{}'{}", script, out_dir,
                   extra_format == "png" ? std::string() : " --format " + extra_format);
   const int status = std::system(command.c_str());
-  if (status != 0) {
+  const int code = status == -1 ? -1 : (WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+  if (code == 0) return 0;
+  // plot.py has said what was wrong with the folder's files (2) or which plot failed (1); it
+  // exits with 3 when matplotlib or numpy cannot be imported.
+  if (code == 3 || code == 127 || code == -1)
     std::fprintf(stderr,
-                 "grainflow: plotting failed (%s); install python3-matplotlib and rerun "
-                 "`grainflow plot %s`\n",
-                 command.c_str(), out_dir.c_str());
-    return 1;
-  }
-  return 0;
+                 "grainflow: plotting needs /usr/bin/python3 with matplotlib and numpy: install "
+                 "python3-matplotlib, then run `grainflow plot %s`\n",
+                 out_dir.c_str());
+  return code == 2 ? 2 : 1;
 }
 
 int run_case(const RunOptions& options) {
@@ -712,16 +818,30 @@ int run_case(const RunOptions& options) {
   const fs::path out = resume                    ? fs::path(options.resume_dir)
                        : options.out_dir.empty() ? fs::path("runs") / def.name
                                                  : fs::path(options.out_dir);
+  // The output folder is checked before anything runs: a file in its place, or a folder that
+  // cannot be made, is bad input.
+  {
+    std::error_code ec;
+    if (fs::exists(out, ec) && !fs::is_directory(out, ec)) {
+      std::fprintf(stderr, "grainflow: --out %s: exists and is not a folder\n", out.c_str());
+      return 2;
+    }
+    fs::create_directories(out, ec);
+    if (ec) {
+      std::fprintf(stderr, "grainflow: --out %s: cannot create the folder (%s)\n", out.c_str(),
+                   ec.message().c_str());
+      return 2;
+    }
+  }
   try {
-    fs::create_directories(out);
     if (def.silo)
       return run_silo(options, def, case_id, world, layout, out, resume ? &*resume : nullptr);
     return run_plain(options, def, world, out);
   } catch (const CheckpointError& e) {  // a checkpoint that does not fit the case's world
-    std::fprintf(stderr, "\ngrainflow: cannot resume: %s\n", e.what());
+    std::fprintf(stderr, "%sgrainflow: cannot resume: %s\n", progress_line_break(), e.what());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "\ngrainflow: run failed: %s\n", e.what());
+    std::fprintf(stderr, "%sgrainflow: run failed: %s\n", progress_line_break(), e.what());
     return 1;
   }
 }

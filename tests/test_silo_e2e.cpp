@@ -18,6 +18,7 @@
 
 #include "engine/scenario.h"
 #include "io/case.h"
+#include "io/summary_schema.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
@@ -62,11 +63,21 @@ std::vector<std::vector<double>> read_csv(const fs::path& p, std::vector<std::st
 }
 
 // Writes a copy of a shipped case with every generation count scaled (and the given keys
-// replaced), and runs it.
+// replaced), and runs it. `width_scale` narrows the silo (both shipped small cases are 120 mm
+// wide) and its measurement circles with it, so that they stay inside.
 fs::path run_scaled_case(const std::string& case_name, double count_scale, int threads,
-                         const json& patch = json::object(), const std::string& extra = "") {
+                         const json& patch = json::object(), const std::string& extra = "",
+                         double width_scale = 1.0) {
   json c = read_json(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / (case_name + ".json"));
   c.merge_patch(patch);
+  if (width_scale != 1.0) {
+    REQUIRE(c["silo"]["half_width"] == "60 mm");
+    c["silo"]["half_width"] = std::to_string(60.0 * width_scale) + " mm";
+    for (json& circle : c["output"]["circles"]) {
+      circle["centre"][0] = circle["centre"][0].get<double>() * width_scale;
+      circle["radius"] = circle["radius"].get<double>() * width_scale;
+    }
+  }
   for (json& g : c["generation"])
     g["count"] = std::max<std::int64_t>(10, std::llround(g["count"].get<double>() * count_scale));
   const fs::path dir = fs::temp_directory_path() / ("grainflow_e2e_" + case_name);
@@ -83,8 +94,42 @@ fs::path run_scaled_case(const std::string& case_name, double count_scale, int t
   return out;
 }
 
+// Every key of a summary is in the schema (io/summary_schema.cpp, cases/summary_schema.md),
+// and its units block gives each key's unit.
+void collect_paths(const json& v, const std::string& path, std::vector<std::string>& out) {
+  if (v.is_object()) {
+    for (const auto& [key, value] : v.items())
+      collect_paths(value, path.empty() ? key : path + "." + key, out);
+  } else if (v.is_array() && !v.empty() && v.front().is_object()) {
+    for (const json& element : v)
+      collect_paths(element, path + "[]", out);
+  } else {
+    out.push_back(path);
+  }
+}
+
+void check_schema(const json& s) {
+  std::vector<std::string> paths;
+  collect_paths(s, "", paths);
+  REQUIRE(s.contains("units"));
+  for (const std::string& path : paths) {
+    const auto keys = gf::summary_keys();
+    const auto it = std::find_if(keys.begin(), keys.end(), [&](const gf::SummaryKey& k) {
+      return gf::summary_path_matches(k.path, path);
+    });
+    INFO("summary.json key " << path);
+    REQUIRE(it != keys.end());
+    if (path.rfind("units.", 0) != 0) {
+      CHECK(s["units"].contains(std::string(it->path)));
+      if (s["units"].contains(std::string(it->path)))
+        CHECK(s["units"][std::string(it->path)].get<std::string>() == it->unit);
+    }
+  }
+}
+
 void check_silo_results(const fs::path& out) {
   const json s = read_json(out / "summary.json");
+  check_schema(s);
   // Every key the issue lists.
   for (const char* key :
        {"filled", "time_step", "steps", "wall_clock_seconds", "threads", "static", "discharge",
@@ -171,11 +216,20 @@ void check_silo_results(const fs::path& out) {
 TEST_CASE("e2e: the small ball silo fills, settles and discharges consistently", "[e2e]") {
   // Under the sanitizers: 30 % of the disks in a 70 mm silo (the pack still covers several
   // sections), force chains 0.5 s after the opening (the small silo empties quickly).
-  const json patch = sanitized() ? json{{"silo", {{"half_width", "35 mm"}}},
-                                        {"output", {{"force_chain_time", "0.5 s"}}}}
-                                 : json::object();
-  const fs::path out = run_scaled_case("small_ball", sanitized() ? 0.3 : 1.0, 2, patch);
+  // Paper values (the paper_ball case's) so that the comparison block is written and checked.
+  json patch = json::parse(R"({"paper": {"storage_height": "0.994 m", "discharge_time": "29.1 s",
+    "porosity_3d": 0.4220, "coordination_number": 3.67, "contacts_at_force_chain_time": 31279,
+    "peak_pressure": {"1": 3455.140, "3": 2170.029, "5": 1501.752, "7": 1232.434},
+    "peak_pressure_test": {"1": 2845.540, "3": 1906.340, "5": 1679.017, "7": 1056.897}}})");
+  if (sanitized()) patch.merge_patch(json{{"output", {{"force_chain_time", "0.5 s"}}}});
+  const fs::path out = run_scaled_case("small_ball", sanitized() ? 0.3 : 1.0, 2, patch, "",
+                                       sanitized() ? 35.0 / 60.0 : 1.0);
   check_silo_results(out);
+  const json s = read_json(out / "summary.json");
+  CHECK(s["paper"].contains("eq34_error_vs_test"));
+  CHECK(s["paper"].contains("eq34_error_vs_test_100ms"));
+  CHECK(s["paper"]["peak_pressure_points_note"].get<std::string>().find("0.03 m each") !=
+        std::string::npos);
 }
 
 TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges consistently",
@@ -184,10 +238,9 @@ TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges cons
   // several pressure sections; the force chains are recorded 0.5 s after the opening, since this
   // small silo empties in a few seconds.
   // Under the sanitizers a quarter of the bodies in a 50 mm silo.
-  const json patch = {{"silo", {{"half_width", sanitized() ? "25 mm" : "35 mm"}}},
-                      {"output", {{"force_chain_time", "0.5 s"}}}};
-  const fs::path out =
-      run_scaled_case("small_clump", sanitized() ? 0.25 : 0.34, 2, patch, " --picture-format pdf");
+  const json patch = {{"output", {{"force_chain_time", "0.5 s"}}}};
+  const fs::path out = run_scaled_case("small_clump", sanitized() ? 0.25 : 0.34, 2, patch,
+                                       " --picture-format pdf", (sanitized() ? 25.0 : 35.0) / 60.0);
   check_silo_results(out);
   const json s = read_json(out / "summary.json");
   CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
