@@ -229,10 +229,9 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
 
 // N disks of the paper's ball (r = 2.5 mm, Table 1/2) on a jittered triangular lattice, at the
 // density of the settled silo pack, in a flat box: always 100 rows (0.43 m) deep, as wide as N
-// needs, so that every size has the same depth, contacts per disk and settling dynamics. (A box
-// twice as wide as tall made the 1M pack 3.3 m deep: after the 500 loading steps it was still
-// closing its gaps, with 0.83 contacts per disk against 2.1 at 4k, and the sizes could not be
-// compared.)
+// needs, so that every size has the same depth, contacts per disk and settling dynamics (with a
+// fixed aspect ratio the 1M pack would be metres deep and slow to settle, and the sizes could not
+// be compared).
 World lattice_pack(std::size_t count) {
   WorldDef def;
   def.materials = {{"ball", 1000.0, 3.2e5, 1.6e5, 0.43, 0.05},
@@ -275,11 +274,10 @@ World lattice_pack(std::size_t count) {
       add_body(world, 0, x, y, 0.0);
     }
   // Let gravity load the contacts so the pack carries its weight like the silo's, with the
-  // bodies in cell order, as a run keeps them (sort_interval). 2000 steps, not 500: after 500 the
-  // packs were still closing gaps, and the widest the most (some body somewhere beyond its halo
-  // every 36-50 steps at 1M, every 140-180 at 16k), so the list rebuilds differed by size and
-  // were not the memory's doing. After 2000 none of them rebuilds within 1000 steps (bench/
-  // RESULTS.md, section 3, session 19).
+  // bodies in cell order, as a run keeps them (sort_interval). 2000 steps: after fewer the packs
+  // are still closing gaps, the widest the most, so their list rebuilds would differ by size and
+  // not be the memory's doing. After 2000 none of them rebuilds within 1000 steps
+  // (bench/RESULTS.md, section 3).
   sort_bodies_spatially(world);
   advance(world, 2000);
   sort_bodies_spatially(world);
@@ -663,8 +661,8 @@ int bench_main(const std::vector<std::string>& args) {
               "pebbles", "thr", "strategy", "steps/s", "(min-max)", "ns/peb-st",
               "broad/force/integ/other %", "ctc/p", "pair/p", "st/rebd", "B/body");
   // Every start state is made first; then each round runs every configuration once, so that a
-  // drift of the host's speed (up to 40 % within an hour on the VM these figures come from)
-  // falls on all of them alike, and each ratio is taken within a round.
+  // drift of the host's speed (large within an hour on a shared VM) falls on all of them alike,
+  // and each ratio is taken within a round.
   struct Job {
     std::size_t bench;
     Config config;
@@ -690,7 +688,7 @@ int bench_main(const std::vector<std::string>& args) {
         start = settled_silo((cases / "paper_clump.json").string(), 2.0, packs, "clump");
       } else if (name == "grains") {
         // The clump pack without its dust: 24676 grains alone at the case's step, the set
-        // LAMMPS was timed on (issue 4), and the clumps' own cost per pebble.
+        // LAMMPS was timed on (bench/RESULTS.md), and the clumps' own cost per pebble.
         start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
         std::vector<std::uint8_t> dust(start.bodies.size(), 0);
         for (std::size_t k = 0; k < dust.size(); ++k)
@@ -846,7 +844,7 @@ int bench_main(const std::vector<std::string>& args) {
     }
     results.insert(results.end(), mine.begin(), mine.end());
   }
-  // Scaling: each size's ns per pebble-step against the 16k pack's, within the rounds (issue 4's
+  // Scaling: each size's ns per pebble-step against the 16k pack's, within the rounds (the
   // target: within 25 % from 16k to 1M).
   for (const Result& r : results) {
     if (!scale_counts.count(r.bench) || r.bench == "scale16k") continue;

@@ -244,7 +244,7 @@ void probe_machine(const std::vector<int>& threads) {
         cost.spin_ns, cost.openmp_ns);
   }
   // The disk kernel sweeps 7 columns a pair, the disk pass about 15 a body (bench/RESULTS.md,
-  // section 3, session 26): the DRAM bandwidth with that many streams at once.
+  // section 3): the DRAM bandwidth with that many streams at once.
   std::printf("streams from DRAM (read + written arrays of 3M doubles each, best of 3), GB/s:\n");
   std::printf("  %14s", "arrays");
   for (const int t : threads)

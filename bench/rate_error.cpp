@@ -2,8 +2,8 @@
 // against the single-rate reference from the same start state.
 //
 // Whole runs (fill, settle, discharge) cannot be compared for this: a pack is chaotic, and two
-// fills of the reduced clump silo differ by 13-23 % in their static wall pressures (RESULTS
-// section 5), far above the error sought. So both schemes start from the same bits (the settled
+// fills of the reduced clump silo differ in their static wall pressures by far more than the
+// error sought (bench/RESULTS.md, section 5). So both schemes start from the same bits (the settled
 // paper_clump pack, outlet closed or just opened) and run the same window of simulated time:
 //   single-rate   every body at the dust's sub-step h (the reference)
 //   perturbed     the same, with one grain moved by 1 nm: the spread chaos alone gives the window

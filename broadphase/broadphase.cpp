@@ -162,9 +162,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   const double lo_x = g.origin_x, lo_y = g.origin_y;
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
   // The chunks' vectors sit side by side in the scratch arrays, so their headers share cache
-  // lines: pushing through them from two threads at once made every push_back a cache miss and
-  // doubled the search's work (flow pack: 0.28 s per thread at 2 threads against 0.27 s on one).
-  // Each chunk fills a local vector (the capacity moves in and out with it).
+  // lines: pushing through them from two threads at once would make every push_back a cache
+  // miss. Each chunk fills a local vector (the capacity moves in and out with it).
   std::vector<std::uint32_t> found_pairs, found_walls;
   found_pairs.swap(out_pairs);
   found_walls.swap(out_walls);
@@ -243,9 +242,8 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
         // Full stencil over every cell the pebble's reach can touch. A pair of two wide pebbles
         // is taken by the one of larger reach (radius + halo; the lower index on a tie), so the
         // range is this pebble's reach twice: one fast dust disk's reach (a halo of a whole cell)
-        // no longer widens every wide pebble's stencil. In the paper_clump fill most moving
-        // grains are wide (halo above 0.5 mm). A narrow partner's reach is below half a cell,
-        // which is below this pebble's.
+        // does not widen every wide pebble's stencil (in a clump fill most moving grains are
+        // wide). A narrow partner's reach is below half a cell, which is below this pebble's.
         const double range = 2.0 * ar;
         const int i0 = g.column_of(ax - range), i1 = g.column_of(ax + range);
         const int j0 = g.row_of(ay - range), j1 = g.row_of(ay + range);
@@ -352,8 +350,7 @@ void color_and_store(World& world) {
   const bool colored = world.settings.force_strategy == ForceStrategy::colored;
   const RateClasses& rates = world.rates;
   // One colour and no overflow: every contact keeps its canonical place, and the serial passes
-  // that count and place the colours are skipped (8 % of the discharging ball silo's
-  // broadphase at 2 threads).
+  // that count and place the colours are skipped.
   const bool canonical = !colored && !rates.active;
   if (!colored && !canonical) {
     std::fill(s.pair_color.begin(), s.pair_color.end(), 0);
@@ -365,8 +362,7 @@ void color_and_store(World& world) {
   // Multi-rate (gather strategy only): colour 0 holds the contacts among slow bodies, colour 1
   // those that involve a fast body, each in canonical order. A stable split: the pebble pairs'
   // places follow from each thread's count of slow pairs in its static range (the serial places
-  // at any thread count; serial, this pass and the places took a fifth of the clump pack's
-  // rebuild at 2 threads).
+  // at any thread count).
   const bool split_by_rate = rates.active && !colored;
   if (split_by_rate) {
     const std::vector<std::uint16_t>& template_id = world.bodies.template_id;
@@ -525,7 +521,7 @@ double distance_squared_to_segment(double px, double py, double ax, double ay, d
 
 void refresh_pair_list(World& world) {
   // The current list, in its order, becomes the canonical one and is coloured again; the
-  // positions at the last build stay, so the skin criterion goes on as before.
+  // positions at the last build stay, so the skin criterion carries on unchanged.
   BroadphaseScratch& s = world.scratch;
   const PairList& pl = world.pairs;
   s.canonical_a = pl.pebble_a;

@@ -27,8 +27,8 @@ namespace gf {
 // the cells, so a pair's partner one row up sits a row of cells further on in memory. Numbered by
 // rows, a domain 7000 cells wide (the 1M-disk scaling pack) puts that partner 16000 bodies away
 // and its columns out of the caches near the core; strips of 512 columns keep it within about
-// 1200 (strips of 256 to 1024 columns ran that pack equally fast, 2048 slower, 64 and 128 too:
-// bench/RESULTS.md, section 3, session 19).
+// 1200 (512 lies within the range of widths that run that pack fastest: bench/RESULTS.md,
+// section 3).
 constexpr int kStripColumns = 512;
 
 // The first column of the strip that holds column i, and the width of the strip that starts at

@@ -1,9 +1,8 @@
 // Multi-rate: a rebuild of the fast block of the pair list alone.
 //
 // On a settled or discharging paper_clump pack nearly every list rebuild is asked for by the
-// fast set's check (the dust's travel margins), not by a grain leaving its halo: all 62 rebuilds
-// of 3000 steps on the settled pack, 186 of 218 on the discharging one (bench/RESULTS.md,
-// section 3, session 22). Such a rebuild need not touch the slow pairs: they stay complete
+// fast set's check (the dust's travel margins), not by a grain leaving its halo
+// (bench/RESULTS.md, section 3). Such a rebuild need not touch the slow pairs: they stay complete
 // while every slow pebble stays within its halo of where the last full build saw it. It gives
 // the fast pebbles new halos and build positions where they are now and finds their pairs
 // again, against the slow pebbles at their build positions (the last full build's grid) with

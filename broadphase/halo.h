@@ -12,11 +12,9 @@
 namespace gf {
 
 // A moving sub-stepped pebble (the paper's dust) gets a halo of this many times the others' travel
-// time: a single fast dust disk otherwise sets the rebuild interval of the whole list. On the
-// settled paper_clump pack one disk skating over the free surface at 1.06 m/s made every list
-// rebuild come after 8 steps; with 4x, 33 steps (broadphase 24 % -> 8 % of the step), and 0.5 s
-// into the discharge 8 steps instead of 3.6, for 6 % more fast pairs (bench/RESULTS.md, section
-// 5, session 7). The dust are 9 % of the bodies, so their wider halos cost few pairs.
+// time: a single fast dust disk otherwise sets the rebuild interval of the whole list (one disk
+// skating over a settled pack's free surface forces a rebuild every few steps). The dust are a
+// small part of the bodies, so their wider halos cost few pairs (bench/RESULTS.md, section 5).
 inline constexpr double kFastHaloTravelFactor = 4.0;
 
 // Each pebble's halo (m) for the next list: half the skin, or, for a pebble fast enough to cross

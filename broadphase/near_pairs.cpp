@@ -15,10 +15,9 @@ namespace {
 
 // A pebble's near halo beyond the distance it has moved since the list build: at least this
 // fraction of the skin, or the travel of kNearTravelSteps steps at its current speed. On the
-// settled paper_clump pack (bench/RESULTS.md, section 3, session 21) 0.02 x the 0.5 mm skin kept
-// 1.33 near pairs per pebble of the 2.29 slow pairs listed (1.27 touching), refreshed every 28
-// steps; 0.1 x kept 1.50 (refreshed at the list builds only, every 48 steps) and ran slower,
-// 0.01 x refreshed too often.
+// settled paper_clump pack 0.02 keeps few pairs beyond the touching ones at a moderate refresh
+// interval; a larger fraction keeps more pairs and is slower, a smaller one refreshes too often
+// (bench/RESULTS.md, section 3).
 constexpr double kNearHaloSkinFraction = 0.02;
 constexpr double kNearTravelSteps = 10.0;
 // near_allow keeps this relative slack below the halo the pairs were chosen with: rounding of
@@ -27,10 +26,10 @@ constexpr double kNearTravelSteps = 10.0;
 constexpr double kNearAllowSlack = 1e-6;
 
 // update_near_pairs' rule; the mean interval is an exponential one over about four refreshes.
-// The break-even interval measured about 9 steps on the settled clump pack (a refresh costs 0.8
-// of its step, the near pairs save 0.09 of one) and 12 on the grains alone (1.7 and 0.14). A
-// rest of 500 steps: the pack that starts moving (the grains pack when its dust is taken away:
-// refreshes 3 steps apart for its first 120 steps, then 10-140) comes back soon.
+// kNearMinInterval is about the break-even interval on the clump packs (a refresh costs about a
+// step, the near pairs save a small fraction of one per step: bench/RESULTS.md, section 3). A
+// rest of 500 steps: a pack that starts moving, and refreshes every few steps, soon settles
+// into long intervals and comes back.
 constexpr double kNearMinInterval = 10.0;
 constexpr std::uint64_t kNearRestSteps = 500;
 constexpr double kNearIntervalWeight = 0.25;

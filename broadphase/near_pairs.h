@@ -2,13 +2,13 @@
 //
 // The pair list holds every pebble pair within radius_a + halo_a + radius_b + halo_b, so that it
 // stays complete for many steps; three-pebble grains list many pebble pairs that do not touch
-// (the settled paper_clump pack: 2.29 slow pairs listed per pebble, 1.27 touching). A near
-// refresh gives each pebble a near halo h and keeps the slow pairs closer than
-// radius_a + h_a + radius_b + h_b: only those are evaluated and gathered until a pebble may have
-// moved further than its h. The others cannot touch until then, so they hold what the kernel
-// would write for them (no force, no shear) and are skipped; a body's sum skips only entries
-// that are exactly +0 (an apart pair's result; a running sum from +0 is never -0), so every body
-// gets the bits of the full evaluation.
+// (on a settled clump pack, nearly half of the slow pairs listed). A near refresh gives each
+// pebble a near halo h and keeps the slow pairs closer than radius_a + h_a + radius_b + h_b:
+// only those are evaluated and gathered until a pebble may have moved further than its h. The
+// others cannot touch until then, so they hold what the kernel would write for them (no force,
+// no shear) and are skipped; a body's sum skips only entries that are exactly +0 (an apart
+// pair's result; a running sum from +0 is never -0), so every body gets the bits of the full
+// evaluation.
 //
 // h = 2 d + allowance, where d is the distance the pebble has moved since the list build and the
 // allowance is at least a fraction of the skin, or some steps of its travel at its current speed.
@@ -35,11 +35,11 @@ bool near_pairs_stale(const World& world);
 void refresh_near_pairs(World& world);
 
 // At a step's start, for a world that uses_near_pairs: refreshes the near pairs if they are
-// stale, unless they do not pay. A refresh costs about 0.8 of a step of the settled paper_clump
-// pack and saves about 0.09 of one on every step after it, so once the mean interval between
-// refreshes falls below kNearMinInterval steps (the discharging pack: 3.5) the full list is
-// evaluated for kNearRestSteps steps, then the near pairs are tried again (settings.near_pairs
-// automatic; always: refreshed whenever stale).
+// stale, unless they do not pay. A refresh costs about a step and saves a small fraction of one
+// on every step after it, so once the mean interval between refreshes falls below
+// kNearMinInterval steps (as on a discharging pack) the full list is evaluated for
+// kNearRestSteps steps, then the near pairs are tried again (settings.near_pairs automatic;
+// always: refreshed whenever stale).
 void update_near_pairs(World& world);
 
 }  // namespace gf

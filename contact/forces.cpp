@@ -286,7 +286,7 @@ void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t b
 // One set of pebble pairs for the gather: the range [begin, end) with the given kernel, or the
 // pairs pair_index lists there (a sub-step's set) with the scalar kernel. Many listed pairs are
 // apart: the scalar kernel's early exit costs less than the vector kernel's gathers and scatters
-// of indexed pairs (bench/RESULTS.md, section 3, session 11). Orphaned loop, no barrier.
+// of indexed pairs (bench/RESULTS.md, section 3). Orphaned loop, no barrier.
 template <bool Viscous>
 void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, std::ptrdiff_t begin,
                        std::ptrdiff_t end, const std::uint32_t* pair_index,
@@ -568,10 +568,10 @@ void evaluate_level_contacts(World& world, double dt, const std::vector<std::uin
 // they lie scattered in: the pebble pairs with the vector pebble kernel over the fast block (its
 // fine pairs' lanes dropped), the wall pairs with the scalar kernel. The same values and
 // operations, so the same bits as the scalar kernel over coarse_pairs and coarse_wall_pairs on
-// the body arrays. Read from the scattered arrays, the vector kernel's gathers had made it
-// slower than the scalar one (bench/RESULTS.md, section 3, sessions 11 and 17). Team-callable;
-// ends with a barrier. The pebble pairs split by balance's shares (their time reported there),
-// the wall pairs in equal halves.
+// the body arrays. Read from the scattered arrays, the vector kernel's gathers would make it
+// slower than the scalar one (bench/RESULTS.md, section 3). Team-callable; ends with a barrier.
+// The pebble pairs split by balance's shares (their time reported there), the wall pairs in
+// equal halves.
 template <bool Viscous>
 void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   const RateClasses& rc = world.rates;
@@ -824,10 +824,10 @@ void build_nested_lists(World& world) {
   // its own slots: so a fast body sharing a pair of any kind with an inner-level body takes the
   // inner level too (a slow one becomes a fine partner, below). Without this a coarse-kind pair
   // between two fast bodies on different levels (two dust sizes; or a fast mover against a
-  // coarse-kind neighbour) was gathered through the other level's slot index: the force went to
-  // another body, or past the end of the list. The level spreads along chains of fast bodies,
-  // hence the worklist; none of the paper's scenes spreads it (their fast-fast pairs are of a
-  // fine kind), and then it costs one pass over the fast pairs.
+  // coarse-kind neighbour) would be gathered through the other level's slot index: the force
+  // would go to another body, or past the end of the list. The level spreads along chains of
+  // fast bodies, hence the worklist; none of the paper's scenes spreads it (their fast-fast pairs
+  // are of a fine kind), and then it costs one pass over the fast pairs.
   std::vector<std::uint32_t> joined;
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
     const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
@@ -1067,8 +1067,7 @@ void prepare_rate_lists(World& world) {
 // fast_wall_begin)) as build_body_lists makes them with every body its own slot, in parallel:
 // each thread counts its static range of pairs per body, the places follow in thread order (and
 // a body's wall entries after its pair entries), and each thread fills its range again. The
-// lists are the serial ones at any thread count. Also clears the stored results. Serial, this
-// was a fifth of the discharging ball silo's broadphase (0.13 of 0.67 s over 3000 steps).
+// lists are the serial ones at any thread count. Also clears the stored results.
 void build_own_body_lists(World& world) {
   PairList& pl = world.pairs;
   BroadphaseScratch& s = world.scratch;
@@ -1247,8 +1246,8 @@ void select_fast_contacts(World& world) {
   for (const std::uint32_t k : rc.fast_bodies)
     fast_speed = std::max(fast_speed, std::hypot(b.vx[k], b.vy[k]));
   // The class margin comes from the last step's sub-steps (zero on a first step, in a fresh or
-  // restored world), so the speeds now bound it too: without this the sanitizer build's
-  // convergence pack had one left-out pair touch per run.
+  // restored world), so the speeds now bound it too: without this, a left-out pair can touch
+  // within such a step.
   const double fast_reach =
       std::max(rc.fast_margin, 2.0 * dt * std::max(fast_speed, 2.0 * partner_speed));
   for (const std::uint32_t k : rc.fast_bodies)

@@ -92,8 +92,8 @@ struct ContactSum {
 // branch: g++ makes `side ? -1 : 1` a branch, which costs nothing where the predictor learns the
 // sides: a disk's list holds its side-b entries (the disks before it in cell order), then its
 // side-a ones. table: a multiply by a sign looked up, for a clump's list, whose three pebbles
-// interleave the sides; there the branch mispredicted and took a quarter of the grains' gather
-// (bench/RESULTS.md, section 3, session 20), and the table made the ball pack's gather slower.
+// interleave the sides so that the branch mispredicts; on a disk's list the table is the slower
+// one (bench/RESULTS.md, section 3).
 enum class SideSign { branch, table };
 // (With near pairs, the lists number near pair j as j, whose result is stored at j:
 // broadphase/near_pairs.h.)

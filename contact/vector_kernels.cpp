@@ -192,8 +192,8 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
   const PairParams first = common;
   const UniformDisks one_disk = disk;
   // Chunks of pairs: a vector loop over the chunk, its sliding flags kept as 32-bit lanes on the
-  // stack, then stored as bytes. With byte stores in the vector loop, it took 64 lanes and
-  // spilled its registers.
+  // stack, then stored as bytes: byte stores in the vector loop would make it 64 lanes wide and
+  // spill its registers.
   constexpr std::ptrdiff_t kChunk = 256;
   const std::ptrdiff_t chunks = (end - begin + kChunk - 1) / kChunk;
   // This thread's run of chunks (TeamBalance's, or an equal split).
@@ -225,12 +225,11 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
   }
 }
 
-// The vector width of each kernel, measured on this project's AMD EPYC (bench/RESULTS.md,
-// section 3, session 20; the same bits at any width, since the lanes round alike). The disk
-// kernel keeps the 512-bit vectors of -march=native, its translation unit told not to use the
-// hardware gathers (CMakeLists.txt: g++ loads the lanes one by one instead), which made the
-// ball pack 10 % faster. The pebble kernel, with twice the columns, spilled its 512-bit registers;
-// in 256-bit vectors the grains ran 10 % faster, in 512-bit ones without the gathers 6 % slower.
+// The vector width of each kernel, the faster one on this project's AMD EPYC (bench/RESULTS.md,
+// section 3; the same bits at any width, since the lanes round alike). The disk kernel keeps the
+// 512-bit vectors of -march=native, its translation unit told not to use the hardware gathers
+// (CMakeLists.txt: g++ loads the lanes one by one instead). The pebble kernel, with twice the
+// columns, spills its registers in 512-bit vectors, so it runs in 256-bit ones.
 // Not inlined: inlined into its caller, it would take the caller's width.
 #if defined(__GNUC__) && !defined(__clang__)
 #define GRAINFLOW_PEBBLE_VECTOR_WIDTH __attribute__((noinline, target("prefer-vector-width=256")))
@@ -260,8 +259,8 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& col
 // from the near columns of `columns` at its near place j, where it stores its result too
 // (in contact_result: PairList::near_pair), and its shear at its pair index index[j] in the full
 // columns, where its history goes: a vector loop into the chunk's arrays, then a scalar loop that
-// stores them in the pairs' places (scattered stores in the vector loop made an indexed kernel
-// slower than the scalar one: bench/RESULTS.md, section 3, session 11). The same operations as
+// stores them in the pairs' places (scattered stores in the vector loop make an indexed kernel
+// slower than the scalar one: bench/RESULTS.md, section 3). The same operations as
 // pebble_pair's: the same bits.
 template <bool Viscous, bool OneMaterial>
 GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_near_pebble_chunks(const PairColumns& columns,

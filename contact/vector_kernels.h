@@ -1,7 +1,7 @@
 // The gather strategy's vectorized pebble-pair kernels. Both are the physics of the scalar general
 // kernel (contact/forces.cpp: Eq. 3-29 in the rigid-body form v + omega x r), written without a
 // branch on a pair's state: every listed pair is computed and the apart ones masked, so the loops
-// vectorize (bench/RESULTS.md, section 3, sessions 9 and 11).
+// vectorize (bench/RESULTS.md, section 3).
 //
 // - The disk kernel, for a scene of disks only (every body one pebble at its centroid, so pebble
 //   k is body k: World::has_clumps false). The lever of each side lies along the normal, so

@@ -117,19 +117,16 @@ struct WorldDef {
   // a 0.05 reference; disk packs lose stability near 0.7 (a rotational mode).
   double safety_factor = 0.5;
   // Verlet skin (m) added to the interaction range; 0 means "choose": for disks 0.8 x the largest
-  // pebble radius (2 mm for the paper's disks: the least CPU time in the sweep, a rebuild every ~7
-  // steps in a discharge instead of every 2-4 with 0.2 x); with clumps 0.25 x (0.5 mm for the
-  // paper's grains: a grain's neighbours put many pebble pairs within a wide skin that never
-  // touch, and whole small_clump runs took the least CPU time per step at 0.25-0.5 mm, 13 % more
-  // at 1 mm and 19-26 % more at the disks' 1.6 mm; bench/RESULTS.md, section 3, session 12).
+  // pebble radius (a narrower skin rebuilds every few steps in a discharge); with clumps 0.25 x
+  // (a grain's neighbours put many pebble pairs within a wide skin that never touch). Each is
+  // the least CPU time per step in the sweeps of bench/RESULTS.md, section 3.
   double skin = 0.0;
   // Re-sort bodies in spatial order every this many pair-list rebuilds (0: never).
   int sort_interval = 50;
   // Adaptive skin: a pebble that moves fast at a rebuild (a falling grain, dust in a jet) gets
   // a halo of this many steps of its travel instead of half the skin, so that it does not force
-  // a rebuild every few steps (0: uniform skin). 20, not 10: the discharging ball silo rebuilt
-  // every 14.7 steps instead of 9.6, for 0.3 % more pairs (bench/RESULTS.md, section 3,
-  // session 9).
+  // a rebuild every few steps (0: uniform skin). 20 rather than 10: fewer rebuilds of the
+  // discharging ball silo for few more pairs (bench/RESULTS.md, section 3).
   int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
   // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
@@ -137,7 +134,7 @@ struct WorldDef {
   bool multi_rate = true;
   // Multi-rate: sub-step only the fast pairs that can touch within the step, with the guard that
   // takes every fast pair once a body leaves its reach (engine/world.h, RateClasses). Off by
-  // default: on the clump pack it measured no faster (bench/RESULTS.md, section 3, session 6).
+  // default: no faster on the clump pack (bench/RESULTS.md, section 3).
   bool select_fast_pairs = false;
   // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)), or,
   // with nested sub-steps, of the coarse fast contacts' limit.
@@ -148,7 +145,7 @@ struct WorldDef {
   int inner_substeps = 0;
   // The sub-step's fraction of the fast class's limit. Lower than safety_factor by default: a
   // dust disk in a pore touches several grains and dust at once, and at 0.5 of the one-contact
-  // limit the small_clump pack never came to rest (it did at 0.25; bench/RESULTS.md).
+  // limit the small_clump pack does not come to rest (it does at 0.25; bench/RESULTS.md).
   double fast_safety_factor = 0.25;
 };
 

@@ -172,8 +172,8 @@ inline __attribute__((always_inline)) double advance_body(const BodyArrays& a, s
 // the turn's series in every lane, and a body whose turn is large keeps its (cos, sin) there and
 // takes the library functions in a loop after it (as move_coarse_slots), the same bits as
 // advance_body. Returns the largest squared speed (m^2/s^2). It writes advance_body's arithmetic
-// out over restrict-qualified columns: calling advance_body (through BodyArrays) and then
-// turn_in_lane ran the grains pack 12 % slower (905-922 against 1031-1045 steps/s, alternated).
+// out over restrict-qualified columns, which is faster than calling advance_body through
+// BodyArrays (bench/RESULTS.md, section 3).
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
 double advance_run(const BodyArrays& a, const std::uint32_t* __restrict list, std::ptrdiff_t first,
                    std::ptrdiff_t last, double dt) {
@@ -284,9 +284,8 @@ struct HaloExcess {
 };
 
 // Pebble world positions; in a scene of disks only, pebble k is body k at offset zero. FastSet:
-// the fast set's excess too, in the same pass (it was one of its own over the fast bodies'
-// and partners' pebbles: 2.4 % of the clump pack's samples at 2 threads). Near: the near pairs'
-// check too (broadphase/near_pairs.h), from the same distance.
+// the fast set's excess too, in the same pass. Near: the near pairs' check too
+// (broadphase/near_pairs.h), from the same distance.
 template <bool Clumps, bool FastSet, bool Near>
 HaloExcess refresh_pebbles(World& world) {
   const Bodies& b = world.bodies;
@@ -331,16 +330,15 @@ PebblePass select_pebble_pass(const World& world) {
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
-// placed in the same pass, the largest halo excess (m) taken there too. One sweep over the
-// positions instead of two (refresh_pebbles<false> did the second). A vector loop: its
-// translation unit rounds its lanes and its remainder alike (CMakeLists.txt). Orphaned: this
-// thread's run (world.balance's share), timed for the balance; the maxima are this thread's.
+// placed in the same pass, the largest halo excess (m) taken there too: one sweep over the
+// positions instead of a second one in refresh_pebbles. A vector loop: its translation unit
+// rounds its lanes and its remainder alike (CMakeLists.txt). Orphaned: this thread's run
+// (world.balance's share), timed for the balance; the maxima are this thread's.
 //
 // Gathers (WorldSettings::fuse_disk_gather): the gather in the same pass. Each body sums its own
 // contacts (sum_contacts over its list, as gather_in_team) and is kicked by the sum, so the force
-// accumulators are neither written nor read; unfused, the gather read and wrote them and this
-// pass read and zeroed them: 96 B per body on a pack beyond the caches. 2-4 % faster where the
-// pack is in the caches, alike on the 1M scaling pack (bench/RESULTS.md, section 3, session 25).
+// accumulators are neither written nor read; unfused, the gather writes them and this pass reads
+// and zeroes them, 96 B per body on a pack beyond the caches (bench/RESULTS.md, section 3).
 // In chunks: the sums (a scalar loop, each body's list its own length) into this thread's stack,
 // then the vector loop over the chunk. Needs the accumulators at +0 (as every step leaves them)
 // and the contact results stored (the team's barrier after the evaluation). The same bits as
@@ -369,8 +367,8 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const auto last = static_cast<std::ptrdiff_t>(run.second);
   const double start_time = omp_get_wtime();
   double max_speed2 = maxima.speed2, max_excess = maxima.halo_excess;
-  // 3 x 8 kB on the stack, in L1 for the vector loop. Chunks of 1024 and 4096 ran the 16k and 1M
-  // scaling packs alike; of 256, the 1M pack 4 % slower than the unfused passes.
+  // 3 x 8 kB on the stack, in L1 for the vector loop; much smaller chunks lose the fusion's gain
+  // on the 1M scaling pack (bench/RESULTS.md, section 3).
   constexpr std::ptrdiff_t kChunk = 1024;
   double sum_fx[kChunk], sum_fy[kChunk], sum_torque[kChunk];
   for (std::ptrdiff_t chunk = first; chunk < last; chunk += kChunk) {
@@ -467,25 +465,23 @@ Kernel select_kernel(const World& world) {
   return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
 }
 
-// |(x, y)| for the margins: sqrt of the sum of squares, not std::hypot, which guards against an
-// overflow no speed here comes near and was 1.4 % of the clump pack's samples (perf, 2 threads).
+// |(x, y)| for the margins: sqrt of the sum of squares, not std::hypot, whose guard against
+// overflow (no speed here comes near it) costs time.
 inline double speed(double x, double y) {
   return std::sqrt(x * x + y * y);
 }
 
 // Only the fast bodies and their partners are seen between the checked positions; the other
 // slow bodies are evaluated where the check saw them, so they need no margin (RateClasses).
-// Twice the travel: dust squeezed out of a closing pore speeds up within a step (small_clump,
-// N = 20: skin overruns 59 with one step's travel, 16 with two, at the same CPU time). The
-// fastest dust disk's margin applied to every pebble made the paper_clump fill rebuild on every
-// step (6.6 m/s: 0.83 mm against half a 1 mm skin); a dust disk's own speed alone missed
-// contacts (a disk at rest is hit within the step). Each fast body's margin is therefore its
-// own and its neighbours' (update_travel_margins). The check itself is taken where the pebbles are
-// placed (refresh_pebbles).
+// Twice the travel: dust squeezed out of a closing pore speeds up within a step (with one
+// step's travel, skin overruns are several times more frequent). The fastest dust disk's margin
+// applied to every pebble would make a fill rebuild on nearly every step; a dust disk's own
+// speed alone misses contacts (a disk at rest is hit within the step). Each fast body's margin
+// is therefore its own and its neighbours' (update_travel_margins). The check itself is taken
+// where the pebbles are placed (refresh_pebbles).
 //
 // RateClasses::body_margin, at the step's end: what can move each fast body within the next
-// step. The passes over the fast pairs (15000 on the settled paper_clump pack) are serial: each
-// writes both sides of a pair.
+// step. The passes over the fast pairs are serial: each writes both sides of a pair.
 void update_travel_margins(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -627,9 +623,9 @@ double integrate(World& world) {
 // and the fast forces on a partner carrying dust nearly cancel, and damping both would add a
 // spurious force of 2 alpha times their size. Nor does the velocity the partner ends its last
 // sub-step with: it carries the swing of the slow kick (about slow force x dt / mass; a grain
-// lying on dust ends every step at +g dt / 2 though it stays put), so its sign did not follow
-// the motion and a grain on two dust disks kept bouncing at 0.5 mm/s under damping 0.7 (the
-// single-rate run comes to rest; tests/test_multirate.cpp).
+// lying on dust ends every step at +g dt / 2 though it stays put), so its sign does not follow
+// the motion and a grain on two dust disks would keep bouncing under damping (the single-rate
+// run comes to rest; tests/test_multirate.cpp).
 namespace {
 
 // Partner i of the step: its start pose and damped force kept, its velocity back at its end
@@ -639,7 +635,7 @@ namespace {
 // the slow force (and gravity) are left there times `moves`. The first sub-step's contacts then
 // read the velocity that brought the partner where it is, as every later sub-step's do (their
 // shear springs grow by that velocity times the sub-step); kicked here, a partner's first
-// sub-step had slid each dust contact's spring by the slow kick times the sub-step. With moves
+// sub-step would slide each dust contact's spring by the slow kick times the sub-step. With moves
 // == 0 (a partner joining within a step, which drifts to catch up) the kick is taken now.
 inline void start_partner_step(World& world, std::size_t i, double dt, double gx, double gy,
                                bool damp_gravity, double moves) {
@@ -925,9 +921,9 @@ void record_fast_set_overrun(World& world) {
 }
 
 // At the step's end: a pebble of the fast set beyond its halo counts one skin overrun. The
-// fast bodies, then the partners, as one range shared by the team (on one thread it was 2 % of
-// the clump pack's step while the other waited). Orphaned loop; ends with a barrier. (Nested
-// sub-steps check each body as its last move places its pebbles instead.)
+// fast bodies, then the partners, as one range shared by the team (on one thread the others
+// would wait). Orphaned loop; ends with a barrier. (Nested sub-steps check each body as its last
+// move places its pebbles instead.)
 void count_fast_set_overrun(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -1236,10 +1232,9 @@ void advance_nested_sub_step(World& world, int substep) {
   bool overrun = coarse.overrun;  // this thread's: any pebble beyond its halo after its last move
   team_barrier();
   // One slot of the inner level by h_inner, after summing its contacts. Inlined: as a call it
-  // reloaded the column pointers on every slot (perf: 21 % of the clump pack's samples);
-  // inlined, the clump pack's median rose 275 -> 282 steps/s at 2 threads, 169 -> 172 at 1 (same
-  // bits). A partner places only its listed pebbles (RateClasses::fine_pebbles) but on its last
-  // move of the step (every_pebble), when it places them all.
+  // reloads the column pointers on every slot (the same bits either way). A partner places only
+  // its listed pebbles (RateClasses::fine_pebbles) but on its last move of the step
+  // (every_pebble), when it places them all.
   auto advance_slot = [&](std::size_t slot, bool every_pebble) __attribute__((always_inline)) {
     const std::uint32_t k = rc.fine_slot_body[slot], partner = rc.fine_slot_partner[slot];
     const ContactSum sum =
@@ -1263,10 +1258,8 @@ void advance_nested_sub_step(World& world, int substep) {
       place_listed_pebbles<Clumps>(b, p, k, rc.fine_pebbles.data(), rc.fine_pebble_start[slot],
                                    rc.fine_pebble_start[slot + 1]);
   };
-  // The inner level runs with the whole team. Run on one thread beside the coarse motion
-  // (shared out dynamically), as small ones were until session 13, it took 1.7x its one-thread
-  // time and made each coarse move 2x slower, with the team's spinning barrier in place: the
-  // clump pack ran 271 against 285 steps/s (bench/RESULTS.md, section 3, session 13).
+  // The inner level runs with the whole team: on one thread beside the coarse motion it is
+  // slower and slows the coarse moves down too (bench/RESULTS.md, section 3).
   const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
   for (int sub = 0; sub < inner; ++sub) {
     compute_fine_contact_forces_in_team(world);
@@ -1275,7 +1268,7 @@ void advance_nested_sub_step(World& world, int substep) {
     for (std::ptrdiff_t j = 0; j < fine; ++j)
       advance_slot(static_cast<std::size_t>(j), last_move);
     // After the last move, this thread's slots (the same static split) against their halos:
-    // apart from the move, whose loop ran slower with the test in it.
+    // apart from the move, whose loop is slower with the test in it.
     if (last_move) {
 #pragma omp for schedule(static) nowait
       for (std::ptrdiff_t j = 0; j < fine; ++j)

@@ -20,9 +20,8 @@ namespace gf {
 
 // Loops over fewer items than this run on the calling thread (small scenes, the sub-steps of a
 // few dust disks): below it, starting the team and its closing barrier cost more than the split
-// saves. Measured on the paper_clump pack (2382 dust disks and ~5850 grains that touch them move
-// on every sub-step; `grainflow bench clump --threads 2`, same run): 80-81 steps/s with 8192,
-// which left those lists on one thread, 114-120 with 1024.
+// saves. Low enough that the paper_clump pack's sub-step lists (a few thousand bodies) are split
+// (faster: bench/RESULTS.md, section 3).
 inline constexpr std::ptrdiff_t kParallelMinimum = GRAINFLOW_PARALLEL_MINIMUM;
 
 // This thread's share [first, second) of n items in a static split of its team (outside a team
@@ -34,15 +33,13 @@ inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
 }
 
 // Work shares for a team whose cores do not run at one speed: a laptop's performance and
-// efficiency cores, or the vCPUs of a shared host (on this project's VM one core ran the ball
-// pack alone 1.37x slower than the other, and with equal halves the fast thread waited a sixth of
-// the step: bench/RESULTS.md, section 3, session 16). The loops that take their ranges from it
-// split them in proportion to the speed each thread showed in those loops; a dynamic schedule
-// would balance too, but interleaves the threads' items and lost half the speed to cache lines
-// moving between the cores. Each thread keeps one contiguous range, in the same place in every
-// loop, so its bodies, pebbles and pairs stay in its own cache. Which thread computes an item
-// changes no bit: every balanced loop computes each item alone, and their reductions are
-// maxima (exact in any order).
+// efficiency cores, or the vCPUs of a shared host (bench/RESULTS.md, section 3). The loops that
+// take their ranges from it split them in proportion to the speed each thread showed in those
+// loops. A dynamic schedule would balance too, but it interleaves the threads' items and loses
+// much of the speed to cache lines moving between the cores. Each thread keeps one contiguous
+// range, in the same place in every loop, so its bodies, pebbles and pairs stay in its own cache.
+// Which thread computes an item changes no bit: every balanced loop computes each item alone,
+// and their reductions are maxima (exact in any order).
 class TeamBalance {
  public:
   // This thread's range [first, second) of n items; outside a team, or for a team of another
@@ -169,10 +166,10 @@ inline std::pair<std::size_t, std::size_t> thread_run(const TeamBalance* balance
 
 // A barrier for the threads of the current OpenMP team that waits by spinning. libgomp ends
 // every barrier with a futex wake, a system call even when every other thread is spinning on
-// the flag (about 4 us on the VM of bench/RESULTS.md); the dust's sub-steps cross about 110
-// barriers a step. The thread that arrives last releases the others with one store; a waiter
-// that spins long (more threads than cores) yields its core. The atomics order every write
-// before the barrier before every read after it, as OpenMP's barrier does.
+// the flag, and the dust's sub-steps cross about 110 barriers a step. The thread that arrives
+// last releases the others with one store; a waiter that spins long (more threads than cores)
+// yields its core. The atomics order every write before the barrier before every read after it,
+// as OpenMP's barrier does.
 class SpinBarrier {
  public:
   void wait() {
@@ -268,10 +265,9 @@ inline std::uint32_t places_in_thread_order(std::uint32_t* fill, std::size_t tea
 // serial ones at any thread count. fill: scratch, threads x slots + threads.
 //
 // The places are found in parallel too, each thread over its static range of slots: it sums
-// their counts, and after a barrier starts from the sums of the ranges before its own. On one
-// thread the places read every other thread's counts, each line from the other core's cache:
-// for the history of the discharging ball silo's list build 97 us at 2 threads against 19 at 1,
-// and 40 us in parallel (bench/RESULTS.md, section 3, session 25).
+// their counts, and after a barrier starts from the sums of the ranges before its own. Found on
+// one thread, the places would read every other thread's counts, each line from the other core's
+// cache.
 template <class Count, class Placed, class FillItem>
 void fill_in_thread_order(std::size_t items, std::size_t slots, std::vector<std::uint32_t>& fill,
                           std::uint32_t* start, std::uint32_t* last, Count count, Placed placed,

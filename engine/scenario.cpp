@@ -177,8 +177,8 @@ void SiloScenario::remove_escaped() {
     if (b.x[k] < lo.x() || b.x[k] > hi.x() || b.y[k] < lo.y() || b.y[k] > hi.y()) {
       remove_flag_[k] = 1;
       // Below the outlet it has left the silo through the open outlet: a grain that leaves it
-      // at 1.1 m/s sideways crosses the domain's side 50 mm out before it falls to the delete
-      // line (small_clump, t = 5.61 s); that is a discharge, not a loss.
+      // fast sideways can cross the domain's side before it falls to the delete line; that is a
+      // discharge, not a loss.
       if (phase_ == Phase::discharge && b.y[k] < layout_.outlet_y) {
         count_discharged(k);
         discharged = true;
@@ -243,7 +243,7 @@ void SiloScenario::fill_step_hook() {
   if (highest >= band_bottom) {
     // Pebbles in the band: the last batch still falling through it (wait), or strays, such as
     // dust bouncing on the surface (fill around them: waiting for every bouncing dust disk
-    // stalled the clump fills five-fold).
+    // would stall the clump fills).
     strays_.clear();
     for (std::size_t k = 0; k < p.size(); ++k)
       if (p.y[k] + p.radius[k] >= band_bottom) strays_.push_back(static_cast<std::uint32_t>(k));

@@ -174,8 +174,8 @@ class SiloScenario {
   std::vector<std::uint32_t> strays_;  // pebbles inside the inlet band (fill; scratch)
   // A fill batch waits while more pebbles than this are in the band (the last batch is still
   // falling through it); fewer are filled around, at least kStrayClearance (m) from each. The
-  // dust bounces (restitution ~0.95 under local damping 0.05): with 8, dozens of dust disks
-  // hopping on the surface held the paper's clump fill to ~650 bodies per simulated second.
+  // dust bounces (restitution ~0.95 under local damping 0.05): with a small limit, the dust
+  // disks hopping on the surface would hold the paper's clump fill up.
   static constexpr std::size_t kMaxStrays = 256;
   static constexpr double kStrayClearance = 1e-3;
 };

@@ -48,9 +48,8 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
   if (world.rates.active) {
     // The fast class's sub-steps; the slow bodies they touch move with them, after the kick of
     // their own slow contacts. One thread team for the whole loop, its stages orphaned loops:
-    // 3 barriers a sub-step instead of 5 teams started (bench/RESULTS.md, section 3, session 5:
-    // no change within the noise on its own). Each stage ends at a barrier, so the first
-    // thread's clock times it.
+    // 3 barriers a sub-step instead of 5 teams started. Each stage ends at a barrier, so the
+    // first thread's clock times it.
     const RateClasses& rc = world.rates;
     auto sub_steps = [&](StepProfile* mine) {
       {
@@ -72,8 +71,7 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
     };
     // Without a team (one thread, or a small fast set) the orphaned loops run on this thread
     // alone. A team of one would not do: libgomp ends every barrier with a futex wake, a system
-    // call even with nobody waiting (strace: 110 a step on the paper_clump pack), and the
-    // one-thread small_clump run spent 10 % of its time in the kernel doing them.
+    // call even with nobody waiting, and a one-thread run would spend much of its time on them.
     const bool team = omp_get_max_threads() > 1 &&
                       static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
                                                   rc.fast_gather_bodies.size()) > kParallelMinimum;
@@ -96,10 +94,10 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
 
 // Disks on one rate: the contacts and the motion in one team, its stages orphaned loops with
 // one spinning barrier between them (evaluate, then gather), where step_in_stages starts and
-// joins two teams with four of libgomp's barriers: the ball pack 3-11 % faster, the README's
-// small case 20 % (bench/RESULTS.md, section 3, session 20). By default each body then sums its
-// contacts in the pass that moves it (WorldSettings::fuse_disk_gather; section 3, session 25).
-// The first thread's clock times the stages; the gather's end is its own, not the team's.
+// joins two teams with four of libgomp's barriers (faster on the disk packs: bench/RESULTS.md,
+// section 3). By default each body then sums its contacts in the pass that moves it
+// (WorldSettings::fuse_disk_gather). The first thread's clock times the stages; the gather's
+// end is its own, not the team's.
 void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& report) {
   if (!world.accumulation_ready) prepare_force_accumulation(world);
   const DiskMaxima none;

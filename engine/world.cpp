@@ -498,9 +498,8 @@ namespace {
 // m/s: a fast body above this speed takes the inner level: more than an eighth of its class's
 // smallest radius per coarse sub-step (3.5 m/s for the paper's dust at 7 coarse sub-steps). The
 // step's travel check (a quarter radius per sub-step) then holds while it less than doubles its
-// speed before the next build. Dust squeezed out of closing pores in the small clump silo
-// reached 7.5-8.7 m/s; on the coarse sub-step alone that was 37 steps over the check in one e2e
-// run.
+// speed before the next build. Dust squeezed out of closing pores in the small clump silo moves
+// at about twice that speed, too fast for the coarse sub-step alone.
 double fast_mover_speed(const World& world) {
   const RateClasses& rc = world.rates;
   return 0.125 * rc.fast_min_radius / (world.settings.dt / rc.substeps);

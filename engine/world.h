@@ -147,9 +147,8 @@ struct RateClasses {
   // dt times the largest of its own speed bound (speed, turn times lever, and the change of
   // velocity over the last step), its fast neighbours' bounds (two pairs away: a disk at rest is
   // hit within the step), twice its partners' speeds, and the walls' it may touch. Its halo at a
-  // build is this plus half the skin. One margin for the whole class (fast_margin, which the
-  // selection still uses) let one fast disk anywhere widen every disk's check: the paper_clump
-  // fill rebuilt every 4 steps, 1992 of 2000 times on that check.
+  // build is this plus half the skin. Per body, so that one fast disk does not widen every disk's
+  // check and force rebuilds (fast_margin is the class-wide margin the selection uses).
   std::vector<double> body_margin;
   std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
   std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch
@@ -171,14 +170,12 @@ struct RateClasses {
   std::vector<std::uint32_t> partner_candidates;  // slow bodies with pairs in the fast set
   std::vector<std::uint32_t> free_slow_bodies;    // the other slow bodies
   // Derived every step by select_fast_contacts (contact/forces.h), not state. Of the fast set's
-  // pairs, only those whose gap is below the reach of both bodies within the step can touch
-  // (on the settled paper_clump pack 5900 of 14900; 3700 touch): the sub-steps evaluate those,
-  // and move the partners they involve. The other candidates step with the slow bodies.
-  // Without settings.select_fast_pairs (the default) every fast pair and candidate takes part,
-  // and the lists are made once per list build. Selecting measured no faster on the clump pack
-  // once the guard below was added (bench/RESULTS.md, section 3, session 6); without the guard,
-  // dust squeezed out of a pore outran its reach and one body was lost in a full paper_clump fill
-  // and in the sanitizer build's small_clump e2e.
+  // pairs, only those whose gap is below the reach of both bodies within the step can touch:
+  // the sub-steps evaluate those, and move the partners they involve. The other candidates step
+  // with the slow bodies. Without settings.select_fast_pairs (the default) every fast pair and
+  // candidate takes part, and the lists are made once per list build; selecting is no faster on
+  // the clump pack (bench/RESULTS.md, section 3). Selecting needs the guard below: without it,
+  // dust squeezed out of a pore can outrun its reach and a body is lost.
   std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
   std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
   std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
@@ -213,9 +210,9 @@ struct RateClasses {
   // between steps the body arrays hold every body's leapfrog velocity, (x_end - x_start) / dt,
   // and the swing waits here (damp_slow_partners). The next step's slow contacts read that
   // velocity: their shear spring grows by it times dt, and it must be the velocity that moved
-  // the body (with the end velocity, the springs of every grain touching dust slid by the swing
-  // each step, and the wall pressures of a discharging clump silo came out 5-7 % high:
-  // bench/RESULTS.md, section 5, session 24). So do the partners' local damping and the
+  // the body (with the end velocity, the springs of every grain touching dust slide by the swing
+  // each step, and the wall pressures of a discharging clump silo come out high:
+  // bench/RESULTS.md, section 5). So do the partners' local damping and the
   // measurements (kinetic energy, the settle criterion, output). The next kick adds a partner's
   // swing back (start_partner_step); a body that is no partner on that step gets it back where
   // the partner list is made (build_fast_lists), before it drifts with the slow bodies. State:
@@ -247,11 +244,11 @@ struct RateClasses {
   // The coarse level's moving slots [coarse_kick_only, coarse_slot_body.size()) as a compact
   // copy that the coarse sub-steps advance in vector loops (engine/integrate.cpp,
   // move_coarse_slots): slot coarse_kick_only + i is entry i. Their bodies are scattered over the
-  // pack (the dust and about every fifth grain), so that each of the ~20 values a move reads or
-  // writes came in on a cache line of its own. Each move sums the entries' coarse contacts into
-  // fx, fy, torque here and places the listed pebbles here; the coarse contacts read the copy
-  // too, so everything goes back to the body and pebble arrays at the step's last move only. The
-  // same operations in the same order as a move on the body arrays: same bits.
+  // pack (the dust and about every fifth grain): on the body arrays, each of the ~20 values a move
+  // reads or writes would come in on a cache line of its own. Each move sums the entries' coarse
+  // contacts into fx, fy, torque here and places the listed pebbles here; the coarse contacts read
+  // the copy too, so everything goes back to the body and pebble arrays at the step's last move
+  // only. The same operations in the same order as a move on the body arrays: same bits.
   struct CoarseMotion {
     // Made at each list build: per entry its body, partner index (kNotPartner: a fast body) and
     // 1.0 for a partner, 0.0 for a fast body (a select mask for the vector loop), the body's
@@ -358,10 +355,10 @@ struct WorldSettings {
 
 // A scene whose bodies are all one disk: the same pebble radius (m), mass (kg/m), inverse mass and
 // inertia, and local damping, value for value (the paper's ball model, the scaling packs). The
-// disk kernels then read these five numbers instead of five columns per body: the ball pack 7-11 %
-// faster, the 1M scaling pack 10 % (bench/RESULTS.md, section 3, session 25). Found again by
-// prepare_force_accumulation, which every change of the body set (add_body, remove_bodies,
-// reorder_bodies, a restore) precedes with a list build or a refresh.
+// disk kernels then read these five numbers instead of five columns per body (faster on the disk
+// packs: bench/RESULTS.md, section 3). Found again by prepare_force_accumulation, which every
+// change of the body set (add_body, remove_bodies, reorder_bodies, a restore) precedes with a
+// list build or a refresh.
 struct UniformDisks {
   bool valid = false;
   double radius = 0.0, mass = 0.0, inv_mass = 0.0, inv_inertia = 0.0, local_damping = 0.0;
@@ -381,7 +378,7 @@ struct WorldConditions {
 // The automatic kernel of a scene with clumps. The vector pebble kernel and the scalar one give the
 // same bits (tests/test_disk_kernel.cpp), but which is faster depends on the state: the vector one
 // on a settled pack, the scalar one, which skips apart pairs, on a filling or discharging silo
-// (bench/RESULTS.md, section 3, session 11). So every kProbeInterval steps the two are timed on
+// (bench/RESULTS.md, section 3). So every kProbeInterval steps the two are timed on
 // alternate steps for kProbeSteps steps, and the faster one takes the steps until the next probe.
 // The choice changes only the speed, never the numbers.
 struct PairKernelChoice {
