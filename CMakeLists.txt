@@ -36,15 +36,14 @@ endif()
 # The contact kernels: no contraction of a * b + c into fused multiply-adds, so that the vector
 # lanes and the scalar remainders of the disk and pebble kernels (contact/vector_kernels.h) round
 # alike (a pair's bits do not depend on where the threads' ranges split), and so that the scalar
-# kernels' bits follow the source, not the compiler's inlining: with contraction, moving the wall
-# loop into a function of its own changed a disk scene's results (bench/RESULTS.md, section 3,
-# session 11). sqrt without errno and no trap semantics, so that the apart pairs are masked, not
-# branched around.
+# kernels' bits follow the source, not the compiler's inlining (with contraction, moving a loop
+# into a function of its own can change a scene's results). sqrt without errno and no trap
+# semantics, so that the apart pairs are masked, not branched around.
 set(GRAINFLOW_KERNEL_OPTIONS "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 # g++ with -march=native on this project's AMD EPYC (family 26) loads a vector's lanes from
 # scattered pebbles with the hardware gather, which there is slower than the lanes loaded one by
-# one: without it the ball pack ran 10 % faster (bench/RESULTS.md, section 3, session 20; the
-# same bits). The pebble kernel's vector width: contact/vector_kernels.cpp.
+# one (bench/RESULTS.md, section 3; the same bits either way). The pebble kernel's vector width:
+# contact/vector_kernels.cpp.
 # g++ 13 and later spell it -mno-gather; g++ 12 has only the tuning switch. Each is checked first,
 # so a compiler without either builds the kernels with its own choice.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND GRAINFLOW_NATIVE)
@@ -64,8 +63,8 @@ set_source_files_properties(contact/vector_kernels.cpp contact/forces.cpp
 # The integrator's loop over all bodies of a disk scene vectorizes too (its sqrt without errno),
 # and so does the coarse sub-steps' move of their compact copy (move_coarse_slots): its selects
 # between a fast body's and a partner's force need the arithmetic of both sides, which GCC
-# computes unconditionally only without trap semantics (with them the loop ran scalar, branch by
-# branch; bench/RESULTS.md, section 3, session 17).
+# computes unconditionally only without trap semantics (with them the loop runs scalar, branch
+# by branch).
 set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS
   "-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
 # Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise

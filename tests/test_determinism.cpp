@@ -531,3 +531,21 @@ TEST_CASE("near pairs: the bits of every listed pair, at 1 and 2 threads", "[det
     fs::remove_all(dir);
   }
 }
+
+TEST_CASE("determinism: the settling pack's state has its recorded hash", "[determinism]") {
+  // A fixed expected state, as Box2D's determinism test keeps one: the settling pack (clumps,
+  // disks of 0.8-1.2 x 2 mm, dust, walls) after 0.25 s of fall and 300 more steps on one
+  // thread, single rate and with the dust sub-stepped. Any change of the bits (a kernel's
+  // arithmetic, a summation order, the integrator, the list's order) changes these hashes; a
+  // change that is meant to change the results updates them here, in the same commit, with the
+  // reason in its message. The values are those of every build type (Release with
+  // -march=native, and the sanitizer build without it): the arithmetic does not depend on the
+  // vector width (no contraction into fused multiply-adds, IEEE semantics).
+  constexpr std::uint64_t kSingleRate = 0xe6506b569519b638ull;
+  constexpr std::uint64_t kMultiRate = 0x8bfcc96a1ef4dc47ull;
+  const World single = run(ForceStrategy::gather, 1, 300, false);
+  const World multi = run(ForceStrategy::gather, 1, 300, true);
+  INFO("single rate 0x" << std::hex << body_hash(single) << ", multi-rate 0x" << body_hash(multi));
+  CHECK(body_hash(single) == kSingleRate);
+  CHECK(body_hash(multi) == kMultiRate);
+}
