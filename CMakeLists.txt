@@ -97,7 +97,7 @@ if(BUILD_TESTING)
   # on names with brackets and commas, and groups keep ctest's output readable. Passive waiting:
   # ctest runs groups side by side, and spinning OpenMP threads that outnumber the cores slow
   # each other down by orders of magnitude.
-  foreach(tag broadphase case checkpoint contact_law determinism e2e kinematics messages multirate
+  foreach(tag broadphase case checkpoint contact_law determinism e2e kinematics messages multirate physics
               pictures stability templates verification vtk)
     add_test(NAME ${tag} COMMAND grainflow_tests "[${tag}]" --durations yes
       WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -117,5 +117,5 @@ if(BUILD_TESTING)
   add_test(NAME plots COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/tests/check_plots.py)
   # Every test case must carry one of the tags above, or it would run nowhere.
   add_test(NAME untagged COMMAND grainflow_tests
-    "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[messages]~[multirate]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
+    "~[broadphase]~[case]~[checkpoint]~[contact_law]~[determinism]~[e2e]~[kinematics]~[messages]~[multirate]~[physics]~[pictures]~[stability]~[templates]~[verification]~[vtk]")
 endif()

@@ -106,102 +106,125 @@ const gf::TemplateDef& template_def(const gf::CaseDef& c, const std::string& nam
 
 // ----- Shipped cases ---------------------------------------------------------------------------
 
-TEST_CASE("paper_ball.json follows Tables 1 and 2", "[case]") {
-  const gf::CaseDef c = gf::load_case(case_file("paper_ball.json"));
-  CHECK(c.name == "paper_ball");
-  const auto& ball = material(c, "ball");
-  CHECK(ball.normal_stiffness == 3.2e5);
-  CHECK(ball.shear_stiffness == 1.6e5);
-  CHECK(ball.density == 1000.0);
-  CHECK(ball.friction == 0.43);
-  CHECK(ball.local_damping == 0.05);
-  const auto& wall = material(c, "wall");
-  CHECK(wall.normal_stiffness == 3.2e6);
-  CHECK(wall.shear_stiffness == 1.6e6);
-  CHECK(wall.friction == 0.62);
-  REQUIRE(c.world.pairs.size() == 1);
-  CHECK(c.world.pairs[0].friction == 0.62);
-  CHECK_FALSE(c.world.pairs[0].normal_stiffness.has_value());
-  CHECK(c.world.stiffness_combination == gf::StiffnessCombination::series);
-  const auto& t = template_def(c, "ball");
-  REQUIRE(t.pebbles.size() == 1);
-  CHECK(t.pebbles[0].radius == 0.0025);
-  CHECK(t.material == "ball");
-  REQUIRE(c.silo.has_value());
-  CHECK(c.silo->half_width == 0.25);
-  CHECK(c.silo->cylinder_height == 1.0);
-  CHECK(c.silo->hopper_half_angle_deg == 60.0);
-  CHECK(c.silo->outlet_width == 0.0435);  // calibrated once on this case (bench/RESULTS.md)
-  CHECK(c.silo->sections_per_side == 10);
-  CHECK(c.silo->wall_material == "wall");
-  REQUIRE(c.generation.size() == 1);
-  CHECK(c.generation[0].count == 23000);
-  CHECK(c.fill.mode == gf::FillMode::central);
-  CHECK(c.fill.friction == 0.0);
-  CHECK_FALSE(c.plain_run.has_value());
-  CHECK(c.world.gravity[1] == -9.81);
-  CHECK(c.world.damping_mode == gf::DampingMode::per_component);
-  CHECK(c.world.damp_gravity);
-  CHECK(c.output.force_chain_time == 2.4);
-  CHECK(c.output.pressure_interval == 0.01);
-  REQUIRE(c.output.circles.size() == 9);
-  CHECK(c.output.circles[0].radius == 0.05);
-  CHECK(c.output.circles[8].centre[0] == 0.15);
-  CHECK(c.output.circles[8].centre[1] == 0.7);
-  CHECK(c.output.relative_compaction == 0.0);
-  CHECK(c.paper.storage_height == 0.994);
-  CHECK(c.paper.discharge_time == 29.1);
-  CHECK(c.paper.porosity_3d == 0.4220);
-  CHECK(c.paper.coordination_number == 3.67);
-  CHECK(c.paper.contacts_at_force_chain_time == 31279.0);
-  using P = std::vector<std::pair<int, double>>;
-  CHECK(c.paper.peak_pressure == P{{1, 3455.140}, {3, 2170.029}, {5, 1501.752}, {7, 1232.434}});
-  CHECK(c.paper.peak_pressure_test ==
-        P{{1, 2845.540}, {3, 1906.340}, {5, 1679.017}, {7, 1056.897}});
-  // Domain derived from the silo: hopper depth (0.25 - 0.02175) / tan 60 deg.
-  const double depth = (0.25 - 0.02175) / std::tan(60.0 * std::numbers::pi / 180.0);
-  CHECK(c.world.domain_min[0] == Approx(-0.30));
-  CHECK(c.world.domain_max[0] == Approx(0.30));
-  CHECK(c.world.domain_min[1] == Approx(-depth - 0.1 - 0.05));
-  CHECK(c.world.domain_max[1] == Approx(1.0 + 0.5 + 0.05));  // closed by the lid
+// The shipped paper cases and their literal-protocol twins: the same Tables 1 and 2, silo and
+// paper values; they differ in the fill protocol and in the outlet calibrated for each.
+struct Protocol {
+  const char* file;
+  const char* name;
+  double fill_friction, size_spread, outlet_width;
+};
+
+TEST_CASE("paper_ball.json and paper_ball_literal.json follow Tables 1 and 2", "[case]") {
+  for (const Protocol& pr :
+       {Protocol{"paper_ball.json", "paper_ball", 0.43, 0.1, 0.0415},
+        Protocol{"paper_ball_literal.json", "paper_ball_literal", 0.0, 0.0, 0.0435}}) {
+    INFO(pr.file);
+    const gf::CaseDef c = gf::load_case(case_file(pr.file));
+    CHECK(c.name == pr.name);
+    const auto& ball = material(c, "ball");
+    CHECK(ball.normal_stiffness == 3.2e5);
+    CHECK(ball.shear_stiffness == 1.6e5);
+    CHECK(ball.density == 1000.0);
+    CHECK(ball.friction == 0.43);
+    CHECK(ball.local_damping == 0.05);
+    const auto& wall = material(c, "wall");
+    CHECK(wall.normal_stiffness == 3.2e6);
+    CHECK(wall.shear_stiffness == 1.6e6);
+    CHECK(wall.friction == 0.62);
+    REQUIRE(c.world.pairs.size() == 1);
+    CHECK(c.world.pairs[0].friction == 0.62);
+    CHECK_FALSE(c.world.pairs[0].normal_stiffness.has_value());
+    CHECK(c.world.stiffness_combination == gf::StiffnessCombination::series);
+    const auto& t = template_def(c, "ball");
+    REQUIRE(t.pebbles.size() == 1);
+    CHECK(t.pebbles[0].radius == 0.0025);
+    CHECK(t.material == "ball");
+    REQUIRE(c.silo.has_value());
+    CHECK(c.silo->half_width == 0.25);
+    CHECK(c.silo->cylinder_height == 1.0);
+    CHECK(c.silo->hopper_half_angle_deg == 60.0);
+    CHECK(c.silo->outlet_width == pr.outlet_width);  // calibrated on 29.1 s (bench/RESULTS.md)
+    CHECK(c.silo->sections_per_side == 10);
+    CHECK(c.silo->wall_material == "wall");
+    REQUIRE(c.generation.size() == 1);
+    CHECK(c.generation[0].count == 23000);
+    CHECK(c.generation[0].size_spread == pr.size_spread);
+    CHECK(c.fill.mode == gf::FillMode::central);
+    CHECK(c.fill.friction == pr.fill_friction);
+    CHECK_FALSE(c.plain_run.has_value());
+    CHECK(c.world.gravity[1] == -9.81);
+    CHECK(c.world.damping_mode == gf::DampingMode::per_component);
+    CHECK(c.world.damp_gravity);
+    CHECK(c.output.force_chain_time == 2.4);
+    CHECK(c.output.pressure_interval == 0.01);
+    REQUIRE(c.output.circles.size() == 9);
+    CHECK(c.output.circles[0].radius == 0.05);
+    CHECK(c.output.circles[8].centre[0] == 0.15);
+    CHECK(c.output.circles[8].centre[1] == 0.7);
+    CHECK(c.output.relative_compaction == 0.0);
+    CHECK(c.paper.storage_height == 0.994);
+    CHECK(c.paper.discharge_time == 29.1);
+    CHECK(c.paper.porosity_3d == 0.4220);
+    CHECK(c.paper.coordination_number == 3.67);
+    CHECK(c.paper.contacts_at_force_chain_time == 31279.0);
+    using P = std::vector<std::pair<int, double>>;
+    CHECK(c.paper.peak_pressure == P{{1, 3455.140}, {3, 2170.029}, {5, 1501.752}, {7, 1232.434}});
+    CHECK(c.paper.peak_pressure_test ==
+          P{{1, 2845.540}, {3, 1906.340}, {5, 1679.017}, {7, 1056.897}});
+    // Domain derived from the silo: hopper depth (0.25 - outlet / 2) / tan 60 deg.
+    const double depth = (0.25 - 0.5 * pr.outlet_width) / std::tan(60.0 * std::numbers::pi / 180.0);
+    CHECK(c.world.domain_min[0] == Approx(-0.30));
+    CHECK(c.world.domain_max[0] == Approx(0.30));
+    CHECK(c.world.domain_min[1] == Approx(-depth - 0.1 - 0.05));
+    CHECK(c.world.domain_max[1] == Approx(1.0 + 0.5 + 0.05));  // closed by the lid
+  }
 }
 
-TEST_CASE("paper_clump.json follows Tables 1 and 2", "[case]") {
-  const gf::CaseDef c = gf::load_case(case_file("paper_clump.json"));
-  CHECK(c.name == "paper_clump");
-  const auto& grain = material(c, "grain");
-  CHECK(grain.normal_stiffness == 3.2e5);
-  CHECK(grain.shear_stiffness == 1.6e5);
-  CHECK(grain.friction == 0.3);
-  CHECK(grain.density == 1000.0);
-  const auto& dust = material(c, "dust");
-  CHECK(dust.density == 2000.0);
-  CHECK(dust.normal_stiffness == 3.2e6);
-  CHECK(dust.shear_stiffness == 1.6e6);
-  CHECK(dust.local_damping == 0.05);
-  const auto& g = template_def(c, "grain");
-  REQUIRE(g.pebbles.size() == 3);
-  CHECK(g.pebbles[0].x == -0.00128);
-  CHECK(g.pebbles[0].radius == 0.00172);
-  CHECK(g.pebbles[1].radius == 0.002);
-  CHECK(g.label == "grain");
-  CHECK(template_def(c, "dust").pebbles[0].radius == 0.00025);
-  REQUIRE(c.generation.size() == 2);
-  CHECK(c.generation[0].template_name == "grain");
-  CHECK(c.generation[0].count == 24676);
-  CHECK(c.generation[1].count == 2382);
-  REQUIRE(c.world.pairs.size() == 2);
-  for (const auto& p : c.world.pairs)
-    CHECK(p.friction == 0.62);
-  CHECK(c.paper.storage_height == 1.013);
-  CHECK(c.paper.discharge_time == 31.4);
-  CHECK(c.paper.porosity_3d == 0.3913);
-  CHECK(c.paper.coordination_number == 4.66);
-  CHECK(c.paper.contacts_at_force_chain_time == 61403.0);
-  REQUIRE(c.paper.peak_pressure.size() == 4);
-  CHECK(c.paper.peak_pressure[0] == std::pair<int, double>{1, 3027.398});
-  CHECK(c.paper.peak_pressure[3] == std::pair<int, double>{7, 1123.435});
-  CHECK(c.paper.peak_pressure_test[2] == std::pair<int, double>{5, 1679.017});
+TEST_CASE("paper_clump.json and paper_clump_literal.json follow Tables 1 and 2", "[case]") {
+  for (const Protocol& pr :
+       {Protocol{"paper_clump.json", "paper_clump", 0.3, 0.1, 0.0415},
+        Protocol{"paper_clump_literal.json", "paper_clump_literal", 0.0, 0.0, 0.0435}}) {
+    INFO(pr.file);
+    const gf::CaseDef c = gf::load_case(case_file(pr.file));
+    CHECK(c.name == pr.name);
+    CHECK(c.fill.friction == pr.fill_friction);
+    CHECK(c.silo->outlet_width == pr.outlet_width);
+    const auto& grain = material(c, "grain");
+    CHECK(grain.normal_stiffness == 3.2e5);
+    CHECK(grain.shear_stiffness == 1.6e5);
+    CHECK(grain.friction == 0.3);
+    CHECK(grain.density == 1000.0);
+    const auto& dust = material(c, "dust");
+    CHECK(dust.density == 2000.0);
+    CHECK(dust.normal_stiffness == 3.2e6);
+    CHECK(dust.shear_stiffness == 1.6e6);
+    CHECK(dust.local_damping == 0.05);
+    const auto& g = template_def(c, "grain");
+    REQUIRE(g.pebbles.size() == 3);
+    CHECK(g.pebbles[0].x == -0.00128);
+    CHECK(g.pebbles[0].radius == 0.00172);
+    CHECK(g.pebbles[1].radius == 0.002);
+    CHECK(g.label == "grain");
+    CHECK(template_def(c, "dust").pebbles[0].radius == 0.00025);
+    REQUIRE(c.generation.size() == 2);
+    CHECK(c.generation[0].template_name == "grain");
+    CHECK(c.generation[0].count == 24676);
+    CHECK(c.generation[0].size_spread == pr.size_spread);
+    CHECK(c.generation[1].count == 2382);
+    CHECK(c.generation[1].size_spread == 0.0);  // the dust keeps its 0.5 mm
+    REQUIRE(c.world.pairs.size() == 2);
+    for (const auto& p : c.world.pairs)
+      CHECK(p.friction == 0.62);
+    CHECK(c.paper.storage_height == 1.013);
+    CHECK(c.paper.discharge_time == 31.4);
+    CHECK(c.paper.porosity_3d == 0.3913);
+    CHECK(c.paper.coordination_number == 4.66);
+    CHECK(c.paper.contacts_at_force_chain_time == 61403.0);
+    REQUIRE(c.paper.peak_pressure.size() == 4);
+    CHECK(c.paper.peak_pressure[0] == std::pair<int, double>{1, 3027.398});
+    CHECK(c.paper.peak_pressure[3] == std::pair<int, double>{7, 1123.435});
+    CHECK(c.paper.peak_pressure_test[2] == std::pair<int, double>{5, 1679.017});
+  }
 }
 
 TEST_CASE("the small cases parse", "[case]") {
@@ -210,6 +233,8 @@ TEST_CASE("the small cases parse", "[case]") {
   CHECK(ball.silo->cylinder_height == 0.3);
   CHECK(ball.silo->outlet_width == 0.03);
   CHECK(ball.generation[0].count == 1500);
+  CHECK(ball.generation[0].size_spread == 0.1);  // paper_ball's fill protocol
+  CHECK(ball.fill.friction == 0.43);
   CHECK(ball.output.circles.size() == 9);
   CHECK(ball.output.circles[0].radius == 0.02);
   CHECK(material(ball, "ball").normal_stiffness == 3.2e5);
@@ -217,6 +242,8 @@ TEST_CASE("the small cases parse", "[case]") {
   CHECK(clump.generation.size() == 2);
   CHECK(clump.generation[0].count == 1200);
   CHECK(clump.generation[1].count == 120);
+  CHECK(clump.generation[0].size_spread == 0.1);  // paper_clump's fill protocol
+  CHECK(clump.fill.friction == 0.3);
   CHECK(template_def(clump, "grain").pebbles.size() == 3);
   CHECK(clump.silo->half_width == 0.06);
 }
