@@ -75,8 +75,7 @@ benchmarks (default: ball flow clump):
 options:
   --steps N          steps timed per run (default 2000; scaling: 2e7 / bodies, at least 50)
   --threads LIST     thread counts, e.g. 1,2 (default 1,2)
-  --strategy LIST    force strategies: gather,colored,atomic,per_thread,full_list
-                     (default gather,colored);
+  --strategy LIST    force strategies: gather,colored (default both);
                      gather+select: gather with the multi-rate fast-pair selection
                      (integration.select_fast_pairs; one level of sub-steps);
                      gather+flat: multi-rate with one level of sub-steps
@@ -92,12 +91,6 @@ options:
                      of a scene with clumps (broadphase/near_pairs.h);
                      gather+near: the near pairs on every step, even where the automatic
                      rule rests them;
-                     gather+fullbuild: multi-rate, every list rebuild a full one, without
-                     the rebuilds of the fast pairs alone (broadphase/fast_pairs.h);
-                     gather+split: disks on one rate, the gather storing each body's sum
-                     and the integration reading it, instead of one pass doing both;
-                     gather+mixed: identical disks read from their per-body columns
-                     (radius, mass, inertia, damping), as a mixed scene's are
   --skin-steps N     integration.adaptive_skin_steps for every run instead of the pack's
                      (0: every pebble gets half the skin)
   --skins LIST       Verlet skins in mm, e.g. 0.5,1,2: each strategy runs with each of them
@@ -119,12 +112,6 @@ const char* strategy_name(ForceStrategy s) {
       return "colored";
     case ForceStrategy::gather:
       return "gather";
-    case ForceStrategy::atomic:
-      return "atomic";
-    case ForceStrategy::per_thread:
-      return "per_thread";
-    case ForceStrategy::full_list:
-      return "full_list";
   }
   return "?";
 }
@@ -295,9 +282,6 @@ struct Config {
   double skin = -1.0;         // m, WorldSettings::skin; -1: the pack's own
   bool equal_shares = false;  // the threads' shares fixed equal (no TeamBalance)
   NearPairs near_pairs = NearPairs::automatic;  // WorldSettings::near_pairs
-  bool fast_rebuilds = true;                    // WorldSettings::fast_rebuilds
-  bool fuse_disk_gather = true;                 // WorldSettings::fuse_disk_gather
-  bool uniform_disks = true;                    // WorldSettings::uniform_disks
 };
 
 struct Result {
@@ -355,9 +339,6 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   world.settings.select_fast_pairs = config.select_fast_pairs;
   world.settings.pair_kernel = config.pair_kernel;
   world.settings.near_pairs = config.near_pairs;
-  world.settings.fast_rebuilds = config.fast_rebuilds;
-  world.settings.fuse_disk_gather = config.fuse_disk_gather;
-  world.settings.uniform_disks = config.uniform_disks;
   world.balance.set_enabled(!config.equal_shares);
   if (config.skin_steps >= 0) world.settings.adaptive_skin_steps = config.skin_steps;
   if (config.sort_interval >= 0) world.settings.sort_interval = config.sort_interval;
@@ -420,9 +401,6 @@ Result summarize(const std::string& name, const World& start, const Config& conf
                   : config.equal_shares                      ? "+equal"
                   : config.near_pairs == NearPairs::off      ? "+all"
                   : config.near_pairs == NearPairs::always   ? "+near"
-                  : !config.fast_rebuilds                    ? "+fullbuild"
-                  : !config.fuse_disk_gather                 ? "+split"
-                  : !config.uniform_disks                    ? "+mixed"
                                                              : "") +
                  (config.skin > 0.0 ? fmt::format("@{:g}mm", config.skin * 1e3) : "");
   res.bodies = start.bodies.size();
@@ -558,30 +536,12 @@ int bench_main(const std::vector<std::string>& args) {
             Config near{0, ForceStrategy::gather};
             near.near_pairs = n == "gather+all" ? NearPairs::off : NearPairs::always;
             strategies.push_back(near);
-          } else if (n == "gather+fullbuild") {
-            Config full{0, ForceStrategy::gather};
-            full.fast_rebuilds = false;
-            strategies.push_back(full);
-          } else if (n == "gather+split") {
-            Config split{0, ForceStrategy::gather};
-            split.fuse_disk_gather = false;
-            strategies.push_back(split);
-          } else if (n == "gather+mixed") {
-            Config mixed{0, ForceStrategy::gather};
-            mixed.uniform_disks = false;
-            strategies.push_back(mixed);
           } else if (n == "gather+equal") {
             Config equal{0, ForceStrategy::gather};
             equal.equal_shares = true;
             strategies.push_back(equal);
           } else if (n == "colored")
             strategies.push_back({0, ForceStrategy::colored});
-          else if (n == "atomic")
-            strategies.push_back({0, ForceStrategy::atomic});
-          else if (n == "per_thread")
-            strategies.push_back({0, ForceStrategy::per_thread});
-          else if (n == "full_list")
-            strategies.push_back({0, ForceStrategy::full_list});
           else
             throw std::invalid_argument("unknown strategy " + n);
         }

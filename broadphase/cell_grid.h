@@ -112,8 +112,6 @@ struct BroadphaseScratch {
   std::vector<double> canonical_shear, canonical_wall_shear;
   std::vector<std::uint32_t> canonical_a, canonical_b, canonical_wall_pebble;
   std::vector<std::uint16_t> canonical_wall;
-  std::vector<double> thread_forces;  // per_thread force strategy
-  std::vector<double> shear_before;   // full_list force strategy: the history at the step's start
   // A near refresh (broadphase/near_pairs.h): each pebble's near halo (m), the threads' near
   // pair counts.
   std::vector<double> near_halo;

@@ -70,7 +70,7 @@ bool state_allows(World& world, const HaloRule& rule) {
   const Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
   const Walls& w = world.walls;
-  if (!world.settings.fast_rebuilds || !rc.active) return false;
+  if (!rc.active) return false;
   if (world.rebuild_needed || world.pairs_refresh_needed) return false;
   if (world.max_wall_displacement > 0.5 * world.settings.skin) return false;
   if (w.any_moving()) return false;

@@ -475,61 +475,6 @@ void gathered_forces(World& world) {
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 
-// For comparison: every body evaluates its own side of each of its pairs (a full list: every pair
-// twice, once for each side) and sums them in the order of its list, with nothing stored for a
-// gather and nothing scattered. Both evaluations of a pair read the shear history the step found
-// (a copy, since side a writes the update while side b may still read it), so both compute the
-// same force; the sums are gather's, in the same order: the same bits as gather. One team.
-template <bool Viscous>
-void full_list_forces(World& world) {
-  PairList& pl = world.pairs;
-  const ForceView view = make_view(world);
-  const Walls& walls = world.walls;
-  std::vector<double>& shear_before = world.scratch.shear_before;
-  shear_before.resize(pl.pair_count());
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
-  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
-  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
-  const std::uint32_t* const start = pl.body_start.data();
-  const std::uint32_t* const entries = pl.body_entries.data();
-#pragma omp parallel
-  {
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t k = 0; k < pairs; ++k)
-      shear_before[static_cast<std::size_t>(k)] = pl.shear[static_cast<std::size_t>(k)];
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t i = 0; i < bodies; ++i) {
-      ContactSum sum;
-      std::uint32_t e = start[i];
-      for (; e < start[i + 1] && entries[e] < wall_base; ++e) {
-        const std::uint32_t k = entries[e] >> 1, side = entries[e] & 1u;
-        PairHistory history;
-        const ContactForce f =
-            pebble_pair_force_from<Viscous>(view, pl, k, shear_before[k], history);
-        if (side == 0) {  // side a keeps the history
-          pl.shear[k] = history.shear;
-          pl.normal_force[k] = history.normal;
-          pl.sliding[k] = history.sliding;
-        }
-        const double sign = side ? -1.0 : 1.0;
-        sum.fx += sign * f.fx;
-        sum.fy += sign * f.fy;
-        sum.torque += side ? f.torque_b : f.torque_a;
-      }
-      for (; e < start[i + 1]; ++e) {  // a wall pair has one side: evaluated once
-        const std::size_t j = entries[e] - wall_base;
-        const double torque = wall_pair_force<Viscous>(view, walls, pl, j).torque_a;
-        sum.fx -= pl.wall_force_x[j];
-        sum.fy -= pl.wall_force_y[j];
-        sum.torque += torque;
-      }
-      view.fx[i] += sum.fx;
-      view.fy[i] += sum.fy;
-      view.torque[i] += sum.torque;
-    }
-  }
-}
-
 // One sub-step of the fast set: the contacts that involve a fast body and can touch within the
 // step (select_fast_contacts), with dt / substeps for the shear increment, gathered onto the fast
 // bodies and their slow partners. Team-callable (the sub-steps run in one team: engine/step.cpp).
@@ -595,91 +540,6 @@ void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
       view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()),
       rc.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(), m.wall_body.data());
   team_barrier();
-}
-
-// For comparison only: atomic adds (the order of adds into a body varies from run to run).
-template <bool Viscous>
-void atomic_forces(World& world) {
-  const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  const Walls& walls = world.walls;
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
-  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
-#pragma omp parallel
-  {
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
-      const ContactForce f = pebble_pair_force<Viscous>(view, pl, static_cast<std::size_t>(k));
-      if (!f.touching) continue;
-      const std::uint32_t a = pl.body_a[k], b = pl.body_b[k];
-#pragma omp atomic
-      view.fx[a] += f.fx;
-#pragma omp atomic
-      view.fy[a] += f.fy;
-#pragma omp atomic
-      view.torque[a] += f.torque_a;
-#pragma omp atomic
-      view.fx[b] -= f.fx;
-#pragma omp atomic
-      view.fy[b] -= f.fy;
-#pragma omp atomic
-      view.torque[b] += f.torque_b;
-    }
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k) {
-      const ContactForce f = wall_pair_force<Viscous>(view, walls, pl, static_cast<std::size_t>(k));
-      if (!f.touching) continue;
-      const std::uint32_t a = pl.wall_body[k];
-#pragma omp atomic
-      view.fx[a] += f.fx;
-#pragma omp atomic
-      view.fy[a] += f.fy;
-#pragma omp atomic
-      view.torque[a] += f.torque_a;
-    }
-  }
-}
-
-// For comparison only: each thread adds into its own copy of the force arrays, then the copies
-// are summed in thread order (deterministic for a given thread count, not across counts).
-template <bool Viscous>
-void per_thread_forces(World& world) {
-  const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  const Walls& walls = world.walls;
-  const std::size_t bodies = world.bodies.size();
-  const int threads = omp_get_max_threads();
-  std::vector<double>& buffer = world.scratch.thread_forces;
-  buffer.assign(static_cast<std::size_t>(threads) * bodies * 3, 0.0);
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.pair_count());
-  const auto wall_pairs = static_cast<std::ptrdiff_t>(pl.wall_pair_count());
-#pragma omp parallel num_threads(threads)
-  {
-    double* mine = buffer.data() + static_cast<std::size_t>(omp_get_thread_num()) * bodies * 3;
-    ForceView local = view;
-    local.fx = mine;
-    local.fy = mine + bodies;
-    local.torque = mine + 2 * bodies;
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t k = 0; k < pairs; ++k) {
-      const auto kk = static_cast<std::size_t>(k);
-      add_pair(local, pl, kk, pebble_pair_force<Viscous>(view, pl, kk));
-    }
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t k = 0; k < wall_pairs; ++k) {
-      const auto kk = static_cast<std::size_t>(k);
-      add_wall(local, pl, kk, wall_pair_force<Viscous>(view, walls, pl, kk));
-    }
-#pragma omp for schedule(static)
-    for (std::ptrdiff_t b = 0; b < static_cast<std::ptrdiff_t>(bodies); ++b) {
-      for (int t = 0; t < threads; ++t) {
-        const double* theirs = buffer.data() + static_cast<std::size_t>(t) * bodies * 3;
-        view.fx[b] += theirs[b];
-        view.fy[b] += theirs[bodies + static_cast<std::size_t>(b)];
-        view.torque[b] += theirs[2 * bodies + static_cast<std::size_t>(b)];
-      }
-    }
-  }
 }
 
 }  // namespace
@@ -1109,7 +969,7 @@ void prepare_force_accumulation(World& world) {
   world.uniform_disks = find_uniform_disks(world);
   world.pairs.near_valid = false;  // found again from the new lists (broadphase/near_pairs.h)
   const ForceStrategy strategy = world.settings.force_strategy;
-  if (strategy != ForceStrategy::gather && strategy != ForceStrategy::full_list) return;
+  if (strategy != ForceStrategy::gather) return;
   // Every body's contacts of the slow set (single rate: all of them), in increasing order.
   build_own_body_lists(world);
   if (world.rates.active) prepare_rate_lists(world);
@@ -1162,15 +1022,6 @@ void compute_contact_forces(World& world) {
     case ForceStrategy::gather:
       viscous ? gathered_forces<true>(world) : gathered_forces<false>(world);
       break;
-    case ForceStrategy::atomic:
-      viscous ? atomic_forces<true>(world) : atomic_forces<false>(world);
-      break;
-    case ForceStrategy::per_thread:
-      viscous ? per_thread_forces<true>(world) : per_thread_forces<false>(world);
-      break;
-    case ForceStrategy::full_list:
-      viscous ? full_list_forces<true>(world) : full_list_forces<false>(world);
-      break;
   }
   sum_wall_forces(world);
   if (world.rates.active) select_fast_contacts(world);
@@ -1180,16 +1031,6 @@ bool gathers_disks_in_step_team(const World& world) {
   return !world.has_clumps && !world.rates.active &&
          world.settings.force_strategy == ForceStrategy::gather &&
          world.settings.pair_kernel == PairKernel::automatic;
-}
-
-void gather_disk_contacts_in_team(World& world) {
-  const ForceView view = make_view(world);
-  // No closing barrier: each thread's next loop (advance_disks_in_team) takes the same share of
-  // the bodies from world.balance, so it reads only the sums this thread wrote.
-  if (world.settings.viscous)
-    slow_contacts_in_team<true, SideSign::branch>(world, view, PairKernel::automatic, false);
-  else
-    slow_contacts_in_team<false, SideSign::branch>(world, view, PairKernel::automatic, false);
 }
 
 void evaluate_disk_contacts_in_team(World& world) {

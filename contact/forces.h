@@ -2,10 +2,8 @@
 // torques on the bodies, by one of the strategies of ForceStrategy (engine/defs.h):
 //   colored     colour by colour in parallel, no atomics (a colour never holds a body twice),
 //               then the serial overflow colour;
-//   gather      every contact stores its force, then every body sums its own list;
-//   full_list   every body evaluates its own side of each of its contacts (each pair twice) and
-//               sums them: gather's bits, kept for the benchmark's comparison;
-//   atomic, per_thread   kept for the benchmark's comparison; not bitwise reproducible.
+//   gather      every contact stores its force, then every body sums its own list.
+// Both give the same bits at any thread count.
 // Then the per-wall sums, in the fixed order of the list.
 #pragma once
 
@@ -38,14 +36,11 @@ void compute_contact_forces(World& world);
 
 // A scene of disks on one rate with the gather strategy and the disk kernel runs a step's
 // contacts and motion in one team (engine/step.cpp): gathers_disks_in_step_team says whether
-// this scene does. gather_disk_contacts_in_team is compute_contact_forces' evaluation and gather
-// as orphaned loops, called by every thread of that team; it ends without a barrier (each
-// thread's bodies summed: the team's next loop takes the same shares). Then, on one thread,
-// sum_wall_forces sets walls.force_x/force_y/moment, as compute_contact_forces does.
-// evaluate_disk_contacts_in_team is the evaluation alone, ending at the team's barrier (the
-// bodies sum their contacts in the pass that moves them: gather_and_advance_disks_in_team).
+// this scene does. evaluate_disk_contacts_in_team is compute_contact_forces' evaluation as
+// orphaned loops, called by every thread of that team, ending at the team's barrier (the bodies
+// sum their contacts in the pass that moves them: gather_and_advance_disks_in_team). Then, on
+// one thread, sum_wall_forces sets walls.force_x/force_y/moment, as compute_contact_forces does.
 bool gathers_disks_in_step_team(const World& world);
-void gather_disk_contacts_in_team(World& world);
 void evaluate_disk_contacts_in_team(World& world);
 void sum_wall_forces(World& world);
 

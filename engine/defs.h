@@ -87,14 +87,11 @@ enum class DampingMode : std::uint8_t {
   vector,         // F <- F (1 - alpha sign(F . v)) on the force vector
 };
 
-// How contact forces reach the bodies (contact/forces.cpp). All but atomic and per_thread give
-// the same bits at any thread count.
+// How contact forces reach the bodies (contact/forces.cpp). Both give the same bits at any
+// thread count.
 enum class ForceStrategy : std::uint8_t {
-  colored,     // colour by colour, each contact adds to both bodies (no body twice in a colour)
-  gather,      // each contact stores its force; each body sums its own contacts in a fixed order
-  atomic,      // each contact adds to both bodies with atomic adds (order varies: not bitwise)
-  per_thread,  // per-thread force buffers summed at the end (grouping depends on thread count)
-  full_list,   // each body evaluates its side of every contact it is in (each pair twice), no store
+  colored,  // colour by colour, each contact adds to both bodies (no body twice in a colour)
+  gather,   // each contact stores its force; each body sums its own contacts in a fixed order
 };
 
 // Everything the engine needs to build a world; particles are added by the scenario.

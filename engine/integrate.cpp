@@ -335,14 +335,15 @@ PebblePass select_pebble_pass(const World& world) {
 // rounds its lanes and its remainder alike (CMakeLists.txt). Orphaned: this thread's run
 // (world.balance's share), timed for the balance; the maxima are this thread's.
 //
-// Gathers (WorldSettings::fuse_disk_gather): the gather in the same pass. Each body sums its own
-// contacts (sum_contacts over its list, as gather_in_team) and is kicked by the sum, so the force
-// accumulators are neither written nor read; unfused, the gather writes them and this pass reads
-// and zeroes them, 96 B per body on a pack beyond the caches (bench/RESULTS.md, section 3).
-// In chunks: the sums (a scalar loop, each body's list its own length) into this thread's stack,
-// then the vector loop over the chunk. Needs the accumulators at +0 (as every step leaves them)
-// and the contact results stored (the team's barrier after the evaluation). The same bits as
-// the unfused passes, whose `+0 + sum` is the sum itself (a sum that starts at +0 is never -0).
+// Gathers (the scene's step runs in one team: engine/step.cpp): the gather in the same pass. Each
+// body sums its own contacts (sum_contacts over its list, as gather_in_team) and is kicked by the
+// sum, so the force accumulators are neither written nor read; unfused, the gather writes them and
+// this pass reads and zeroes them, 96 B per body on a pack beyond the caches (bench/RESULTS.md,
+// section 3). In chunks: the sums (a scalar loop, each body's list its own length) into this
+// thread's stack, then the vector loop over the chunk. Needs the accumulators at +0 (as every step
+// leaves them) and the contact results stored (the team's barrier after the evaluation). The same
+// bits as the unfused passes, whose `+0 + sum` is the sum itself (a sum that starts at +0 is never
+// -0).
 //
 // Uniform (World::uniform_disks): every body is the one disk, whose mass, damping and inverses
 // are read once instead of from four columns.
@@ -1320,10 +1321,6 @@ void run_sub_step(World& world, int substep) {
 }
 
 }  // namespace
-
-void advance_disks_in_team(World& world, DiskMaxima& maxima) {
-  select_disk_run(world)(world, world.settings.dt, maxima);
-}
 
 void gather_and_advance_disks_in_team(World& world, DiskMaxima& maxima) {
   select_disk_run<true>(world)(world, world.settings.dt, maxima);

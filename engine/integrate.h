@@ -41,9 +41,8 @@ struct DiskMaxima {
   double speed2 = 0.0;
   double halo_excess = -std::numeric_limits<double>::infinity();
 };
-void advance_disks_in_team(World& world, DiskMaxima& maxima);
-// The same with each body's contacts summed in the pass (WorldSettings::fuse_disk_gather), after
-// evaluate_disk_contacts_in_team and its barrier: the force accumulators untouched.
+// Each body's contacts are summed in the pass, after evaluate_disk_contacts_in_team and its
+// barrier: the force accumulators untouched.
 void gather_and_advance_disks_in_team(World& world, DiskMaxima& maxima);
 double finish_disk_step(World& world, const DiskMaxima& maxima);
 

@@ -95,9 +95,8 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
 // Disks on one rate: the contacts and the motion in one team, its stages orphaned loops with
 // one spinning barrier between them (evaluate, then gather), where step_in_stages starts and
 // joins two teams with four of libgomp's barriers (faster on the disk packs: bench/RESULTS.md,
-// section 3). By default each body then sums its contacts in the pass that moves it
-// (WorldSettings::fuse_disk_gather). The first thread's clock times the stages; the gather's
-// end is its own, not the team's.
+// section 3). Each body sums its contacts in the pass that moves it. The first thread's
+// clock times the stages.
 void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& report) {
   if (!world.accumulation_ready) prepare_force_accumulation(world);
   const DiskMaxima none;
@@ -108,21 +107,14 @@ void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& repo
     ScopedSpinBarrier waits_at(barrier);
     StepProfile* const mine = omp_get_thread_num() == 0 ? profile : nullptr;
     DiskMaxima own;
-    if (world.settings.fuse_disk_gather) {
-      {
-        StageTimer timer(mine, Stage::forces);
-        evaluate_disk_contacts_in_team(world);
-      }
+    {
+      StageTimer timer(mine, Stage::forces);
+      evaluate_disk_contacts_in_team(world);
+    }
+    {
       // The accumulation is timed with the integration it is fused into.
       StageTimer timer(mine, Stage::integrate);
       gather_and_advance_disks_in_team(world, own);
-    } else {
-      {
-        StageTimer timer(mine, Stage::forces);
-        gather_disk_contacts_in_team(world);
-      }
-      StageTimer timer(mine, Stage::integrate);
-      advance_disks_in_team(world, own);
     }
     max_speed2 = own.speed2;
     max_excess = own.halo_excess;

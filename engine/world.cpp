@@ -414,8 +414,7 @@ void update_pebble_positions(World& world) {
 UniformDisks find_uniform_disks(const World& world) {
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
-  if (!world.settings.uniform_disks || world.has_clumps || b.size() == 0 || p.size() != b.size())
-    return {};
+  if (world.has_clumps || b.size() == 0 || p.size() != b.size()) return {};
   const UniformDisks first{true,          p.radius[0],      b.mass[0],
                            b.inv_mass[0], b.inv_inertia[0], b.local_damping[0]};
   // Exact comparisons: the kernels must compute with the very values of every body.

@@ -340,21 +340,10 @@ struct WorldSettings {
   // Whether a scene with clumps evaluates only its near pairs (broadphase/near_pairs.h); the same
   // bits in every mode.
   NearPairs near_pairs = NearPairs::automatic;
-  // Multi-rate: rebuild the fast pairs alone when they alone need it (broadphase/fast_pairs.h);
-  // false: every rebuild a full one (the benchmark's comparison).
-  bool fast_rebuilds = true;
-  // A scene of disks on one rate: each body sums its contacts in the pass that moves it
-  // (gather_and_advance_disks_in_team); false: the gather stores the sums in the accumulators and
-  // the integrator reads them (the benchmark's comparison). The same bits.
-  bool fuse_disk_gather = true;
-  // A scene of identical disks reads their one radius, mass, inertia and damping instead of the
-  // per-body columns (World::uniform_disks); false: the columns (the benchmark's comparison).
-  // The same bits.
-  bool uniform_disks = true;
 };
 
 // A scene whose bodies are all one disk: the same pebble radius (m), mass (kg/m), inverse mass and
-// inertia, and local damping, value for value (the paper's ball model, the scaling packs). The
+// inertia, and local damping, value for value (the literal ball model, the scaling packs). The
 // disk kernels then read these five numbers instead of five columns per body (faster on the disk
 // packs: bench/RESULTS.md, section 3). Found again by prepare_force_accumulation, which every
 // change of the body set (add_body, remove_bodies, reorder_bodies, a restore) precedes with a
@@ -441,7 +430,7 @@ struct World {
 };
 
 // Whether every body of the world is the same disk (UniformDisks), with its values; never valid
-// for a scene with clumps, without bodies, or with settings.uniform_disks off.
+// for a scene with clumps or without bodies.
 UniformDisks find_uniform_disks(const World& world);
 
 // Derives the fast class's sub-step counts from its contact kinds' limits, the step and the

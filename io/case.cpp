@@ -1115,13 +1115,9 @@ class CaseParser {
         in.opt_int("sort_interval", 0).value_or(w.sort_interval), 1000000000));
     w.adaptive_skin_steps = static_cast<int>(std::min<std::int64_t>(
         in.opt_int("adaptive_skin_steps", 0).value_or(w.adaptive_skin_steps), 1000000));
-    w.force_strategy = in.choice("force_strategy",
-                                 {{"colored", ForceStrategy::colored},
-                                  {"gather", ForceStrategy::gather},
-                                  {"atomic", ForceStrategy::atomic},
-                                  {"per_thread", ForceStrategy::per_thread},
-                                  {"full_list", ForceStrategy::full_list}},
-                                 w.force_strategy);
+    w.force_strategy = in.choice(
+        "force_strategy", {{"colored", ForceStrategy::colored}, {"gather", ForceStrategy::gather}},
+        w.force_strategy);
     w.multi_rate = in.opt_bool("multi_rate").value_or(w.multi_rate);
     w.select_fast_pairs = in.opt_bool("select_fast_pairs").value_or(w.select_fast_pairs);
     w.fast_safety_factor =

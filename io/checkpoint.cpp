@@ -65,8 +65,8 @@ static_assert(sizeof(SiloScenario) ==
 // is set at each list build and step's end.
 // fine_by_speed (the inner level's members by speed at the last build) and the partners' pending
 // swings (swing_vx .. swung_bodies) are written; partner_x0 .. partner_torque are a step's.
-// BroadphaseScratch::thread_fill, pebble_slot and placed_* are scratch of a list build,
-// shear_before of a step (full_list); settings.pair_kernel a choice of the benchmark's (a restored
+// BroadphaseScratch::thread_fill, pebble_slot and placed_* are scratch of a list build;
+// settings.pair_kernel a choice of the benchmark's (a restored
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
 // restored world probes again from its start), balance the threads' shares, which change no number
 // either (a restored world starts equal). The near pairs (PairList::near_valid ..
@@ -74,13 +74,11 @@ static_assert(sizeof(SiloScenario) ==
 // world's first step, and the far pairs hold the apart state the kernel gives them, so they change
 // no number either; near_refresh_step, near_mean_interval and near_resume_step a speed choice (a
 // restored world tries them afresh), near_refresh_count a statistic, settings.near_pairs the
-// benchmark's choice. fast_rebuild_count is a statistic, settings.fast_rebuilds the benchmark's
-// choice; BroadphaseScratch::fast_pebbles .. slow_reach are scratch of a fast pairs' rebuild,
-// whose choice and block depend only on what is written (broadphase/fast_pairs.h).
-// settings.fuse_disk_gather and settings.uniform_disks are the benchmark's choices (the same
-// bits); World::uniform_disks is found again from the written bodies on a restored world's first
-// step (prepare_force_accumulation).
-static_assert(sizeof(World) == 6432, "World changed: update io/checkpoint.cpp");
+// benchmark's choice. fast_rebuild_count is a statistic; BroadphaseScratch::fast_pebbles ..
+// slow_reach are scratch of a fast pairs' rebuild, whose choice and block depend only on what is
+// written (broadphase/fast_pairs.h). World::uniform_disks is found again from the written bodies
+// on a restored world's first step (prepare_force_accumulation).
+static_assert(sizeof(World) == 6384, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

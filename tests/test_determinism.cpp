@@ -1,6 +1,6 @@
 // Bitwise reproducibility across thread counts: the same 500-body settling pack (clumps, disks,
 // dust, walls) run with 1 and with 2 OpenMP threads from the same start must give identical
-// bits, for the deterministic force strategies (gather, the default, colored and full_list).
+// bits, for both force strategies (gather, the default, and colored).
 //
 // Tolerance: none, exact. What is compared: a hash of the bit patterns of every body's
 // position, angle, (cos, sin), velocity and spin, and the ids; and, element by element, the
@@ -207,18 +207,6 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (colored strategy)",
   compare(one, two);
 }
 
-TEST_CASE("determinism: the full-list strategy gives the gather strategy's bits", "[determinism]") {
-  // Each body evaluating its own side of every pair (each pair twice, from the history the step
-  // found) and summing in the order of its list is gather's arithmetic: the same kernel as
-  // gather's scalar and vector pebble kernels (the pack has clumps, so no disk kernel), the same
-  // sums in the same order. At 1 and 2 threads.
-  const World gather = run(ForceStrategy::gather, 2, 1000);
-  const World full_one = run(ForceStrategy::full_list, 1, 1000);
-  const World full_two = run(ForceStrategy::full_list, 2, 1000);
-  compare(gather, full_one);
-  compare(full_one, full_two);
-}
-
 TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, multi-rate dust)",
           "[determinism]") {
   // The same pack with the dust sub-stepped: fast and partner lists, sub-step gathers and the
@@ -273,41 +261,19 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   const std::size_t touching = touching_pairs(one);
   CHECK(touching > 1600);
   CHECK(one.rebuild_count - start.rebuild_count > 5);
+  REQUIRE(gathers_disks_in_step_team(start));  // each body sums its contacts as it moves
   compare(one, two);
   compare(one, uneven);
   compare(one, reversed);
-  // The gather fused into the integration (the default: each body sums its contacts in the pass
-  // that moves it) against the gather storing its sums for the integrator: the same sums in the
-  // same order, so the same bits, at 1 and 2 threads and with the cut elsewhere.
-  REQUIRE(gathers_disks_in_step_team(start));
-  REQUIRE(start.settings.fuse_disk_gather);
-  World split_start = start;
-  split_start.settings.fuse_disk_gather = false;
-  compare(one, advance_copy(split_start, 1, 600));
-  compare(one, advance_copy(split_start, 2, 600));
-  compare(one, advance_copy(split_start, 2, 600, {0.137, 0.863}));
-  // The full-list strategy on disks: the scalar general kernel's arithmetic, so the bits of gather
-  // with that kernel (gather itself takes the disk kernel, which rounds differently).
-  auto run_with = [&](ForceStrategy strategy, PairKernel kernel) {
-    test::ScopedThreads scoped(2);
-    World w = start;
-    w.settings.force_strategy = strategy;
-    w.settings.pair_kernel = kernel;
-    w.rebuild_needed = true;
-    advance(w, 600);
-    return w;
-  };
-  compare(run_with(ForceStrategy::gather, PairKernel::scalar),
-          run_with(ForceStrategy::full_list, PairKernel::automatic));
 }
 
-TEST_CASE("determinism: identical disks read once give the bits of their per-body columns",
+TEST_CASE("determinism: a scene of identical disks reads them once, at any thread count",
           "[determinism]") {
-  // A scene of one disk (the paper's ball model, the scaling packs) reads its radius, mass,
-  // inertia and damping once (World::uniform_disks) instead of per body; the values are the
-  // same, so the bits must be too: 1600 identical disks dropped into a box and let fall, with
-  // and without viscous dashpots (whose effective mass reads the inverse masses), at 1 and 2
-  // threads and against uniform_disks off.
+  // A scene of one disk (the literal ball model, the scaling packs) reads its radius, mass,
+  // inertia and damping once (World::uniform_disks) instead of per body: 1600 identical disks
+  // dropped into a box and let fall, with and without viscous dashpots (whose effective mass
+  // reads the inverse masses), give the same bits at 1 and 2 threads and with uneven shares;
+  // one body of another size makes the scene mixed at the next list build.
   for (const bool viscous : {false, true}) {
     WorldDef def;
     def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1),
@@ -334,19 +300,12 @@ TEST_CASE("determinism: identical disks read once give the bits of their per-bod
     REQUIRE(start.settings.viscous == viscous);
     REQUIRE(start.uniform_disks.valid);
     CHECK(start.uniform_disks.radius == 0.002);
-    World columns_start = start;
-    columns_start.settings.uniform_disks = false;
-    columns_start.accumulation_ready = false;  // found again at the next step: not valid
     const World uniform = advance_copy(start, 1, 600);
-    const World by_columns = advance_copy(columns_start, 1, 600);
     CHECK(uniform.uniform_disks.valid);
-    CHECK_FALSE(by_columns.uniform_disks.valid);
     CHECK(touching_pairs(uniform) > 1600);
-    compare(uniform, by_columns);
     compare(uniform, advance_copy(start, 2, 600));
-    compare(uniform, advance_copy(columns_start, 2, 600, {0.3, 0.7}));
+    compare(uniform, advance_copy(start, 2, 600, {0.3, 0.7}));
   }
-  // One body of another size makes the scene mixed at the next list build.
   WorldDef def;
   def.materials = {test::material("a", 2500, 1e5, 5e4, 0.4, 0.1)};
   def.templates = {test::disk_template("a", "a", 0.002)};

@@ -312,21 +312,18 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // is a contact the engine did not see.
   // Nested sub-steps: checked before every coarse sub-step (the inner ones run inside
   // integrate_nested_sub_step); their pairs are a subset of the fast pairs listed.
-  // With the fast pairs rebuilt alone where they alone need it (broadphase/fast_pairs.h; the
-  // default), and with every rebuild a full one.
+  // The fast pairs are rebuilt alone where they alone need it (broadphase/fast_pairs.h).
   const test::ScopedThreads threads(1);
   const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
-  const bool fast_rebuilds = GENERATE(true, false);
   const bool nested = scheme == Scheme::nested;
   WorldDef def = paper_materials_def(0.05, true, scheme);
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
   def.domain_min = {-0.04, -0.04};
   def.domain_max = {0.04, 0.04};
   World w = build_world(def);
-  w.settings.fast_rebuilds = fast_rebuilds;
   REQUIRE(w.rates.active);
   CHECK((w.rates.inner_substeps > 1) == nested);
-  INFO(scheme_name(scheme) << (fast_rebuilds ? ", fast pairs rebuilt alone" : ", full rebuilds"));
+  INFO(scheme_name(scheme));
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int i = 0; i < 25; ++i)
@@ -417,7 +414,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
   CHECK(w.conditions.skin_overruns == 0);
-  CHECK((w.fast_rebuild_count > 0) == fast_rebuilds);
+  CHECK(w.fast_rebuild_count > 0);
 }
 
 TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait for a full build",

@@ -2,8 +2,9 @@
 // tests/data/reference_contacts.json, which tests/make_reference_contacts.py works out from the
 // formulas of the linear law alone (Feng & Yuan 2019, Eq. 3-29), without the engine's code:
 // pairs of disks and of two-pebble bars, sticking and sliding, with and without dashpots, apart,
-// and disks on walls. One typed test runs over every implementation, as HOOMD-blue tests each of
-// its implementations of one evaluator.
+// and disks on walls. One typed test runs over every implementation (the gather strategy's three
+// pebble-pair kernels and the colored strategy), as HOOMD-blue tests each of its implementations
+// of one evaluator.
 //
 // Tolerance: 1e-11 of the case's normal stiffness force scale (kn x 1 mm) plus 1e-14 N/m: the
 // reference and the kernels round differently (tens of ulp at most); a wrong sign, lever or
@@ -46,18 +47,6 @@ struct Scalar {
 };
 struct Colored {
   static constexpr ForceStrategy strategy = ForceStrategy::colored;
-  static constexpr PairKernel kernel = PairKernel::automatic;
-};
-struct FullList {
-  static constexpr ForceStrategy strategy = ForceStrategy::full_list;
-  static constexpr PairKernel kernel = PairKernel::automatic;
-};
-struct Atomic {
-  static constexpr ForceStrategy strategy = ForceStrategy::atomic;
-  static constexpr PairKernel kernel = PairKernel::automatic;
-};
-struct PerThread {
-  static constexpr ForceStrategy strategy = ForceStrategy::per_thread;
   static constexpr PairKernel kernel = PairKernel::automatic;
 };
 
@@ -115,8 +104,7 @@ void evaluate(World& w) {
 }  // namespace
 
 TEMPLATE_TEST_CASE("reference contacts: every kernel and strategy gives the worked forces",
-                   "[contact_law]", DiskOrAutomatic, VectorPebble, Scalar, Colored, FullList,
-                   Atomic, PerThread) {
+                   "[contact_law]", DiskOrAutomatic, VectorPebble, Scalar, Colored) {
   test::ScopedThreads one(1);
   for (const json& c : reference()["pairs"]) {
     INFO(c["name"].get<std::string>());
