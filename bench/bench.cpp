@@ -76,8 +76,6 @@ options:
   --steps N          steps timed per run (default 2000; scaling: 2e7 / bodies, at least 50)
   --threads LIST     thread counts, e.g. 1,2 (default 1,2)
   --strategy LIST    force strategies: gather,colored (default both);
-                     gather+select: gather with the multi-rate fast-pair selection
-                     (integration.select_fast_pairs; one level of sub-steps);
                      gather+flat: multi-rate with one level of sub-steps
                      (integration.inner_substeps 1), against the case's nested ones;
                      gather+general: the vector pebble kernel (contact/vector_kernels.h)
@@ -274,8 +272,7 @@ World lattice_pack(std::size_t count) {
 struct Config {
   int threads;
   ForceStrategy strategy;
-  bool select_fast_pairs = false;  // multi-rate: WorldSettings::select_fast_pairs
-  bool one_level = false;          // multi-rate: every fast contact on the sub-steps (not nested)
+  bool one_level = false;  // multi-rate: every fast contact on the sub-steps (not nested)
   PairKernel pair_kernel = PairKernel::automatic;  // WorldSettings::pair_kernel
   int skin_steps = -1;        // WorldSettings::adaptive_skin_steps; -1: the pack's own
   int sort_interval = -1;     // WorldSettings::sort_interval; -1: the pack's own
@@ -296,8 +293,7 @@ struct Result {
   std::array<double, 3> substep_fraction;  // multi-rate: the part of each in the sub-steps
   // Multi-rate: fast pairs in the sub-steps on the last timed step, of all fast pairs, and the
   // steps whose guard fell back to every fast pair.
-  double active_fast_pairs = 0.0, fast_pairs = 0.0;
-  std::uint64_t reach_fallbacks = 0;
+  double fast_pairs = 0.0;
   int substeps = 0, inner_substeps = 1;  // multi-rate: the sub-step counts timed
   double other_fraction;
   double contacts_per_pebble, pairs_per_pebble, steps_per_rebuild;
@@ -316,9 +312,9 @@ struct Tally {
   std::vector<double> rates;  // steps/s of each run, in round order
   StepProfile profile;
   double seconds = 0.0;
-  std::uint64_t rebuilds = 0, fallbacks = 0;
+  std::uint64_t rebuilds = 0;
   std::uint64_t kernel_steps[2] = {0, 0};  // clumps, automatic: PairKernelChoice::steps_with
-  double contacts = 0.0, pairs = 0.0, active_fast_pairs = 0.0, fast_pairs = 0.0;
+  double contacts = 0.0, pairs = 0.0, fast_pairs = 0.0;
   std::size_t bytes = 0;
   int substeps = 0, inner_substeps = 1;
   std::vector<double> shares;  // the threads' work shares at the end of the last run
@@ -334,9 +330,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   omp_set_num_threads(config.threads);
   World world = start;  // the same start bits every time
   world.settings.force_strategy = config.strategy;
-  if (world.rates.active && (config.one_level || config.select_fast_pairs))
-    configure_fast_levels(world, 1);  // the selection works on one level
-  world.settings.select_fast_pairs = config.select_fast_pairs;
+  if (world.rates.active && config.one_level) configure_fast_levels(world, 1);
   world.settings.pair_kernel = config.pair_kernel;
   world.settings.near_pairs = config.near_pairs;
   world.balance.set_enabled(!config.equal_shares);
@@ -366,10 +360,8 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   }
   tally.seconds += seconds;
   tally.rebuilds += profile.rebuilds;
-  tally.fallbacks += world.rates.reach_fallbacks - start.rates.reach_fallbacks;
   for (int k = 0; k < 2; ++k)
     tally.kernel_steps[k] += world.kernel_choice.steps_with[k] - untimed.steps_with[k];
-  tally.active_fast_pairs = static_cast<double>(world.rates.active_fast_pairs.size());
   tally.fast_pairs = static_cast<double>(world.pairs.pair_count() - world.pairs.fast_pair_begin);
   const ContactCounts cc = count_contacts(world);
   tally.contacts = static_cast<double>(cc.total()) / static_cast<double>(world.pebbles.size());
@@ -394,8 +386,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
   res.substeps = tally.substeps;
   res.inner_substeps = tally.inner_substeps;
   res.strategy = std::string(strategy_name(config.strategy)) +
-                 (config.select_fast_pairs                   ? "+select"
-                  : config.one_level                         ? "+flat"
+                 (config.one_level                           ? "+flat"
                   : config.pair_kernel == PairKernel::pebble ? "+general"
                   : config.pair_kernel == PairKernel::scalar ? "+scalar"
                   : config.equal_shares                      ? "+equal"
@@ -418,9 +409,7 @@ Result summarize(const std::string& name, const World& start, const Config& conf
     staged += res.stage_fraction[s];
   }
   res.other_fraction = std::max(0.0, 1.0 - staged);
-  res.active_fast_pairs = tally.active_fast_pairs;
   res.fast_pairs = tally.fast_pairs;
-  res.reach_fallbacks = tally.fallbacks;
   res.contacts_per_pebble = tally.contacts;
   res.pairs_per_pebble = tally.pairs;
   res.steps_per_rebuild =
@@ -524,14 +513,12 @@ int bench_main(const std::vector<std::string>& args) {
         for (const std::string& n : split_list(value())) {
           if (n == "gather")
             strategies.push_back({0, ForceStrategy::gather});
-          else if (n == "gather+select")
-            strategies.push_back({0, ForceStrategy::gather, true});
           else if (n == "gather+flat")
-            strategies.push_back({0, ForceStrategy::gather, false, true});
+            strategies.push_back({0, ForceStrategy::gather, true});
           else if (n == "gather+general")
-            strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::pebble});
+            strategies.push_back({0, ForceStrategy::gather, false, PairKernel::pebble});
           else if (n == "gather+scalar")
-            strategies.push_back({0, ForceStrategy::gather, false, false, PairKernel::scalar});
+            strategies.push_back({0, ForceStrategy::gather, false, PairKernel::scalar});
           else if (n == "gather+all" || n == "gather+near") {
             Config near{0, ForceStrategy::gather};
             near.near_pairs = n == "gather+all" ? NearPairs::off : NearPairs::always;
@@ -698,9 +685,8 @@ int bench_main(const std::vector<std::string>& args) {
                         label.c_str(), strategy_name(variant.strategy));
             continue;
           }
-          if (!pack.rates.active && (variant.select_fast_pairs || variant.one_level)) {
-            std::printf("  %s: no fast class; gather+select and gather+flat skipped\n",
-                        label.c_str());
+          if (!pack.rates.active && variant.one_level) {
+            std::printf("  %s: no fast class; gather+flat skipped\n", label.c_str());
             continue;
           }
           const std::vector<double> skin_list = skins.empty() ? std::vector<double>{-1.0} : skins;
@@ -775,13 +761,10 @@ int bench_main(const std::vector<std::string>& args) {
         std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
             "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "
-            "contacts and every level's sums); %.0f of %.0f fast pairs in them on the last "
-            "step, %llu of %llu steps fell back to all\n",
+            "contacts and every level's sums); %.0f fast pairs in them\n",
             r.bench.c_str(), r.threads, r.substeps, r.inner_substeps,
             100 * (r.substep_fraction[1] + r.substep_fraction[2]), 100 * r.substep_fraction[1],
-            100 * r.substep_fraction[2], r.active_fast_pairs, r.fast_pairs,
-            static_cast<unsigned long long>(r.reach_fallbacks),
-            static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
+            100 * r.substep_fraction[2], r.fast_pairs);
       mine.push_back(r);
     }
     // Ratios within the rounds: thread speed-up per configuration, each configuration against
@@ -846,9 +829,7 @@ int bench_main(const std::vector<std::string>& args) {
                      {"other", r.other_fraction}}},
                    {"substep_fraction",
                     {{"forces", r.substep_fraction[1]}, {"integrate", r.substep_fraction[2]}}},
-                   {"active_fast_pairs", r.active_fast_pairs},
                    {"fast_pairs", r.fast_pairs},
-                   {"reach_fallback_steps", r.reach_fallbacks},
                    {"contacts_per_pebble", r.contacts_per_pebble},
                    {"pairs_per_pebble", r.pairs_per_pebble},
                    {"steps_per_rebuild", r.steps_per_rebuild},

@@ -475,9 +475,9 @@ void gathered_forces(World& world) {
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
 
-// One sub-step of the fast set: the contacts that involve a fast body and can touch within the
-// step (select_fast_contacts), with dt / substeps for the shear increment, gathered onto the fast
-// bodies and their slow partners. Team-callable (the sub-steps run in one team: engine/step.cpp).
+// One sub-step of the fast set: the contacts that involve a fast body, with dt / substeps for the
+// shear increment, gathered onto the fast bodies and their slow partners. Team-callable (the
+// sub-steps run in one team: engine/step.cpp).
 template <bool Viscous>
 void fast_gathered_forces(World& world) {
   ForceView view = make_view(world);
@@ -638,7 +638,8 @@ void build_fast_lists(World& world) {
 
 }  // namespace
 
-void activate_every_fast_pair(World& world) {
+// Every fast pair and every partner candidate takes part in the sub-steps (their lists).
+static void activate_every_fast_pair(World& world) {
   RateClasses& rc = world.rates;
   const PairList& pl = world.pairs;
   rc.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
@@ -649,7 +650,6 @@ void activate_every_fast_pair(World& world) {
   for (const std::uint32_t k : rc.partner_candidates)
     active[k] = 1;
   build_fast_lists(world);
-  rc.all_fast_active = true;
 }
 
 namespace {
@@ -882,8 +882,8 @@ void build_nested_lists(World& world) {
 }
 
 // Multi-rate bookkeeping at a list build: the body classes and the slow bodies that have pairs in
-// the fast set (the partner candidates); select_fast_contacts picks, every step, the pairs and
-// partners that take part in its sub-steps.
+// the fast set (the partner candidates); every fast pair and candidate takes part in the
+// sub-steps until the next build.
 void prepare_rate_lists(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
@@ -913,14 +913,8 @@ void prepare_rate_lists(World& world) {
   rc.fast_vx0.resize(rc.fast_bodies.size());
   rc.fast_vy0.resize(rc.fast_bodies.size());
   // Every fast pair and every candidate takes part: the lists hold until the next build.
-  if (!world.settings.select_fast_pairs) activate_every_fast_pair(world);
-  if (rc.inner_substeps > 1) {
-    if (world.settings.select_fast_pairs)
-      throw std::logic_error(
-          "the fast-pair selection works with one level of sub-steps (configure_fast_levels "
-          "refuses the two together; the setting was changed afterwards)");
-    build_nested_lists(world);
-  }
+  activate_every_fast_pair(world);
+  if (rc.inner_substeps > 1) build_nested_lists(world);
 }
 
 // Every body's own contacts of the slow set (pairs [0, fast_pair_begin), wall pairs [0,
@@ -1024,7 +1018,6 @@ void compute_contact_forces(World& world) {
       break;
   }
   sum_wall_forces(world);
-  if (world.rates.active) select_fast_contacts(world);
 }
 
 bool gathers_disks_in_step_team(const World& world) {
@@ -1053,80 +1046,6 @@ void sum_wall_forces(World& world) {
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
   add_wall_sums(world, 0, world.pairs.fast_wall_begin, 1.0);
-}
-
-void select_fast_contacts(World& world) {
-  RateClasses& rc = world.rates;
-  rc.reach_exceeded = false;
-  // Off: prepare_rate_lists made every fast pair active at the list build.
-  if (!world.settings.select_fast_pairs) return;
-  rc.all_fast_active = false;
-  const Bodies& b = world.bodies;
-  const Pebbles& p = world.pebbles;
-  const PairList& pl = world.pairs;
-  const double dt = world.settings.dt;
-  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
-  // How far each body of the fast set can move within this step (m). A fast body: the class-wide
-  // margin (a disk at rest can be hit and leave at the speed of the one that hit it). A partner
-  // candidate: twice its travel at its velocity after this step's slow kick, bounded by
-  // |v| + |a| dt, its pebbles' lever included (the margins of the skin check, RateClasses).
-  std::vector<double>& reach = world.scratch.body_reach;
-  reach.resize(b.size());
-  double partner_speed = 0.0, fast_speed = 0.0;  // m/s, now
-  for (const std::uint32_t k : rc.partner_candidates) {
-    const double lever = world.templates[b.template_id[k]].max_offset * b.scale[k];
-    // From its end velocity (the swing of a partner of the last step included).
-    const double speed =
-        std::hypot(b.vx[k] + rc.swing_vx[k], b.vy[k] + rc.swing_vy[k]) +
-        std::hypot(b.fx[k] * b.inv_mass[k] + gx, b.fy[k] * b.inv_mass[k] + gy) * dt;
-    const double spin =
-        std::abs(b.omega[k] + rc.swing_omega[k]) + std::abs(b.torque[k] * b.inv_inertia[k]) * dt;
-    reach[k] = 2.0 * dt * (speed + spin * lever);
-    partner_speed = std::max(partner_speed, speed);
-  }
-  for (const std::uint32_t k : rc.fast_bodies)
-    fast_speed = std::max(fast_speed, std::hypot(b.vx[k], b.vy[k]));
-  // The class margin comes from the last step's sub-steps (zero on a first step, in a fresh or
-  // restored world), so the speeds now bound it too: without this, a left-out pair can touch
-  // within such a step.
-  const double fast_reach =
-      std::max(rc.fast_margin, 2.0 * dt * std::max(fast_speed, 2.0 * partner_speed));
-  for (const std::uint32_t k : rc.fast_bodies)
-    reach[k] = fast_reach;
-  // The pairs that can touch: gap below the two reaches. The others are apart now and stay
-  // apart over the step; their stored force is zero and their history empty (they were apart
-  // when last evaluated), so leaving them out of the sub-steps changes nothing.
-  std::vector<std::uint8_t>& active = world.scratch.body_flag;
-  active.assign(b.size(), 0);
-  rc.active_fast_pairs.clear();
-  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
-    const std::uint32_t qa = pl.pebble_a[k], qb = pl.pebble_b[k];
-    const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
-    const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
-    const double reach_ab = p.radius[qa] + p.radius[qb] + reach[ba] + reach[bb];
-    if (dx * dx + dy * dy >= reach_ab * reach_ab) continue;
-    rc.active_fast_pairs.push_back(static_cast<std::uint32_t>(k));
-    active[ba] = active[bb] = 1;
-  }
-  // Wall pairs: few; all of them take part.
-  for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
-    active[pl.wall_body[k]] = 1;
-  build_fast_lists(world);
-  // The guard's bounds (integrate_fast_bodies), in the lists' order.
-  for (auto* v : {&rc.fast_x0, &rc.fast_y0, &rc.fast_angle0, &rc.fast_lever})
-    v->resize(rc.fast_bodies.size());
-  rc.fast_reach = fast_reach;
-  for (std::size_t i = 0; i < rc.fast_bodies.size(); ++i) {
-    const std::uint32_t k = rc.fast_bodies[i];
-    rc.fast_lever[i] = world.templates[b.template_id[k]].max_offset * b.scale[k];
-  }
-  rc.partner_reach.resize(rc.partner_bodies.size());
-  rc.partner_lever.resize(rc.partner_bodies.size());
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
-    const std::uint32_t k = rc.partner_bodies[i];
-    rc.partner_reach[i] = reach[k];
-    rc.partner_lever[i] = world.templates[b.template_id[k]].max_offset * b.scale[k];
-  }
 }
 
 void compute_coarse_contact_forces(World& world) {

@@ -44,17 +44,6 @@ bool gathers_disks_in_step_team(const World& world);
 void evaluate_disk_contacts_in_team(World& world);
 void sum_wall_forces(World& world);
 
-// Multi-rate, once per step, after the slow contacts (compute_contact_forces calls it), with
-// settings.select_fast_pairs: the fast pairs that can touch within the step (gap below the reach of
-// both bodies: RateClasses) and the partners they involve (RateClasses::partner_bodies); the other
-// candidates move with the slow bodies this step (idle_partner_bodies).
-void select_fast_contacts(World& world);
-
-// Makes every fast pair and every partner candidate take part in the sub-steps (the lists of
-// select_fast_contacts) and sets RateClasses::all_fast_active. The caller moves the candidates
-// that join (engine/integrate.cpp).
-void activate_every_fast_pair(World& world);
-
 // Multi-rate, once per sub-step: the contacts that involve a fast body, with the sub-step for
 // the shear increment, added to the fast bodies and their slow partners (both then kick by the
 // sub-step), and 1/substeps of it to the walls' sums (the walls report the step's mean force).

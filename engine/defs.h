@@ -129,10 +129,6 @@ struct WorldDef {
   // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
   // a quarter of the largest template's are sub-stepped. false forces one global step.
   bool multi_rate = true;
-  // Multi-rate: sub-step only the fast pairs that can touch within the step, with the guard that
-  // takes every fast pair once a body leaves its reach (engine/world.h, RateClasses). Off by
-  // default: no faster on the clump pack (bench/RESULTS.md, section 3).
-  bool select_fast_pairs = false;
   // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)), or,
   // with nested sub-steps, of the coarse fast contacts' limit.
   int substeps = 0;

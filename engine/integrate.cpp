@@ -555,35 +555,14 @@ void update_travel_margins(World& world) {
   }
 }
 
-// True if a fast-set pair that select_fast_contacts left out of this step's sub-steps touches at
-// the step's end: a body moved further within the step than its reach allowed, and the contact
-// went unseen for part of the step (counted as a skin overrun).
-bool left_out_pair_touches(const World& world) {
-  const PairList& pl = world.pairs;
-  const Pebbles& p = world.pebbles;
-  const std::vector<std::uint32_t>& active = world.rates.active_fast_pairs;
-  std::size_t next = 0;  // the active list is increasing
-  for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
-    if (next < active.size() && active[next] == k) {
-      ++next;
-      continue;
-    }
-    const std::uint32_t qa = pl.pebble_a[k], qb = pl.pebble_b[k];
-    const double dx = p.x[qb] - p.x[qa], dy = p.y[qb] - p.y[qa];
-    const double contact = p.radius[qa] + p.radius[qb];
-    if (dx * dx + dy * dy < contact * contact) return true;
-  }
-  return false;
-}
-
 }  // namespace
 
 double integrate(World& world) {
   RateClasses& rc = world.rates;
   double max_speed;
   if (rc.active) {
-    // The slow bodies outside the fast set, and the partner candidates whose fast pairs could
-    // not touch within this step; the partners moved on the sub-steps.
+    // The slow bodies outside the fast set, and the partner candidates without a fast pair; the
+    // partners moved on the sub-steps.
     const Kernel kernel = select_kernel<true>(world);
     max_speed = std::max(kernel(world, world.settings.dt, rc.free_slow_bodies.data(),
                                 static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size())),
@@ -607,13 +586,7 @@ double integrate(World& world) {
   const HaloExcess excess = select_pebble_pass(world)(world);
   world.max_halo_excess = excess.all;
   world.max_near_excess = excess.near;
-  if (rc.active) {
-    rc.fast_halo_excess = excess.fast_set;
-    // A body that left its reach on the last sub-step may have drifted into a left-out pair,
-    // as any contact is first seen after a drift; otherwise none may touch.
-    if (world.settings.select_fast_pairs && !rc.reach_exceeded && left_out_pair_touches(world))
-      ++world.conditions.skin_overruns;
-  }
+  if (rc.active) rc.fast_halo_excess = excess.fast_set;
   return max_speed;
 }
 
@@ -750,16 +723,6 @@ void kick_slow_partners(World& world) {
     const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
     rc.fast_vx0[static_cast<std::size_t>(i)] = b.vx[k];
     rc.fast_vy0[static_cast<std::size_t>(i)] = b.vy[k];
-  }
-  if (!rc.all_fast_active) {  // the guard's start poses (RateClasses)
-    const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
-#pragma omp for schedule(static) nowait
-    for (std::ptrdiff_t i = 0; i < fast; ++i) {
-      const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
-      rc.fast_x0[static_cast<std::size_t>(i)] = b.x[k];
-      rc.fast_y0[static_cast<std::size_t>(i)] = b.y[k];
-      rc.fast_angle0[static_cast<std::size_t>(i)] = b.angle[k];
-    }
   }
   const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
 #pragma omp for schedule(static) nowait
@@ -947,45 +910,6 @@ void count_fast_set_overrun(World& world) {
   team_barrier();
 }
 
-// The guard's fall-back, after `done` sub-steps: every fast pair takes part from the next
-// sub-step on. The candidates that join do what they would have done as partners from the
-// step's start: none of their fast pairs touched so far (no body had left its reach), so their
-// sub-steps were the slow kick and `done` force-free drifts, the same operations in the same
-// order as advance_fast_set's. The partners already moving keep their step's data.
-template <bool Clumps>
-void include_every_fast_pair(World& world, int done) {
-  RateClasses& rc = world.rates;
-  Bodies& b = world.bodies;
-  Pebbles& p = world.pebbles;
-  const double dt = world.settings.dt, h = dt / rc.substeps;
-  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
-  // The current partners' step data, by body (kept in rc: no allocation once capacities settle).
-  rc.kept_partner_bodies.assign(rc.partner_bodies.begin(), rc.partner_bodies.end());
-  std::vector<double>* fields[] = {&rc.partner_x0, &rc.partner_y0, &rc.partner_angle0,
-                                   &rc.partner_fx, &rc.partner_fy, &rc.partner_torque};
-  for (std::size_t f = 0; f < 6; ++f)
-    rc.kept_partner_data[f].assign(fields[f]->begin(), fields[f]->end());
-  activate_every_fast_pair(world);  // partner_bodies: every candidate, in increasing order
-  double partner_speed2 = 0.0;
-  std::size_t kept = 0;
-  for (std::size_t i = 0; i < rc.partner_bodies.size(); ++i) {
-    const std::uint32_t k = rc.partner_bodies[i];
-    if (kept < rc.kept_partner_bodies.size() && rc.kept_partner_bodies[kept] == k) {
-      for (std::size_t f = 0; f < 6; ++f)
-        (*fields[f])[i] = rc.kept_partner_data[f][kept];
-      ++kept;
-      continue;
-    }
-    start_partner_step(world, i, dt, gx, gy, world.settings.damp_gravity, 0.0);
-    for (int sub = 0; sub < done; ++sub)
-      drift<Clumps>(b, k, h);
-    partner_speed2 = std::max(partner_speed2, b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]);
-    place_body_pebbles<Clumps>(b, p, k);
-  }
-  rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
-  ++rc.reach_fallbacks;
-}
-
 // A sub-step of the fast bodies (damped kick, drift) and of their partners (undamped kick by
 // the fast contacts, drift), each followed by its pebbles: the next sub-step's contacts read
 // them. Orphaned loops, no barrier between the two lists (disjoint bodies); the maxima are
@@ -999,16 +923,6 @@ void advance_fast_set(World& world, int substep) {
   const double h = world.settings.dt / rc.substeps;
   const double share = 1.0 / rc.substeps;
   double fast_speed2 = 0.0, partner_speed2 = 0.0;
-  // Read once here: a fall-back below changes it only after every thread has read it.
-  const bool guarded = !rc.all_fast_active;
-  bool beyond_reach = false;
-  // True if a pebble of the body may be further from its start than the reach it was given.
-  auto moved_beyond = [&](std::uint32_t k, double reach, double lever, double x0, double y0,
-                          double angle0) {
-    const double left = reach - std::abs(a.angle[k] - angle0) * lever;
-    const double dx = a.x[k] - x0, dy = a.y[k] - y0;
-    return left < 0.0 || dx * dx + dy * dy > left * left;
-  };
   const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
   const auto partners = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
 #pragma omp for schedule(static) nowait
@@ -1017,9 +931,6 @@ void advance_fast_set(World& world, int substep) {
     const std::uint32_t k = rc.fast_bodies[i];
     fast_speed2 = std::max(fast_speed2, advance_body<Mode, DampGravity, Clumps>(a, k, h));
     place_body_pebbles<Clumps>(b, p, k);
-    if (guarded)
-      beyond_reach |= moved_beyond(k, rc.fast_reach, rc.fast_lever[i], rc.fast_x0[i], rc.fast_y0[i],
-                                   rc.fast_angle0[i]);
   }
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < partners; ++j) {
@@ -1029,27 +940,15 @@ void advance_fast_set(World& world, int substep) {
     drift<Clumps>(a, k, h);
     partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
     place_body_pebbles<Clumps>(b, p, k);
-    if (guarded)
-      beyond_reach |= moved_beyond(k, rc.partner_reach[i], rc.partner_lever[i], rc.partner_x0[i],
-                                   rc.partner_y0[i], rc.partner_angle0[i]);
   }
 #pragma omp critical(gf_fast_speeds)
   {
     rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
     rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
-    rc.reach_exceeded = rc.reach_exceeded || beyond_reach;
   }
   team_barrier();
-  if (substep + 1 < rc.substeps) {
-    // A left-out pair may touch from here on (it did not before this drift): the rest of the
-    // step evaluates every fast pair. Every thread took `guarded` before the single.
-    if (guarded && rc.reach_exceeded) {
-#pragma omp single nowait
-      include_every_fast_pair<Clumps>(world, substep + 1);
-      team_barrier();
-    }
-    return;  // the halo is checked at the step's end, where a pebble has usually come furthest
-  }
+  // The halo is checked at the step's end, where a pebble has usually come furthest.
+  if (substep + 1 < rc.substeps) return;
   count_fast_set_overrun(world);
 }
 

@@ -170,10 +170,6 @@ void configure_fast_levels(World& world, int inner_request) {
                       rc.inner_substeps, h, h / rc.inner_substeps, rc.fast_critical_dt,
                       rc.fast_limit, static_cast<int>(std::ceil(h / rc.fast_critical_dt))));
   }
-  if (rc.inner_substeps > 1 && world.settings.select_fast_pairs)
-    throw DefinitionError("integration.select_fast_pairs",
-                          "the pair selection works with one level of sub-steps only: set "
-                          "integration.inner_substeps 1, or select_fast_pairs false");
 }
 
 World build_world(const WorldDef& def, std::span<const double> template_min_scale) {
@@ -264,7 +260,6 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   s.sort_interval = def.sort_interval;
   s.adaptive_skin_steps = def.adaptive_skin_steps;
   s.force_strategy = def.force_strategy;
-  s.select_fast_pairs = def.select_fast_pairs;
 
   world.max_pebble_radius = 0.0;
   world.min_pebble_radius = std::numeric_limits<double>::infinity();

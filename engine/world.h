@@ -169,36 +169,16 @@ struct RateClasses {
   std::vector<std::uint32_t> fast_bodies;
   std::vector<std::uint32_t> partner_candidates;  // slow bodies with pairs in the fast set
   std::vector<std::uint32_t> free_slow_bodies;    // the other slow bodies
-  // Derived every step by select_fast_contacts (contact/forces.h), not state. Of the fast set's
-  // pairs, only those whose gap is below the reach of both bodies within the step can touch:
-  // the sub-steps evaluate those, and move the partners they involve. The other candidates step
-  // with the slow bodies. Without settings.select_fast_pairs (the default) every fast pair and
-  // candidate takes part, and the lists are made once per list build; selecting is no faster on
-  // the clump pack (bench/RESULTS.md, section 3). Selecting needs the guard below: without it,
-  // dust squeezed out of a pore can outrun its reach and a body is lost.
+  // Made at each list build (prepare_rate_lists): every fast pair and every candidate takes part
+  // in the sub-steps; the slow bodies outside the fast set step with the slow step.
   std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
   std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
   std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
   std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
   std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
-  // The guard of the selection: after every sub-step, each body of the fast set is checked
-  // against the reach the selection gave it (fast_reach, partner_reach). A pebble further from its
-  // start than that (dust squeezed out of a closing pore speeds up within a step) sets
-  // reach_exceeded, and from the next sub-step on every fast pair takes part (all_fast_active):
-  // until then no left-out pair could touch, so the step is the one without the selection.
-  std::vector<double> fast_x0, fast_y0, fast_angle0;  // per fast body: its pose at the step's start
-  // The reach (m) and the lever of a turn (m: its pebbles' largest offset) per fast body and per
-  // partner, in their lists' order, set with the selection.
-  double fast_reach = 0.0;
-  std::vector<double> fast_lever, partner_reach, partner_lever;
-  bool reach_exceeded = false;
-  bool all_fast_active = false;
   // Set within a step by the team's halo check of the fast set (count_fast_set_overrun), read and
   // cleared there: not state.
   bool fast_overrun_seen = false;
-  std::uint64_t reach_fallbacks = 0;  // steps that fell back since the world was made (statistic)
-  std::vector<std::uint32_t> kept_partner_bodies;  // the fall-back's scratch
-  std::array<std::vector<double>, 6> kept_partner_data;
   // Per partner, over the current step: the force to damp (N/m, N m/m).
   std::vector<double> partner_fx, partner_fy, partner_torque;
   // Per partner: its pose at the step's start (m, rad).
@@ -332,7 +312,6 @@ struct WorldSettings {
   // pebble gets half the skin).
   int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
-  bool select_fast_pairs = false;  // multi-rate: WorldDef::select_fast_pairs
   // Which kernel evaluates the gather strategy's contiguous pebble pairs: the benchmark's
   // comparisons (gather+general, gather+scalar). The pebble and scalar kernels give the same
   // bits; the disk kernel agrees with them to rounding.

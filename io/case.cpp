@@ -1096,7 +1096,7 @@ class CaseParser {
     const Obj in(v, "integration",
                  {"gravity", "damping_mode", "damp_gravity", "time_step", "safety_factor", "skin",
                   "sort_interval", "adaptive_skin_steps", "force_strategy", "multi_rate",
-                  "substeps", "inner_substeps", "fast_safety_factor", "select_fast_pairs"});
+                  "substeps", "inner_substeps", "fast_safety_factor"});
     WorldDef& w = c_.world;
     w.gravity = in.opt_vec("gravity", Dim::acceleration).value_or(w.gravity);
     w.damping_mode =
@@ -1119,7 +1119,6 @@ class CaseParser {
         "force_strategy", {{"colored", ForceStrategy::colored}, {"gather", ForceStrategy::gather}},
         w.force_strategy);
     w.multi_rate = in.opt_bool("multi_rate").value_or(w.multi_rate);
-    w.select_fast_pairs = in.opt_bool("select_fast_pairs").value_or(w.select_fast_pairs);
     w.fast_safety_factor =
         in.get("fast_safety_factor", Dim::none, w.fast_safety_factor, Check::positive);
     if (w.fast_safety_factor > 1.0)

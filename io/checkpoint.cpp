@@ -57,8 +57,7 @@ static_assert(sizeof(SiloResults) == 648, "SiloResults changed: update io/checkp
 static_assert(sizeof(SiloScenario) ==
                   1096,  // strays_ is scratch; the wall lists come from the layout
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-// RateClasses' guard (fast_x0 .. kept_partner_data) is derived within a step, reach_fallbacks
-// a statistic: neither is written. The nested sub-steps' configuration (inner_substeps ..
+// The nested sub-steps' configuration (inner_substeps ..
 // fine_wall_kind) comes from the case, their lists (coarse_pairs .. coarse_motion) from each list
 // build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
 // body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step, excess_margin
@@ -78,7 +77,7 @@ static_assert(sizeof(SiloScenario) ==
 // slow_reach are scratch of a fast pairs' rebuild, whose choice and block depend only on what is
 // written (broadphase/fast_pairs.h). World::uniform_disks is found again from the written bodies
 // on a restored world's first step (prepare_force_accumulation).
-static_assert(sizeof(World) == 6384, "World changed: update io/checkpoint.cpp");
+static_assert(sizeof(World) == 6064, "World changed: update io/checkpoint.cpp");
 #endif
 
 template <class T>

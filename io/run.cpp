@@ -194,11 +194,7 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
         {"slow_critical_time_step", world.rates.slow_critical_dt},
         {"slow_limited_by", world.rates.slow_limit},
         {"fast_critical_time_step", world.rates.fast_critical_dt},
-        {"fast_limited_by", world.rates.fast_limit},
-        // Steps on which a body left the reach the pair selection gave it, so
-        // the rest of the step took every fast pair; counted since this process
-        // started (a resumed run counts from the resume).
-        {"reach_fallback_steps", world.rates.reach_fallbacks}};
+        {"fast_limited_by", world.rates.fast_limit}};
   j["steps"] = world.step_count;
   j["simulated_time"] = world.time;
   j["wall_clock_seconds"] = wall_seconds;

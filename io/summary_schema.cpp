@@ -30,8 +30,6 @@ constexpr SummaryKey kKeys[] = {
     {"multi_rate.fast_critical_time_step", "s",
      "stable limit of the fast class's stiffest contacts"},
     {"multi_rate.fast_limited_by", "text", "the contact that sets the fast limit"},
-    {"multi_rate.reach_fallback_steps", "count",
-     "steps on which a body left the reach its pair selection gave it (this process)"},
     {"steps", "count", "steps of the whole run"},
     {"simulated_time", "s", "simulated time at the end"},
     {"wall_clock_seconds", "s", "wall-clock time of the run (resumed runs: all sessions)"},

@@ -94,9 +94,10 @@ TEST_CASE("messages: a generation that cannot fit into its silo is refused befor
   std::ofstream(dir / "big.json") << c.dump();
   const Result r = grainflow(dir, "check big.json");
   CHECK(r.code == 2);
-  // 100000 disks of 5 mm are 1.963 m^2; the 120 mm silo holds 0.056 m^2 up to its walls' top.
+  // 100000 disks of 5 mm +-10 % are 1.97 m^2 (pi r^2 x (1 + 0.1^2 / 3) each); the 120 mm silo
+  // holds 0.056 m^2 up to its walls' top.
   CHECK(first_line(r.err) ==
-        "big.json: generation: 100000 bodies of 1.963 m^2 in all cannot fit into the silo: its "
+        "big.json: generation: 100000 bodies of 1.97 m^2 in all cannot fit into the silo: its "
         "interior up to the top of its walls (silo.cylinder_height + silo.extra_wall_height = "
         "0.45 m, silo.half_width = 0.06 m, the hopper included) is 0.05595 m^2, which holds at "
         "most 0.04812 m^2 of bodies at a packing fraction of 0.86; use fewer bodies or a larger "

@@ -33,13 +33,10 @@ using namespace gf;
 constexpr double kDustRadius = 0.25e-3;  // m
 
 // The fast class's schemes: nested sub-steps (the default: dust on grains on the coarse level,
-// dust against dust or walls on the inner one), one level of sub-steps, and one level with the
-// fast-pair selection.
-enum class Scheme { nested, one_level, selected };
+// dust against dust or walls on the inner one) and one level of sub-steps.
+enum class Scheme { nested, one_level };
 const char* scheme_name(Scheme s) {
-  return s == Scheme::nested      ? "nested sub-steps"
-         : s == Scheme::one_level ? "one level"
-                                  : "selected fast pairs";
+  return s == Scheme::nested ? "nested sub-steps" : "one level";
 }
 
 WorldDef paper_materials_def(double local_damping, bool multi_rate,
@@ -57,7 +54,6 @@ WorldDef paper_materials_def(double local_damping, bool multi_rate,
   def.multi_rate = multi_rate;
   def.skin = 0.5e-3;
   def.inner_substeps = scheme == Scheme::nested ? 0 : 1;
-  def.select_fast_pairs = scheme == Scheme::selected;
   return def;
 }
 
@@ -197,13 +193,8 @@ TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, 
   def.substeps = 4;
   def.inner_substeps = 2;
   check_refused(def, "integration.inner_substeps", "dust - dust contact", "at least 3");
-  // The selection works on one level only.
   def.substeps = 0;
   def.inner_substeps = 0;
-  def.select_fast_pairs = true;
-  CHECK_THROWS_WITH(build_world(def), Catch::Contains("integration.inner_substeps 1"));
-  def.select_fast_pairs = false;
-  def.substeps = 0;
   def.force_strategy = ForceStrategy::colored;
   CHECK_THROWS_WITH(build_world(def), Catch::Contains("gather"));
 }
@@ -307,14 +298,13 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   // from the fastest fast body, not from each body's own speed (which missed contacts in a
   // dense grain-and-dust pack: test_stability.cpp). Here a cloud of grains and dust at up to
   // 1.4 and 4.2 m/s collides in a box; before every sub-step's contacts every overlapping pebble
-  // pair must be among those the sub-steps see: the slow pairs, and the fast pairs selected for
-  // the step as able to touch within it (select_fast_contacts). Zero tolerance: one missing pair
-  // is a contact the engine did not see.
+  // pair must be among those the sub-steps see: the slow pairs and the fast pairs. Zero
+  // tolerance: one missing pair is a contact the engine did not see.
   // Nested sub-steps: checked before every coarse sub-step (the inner ones run inside
   // integrate_nested_sub_step); their pairs are a subset of the fast pairs listed.
   // The fast pairs are rebuilt alone where they alone need it (broadphase/fast_pairs.h).
   const test::ScopedThreads threads(1);
-  const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
+  const Scheme scheme = GENERATE(Scheme::one_level, Scheme::nested);
   const bool nested = scheme == Scheme::nested;
   WorldDef def = paper_materials_def(0.05, true, scheme);
   test::add_box(def, "wall", -0.03, -0.03, 0.03, 0.03);
@@ -343,10 +333,9 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
     if (pair_list_stale(w) && !rebuild_fast_pairs_if_enough(w)) rebuild_pair_list(w);
     if (!w.accumulation_ready) prepare_force_accumulation(w);
     // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
-    compute_contact_forces(w);  // and the fast pairs that can touch within the step
+    compute_contact_forces(w);
     // What the sub-steps see: the slow pairs (evaluated at the step's start, their bodies move
-    // at most with the step) and the fast pairs selected for this step, or every fast pair from
-    // the sub-step after the guard fell back (so the list is read before every sub-step).
+    // at most with the step) and the fast pairs (read before every sub-step).
     std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
     std::vector<double> px, py;  // the pebbles where the sub-steps see them
     auto check_pairs = [&] {
@@ -408,8 +397,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   CHECK(excess_mismatches == 0);
   INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds and "
                 << w.fast_rebuild_count << " of the fast pairs alone in " << steps
-                << " steps, skin overruns " << w.conditions.skin_overruns << ", "
-                << w.rates.reach_fallbacks << " steps fell back to every fast pair");
+                << " steps, skin overruns " << w.conditions.skin_overruns);
   CHECK(touching > (nested ? 4000u : 10000u));  // 13 checks a step nested, 40 on one level
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
@@ -543,22 +531,17 @@ TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, 
   CHECK(carried_in_all > 0);
 }
 
-TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selection left out",
+TEST_CASE("multi-rate: dust squeezed out within a step meets a grain within that step",
           "[multirate]") {
-  // Everything at rest, so every reach is zero and the selection leaves out every pair that is
-  // apart: a dust disk pressed 0.1 mm into a grain (29 N/m) and a second grain 0.05 mm above
-  // the disk. Within the first step the disk leaves at about 2.8 m/s (0.1 mm x sqrt(k / m))
-  // and covers the gap in about 6 of the 20 sub-steps: the pair it meets was left out. The
-  // guard must see the disk leave its reach and take every fast pair for the rest of the step
-  // (engine/world.h, RateClasses), so the upper grain moves within that step, as it does in the
-  // single-rate run; without the guard it stays put and the disk passes into it unseen.
-  // Gravity and damping off: the single-rate run is the reference, with one global step
-  // equal to the sub-step.
+  // Everything at rest: a dust disk pressed 0.1 mm into a grain (29 N/m) and a second grain
+  // 0.05 mm above the disk. Within the first step the disk leaves at about 2.8 m/s (0.1 mm x
+  // sqrt(k / m)) and covers the gap in about 6 of the 20 sub-steps: the upper grain must move
+  // within that step, as it does in the single-rate run. Gravity and damping off: the
+  // single-rate run is the reference, with one global step equal to the sub-step.
   // Nested, the disk touches grains only: it is coarse, and the step is that of one level of 13
   // sub-steps.
   const test::ScopedThreads threads(1);
-  const Scheme scheme = GENERATE(Scheme::selected, Scheme::one_level, Scheme::nested);
-  const bool select = scheme == Scheme::selected;
+  const Scheme scheme = GENERATE(Scheme::one_level, Scheme::nested);
   auto run = [scheme](bool multi_rate, std::uint64_t steps, std::optional<double> step_time) {
     WorldDef def = paper_materials_def(0.0, multi_rate, scheme);
     def.gravity = {0.0, 0.0};
@@ -575,16 +558,14 @@ TEST_CASE("multi-rate: dust squeezed out within a step meets a pair the selectio
   };
   const World multi = run(true, 1, {});
   REQUIRE(multi.rates.active);
-  INFO("sub-steps " << multi.rates.substeps << ", fall-backs " << multi.rates.reach_fallbacks
-                    << ", " << scheme_name(scheme));
-  CHECK(multi.rates.reach_fallbacks == (select ? 1u : 0u));
+  INFO("sub-steps " << multi.rates.substeps << ", " << scheme_name(scheme));
   CHECK(multi.conditions.skin_overruns == 0);
   const World single = run(false, static_cast<std::uint64_t>(multi.rates.substeps),
                            multi.settings.dt / multi.rates.substeps);
   // The upper grain was pushed within the step. Its speed against the single-rate run's: the
   // grains touch nothing slow here, so their partner sub-steps are the single-rate steps and the
-  // speeds agree to rounding; 5 % leaves room for the order of the sums, and fails by far
-  // without the guard (the upper grain stays at rest, the disk leaves upward at 2.7 m/s).
+  // speeds agree to rounding; 5 % leaves room for the order of the sums, and fails by far if
+  // the contact is missed (the upper grain stays at rest, the disk leaves upward at 2.7 m/s).
   // The multi-rate grains' end velocities: a partner's mean over a step in which it was pushed
   // is another number.
   REQUIRE(single.bodies.vy[2] > 0.0);
@@ -879,7 +860,7 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
 TEST_CASE("multi-rate: bit-identical at 1 and 2 threads", "[multirate][determinism]") {
   // This box's fast set is below kParallelMinimum: its sub-steps run without a team and the
   // slow step's stages with one (the next test runs the sub-steps in a team).
-  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level);
   auto run = [scheme](int thread_count) {
     const test::ScopedThreads threads(thread_count);
     World w = grain_and_dust_box(true, 0.05, {}, 0, scheme);
@@ -916,7 +897,7 @@ World large_grain_and_dust_box(Scheme scheme) {
 TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread", "[multirate]") {
   // The team path (engine/step.cpp: the spinning barrier, the orphaned loops, the inner level
   // in the team) only runs above kParallelMinimum.
-  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level, Scheme::selected);
+  const Scheme scheme = GENERATE(Scheme::nested, Scheme::one_level);
   INFO(scheme_name(scheme));
   struct Outcome {
     std::uint64_t hash = 0;
