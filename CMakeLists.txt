@@ -23,9 +23,10 @@ add_library(grainflow_warnings INTERFACE)
 target_compile_options(grainflow_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
   $<$<BOOL:${GRAINFLOW_WERROR}>:-Werror>)
 
-# The engine: engine/, broadphase/, contact/ (no JSON, no files).
+# The engine: core/ (the state and its types), broadphase/, contact/, engine/ (no JSON, no
+# files).
 file(GLOB GRAINFLOW_ENGINE_SOURCES CONFIGURE_DEPENDS
-  engine/*.cpp broadphase/*.cpp contact/*.cpp)
+  core/*.cpp engine/*.cpp broadphase/*.cpp contact/*.cpp)
 add_library(grainflow_engine STATIC ${GRAINFLOW_ENGINE_SOURCES})
 target_include_directories(grainflow_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(grainflow_engine PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX fmt::fmt
@@ -70,15 +71,16 @@ set_source_files_properties(engine/integrate.cpp PROPERTIES COMPILE_OPTIONS
 # Eigen's fixed-size vectors in registers only; no denormal or fast-math tricks (bitwise
 # reproducibility and IEEE results are part of the contract).
 
-# Input/output: case files, CSV/JSON/VTK writers, pictures, checkpoints, the CLI pieces.
+# Input/output: case files, the run driver, CSV/JSON/VTK writers, pictures, checkpoints.
 file(GLOB GRAINFLOW_IO_SOURCES CONFIGURE_DEPENDS io/*.cpp)
-list(FILTER GRAINFLOW_IO_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+
 add_library(grainflow_io STATIC ${GRAINFLOW_IO_SOURCES})
 target_link_libraries(grainflow_io PUBLIC grainflow_engine nlohmann_json::nlohmann_json
   PkgConfig::CAIRO PRIVATE grainflow_warnings)
 
+# The program: the command line (app/) over io/ and the benchmark (bench/).
 file(GLOB GRAINFLOW_BENCH_SOURCES CONFIGURE_DEPENDS bench/*.cpp)
-add_executable(grainflow io/main.cpp ${GRAINFLOW_BENCH_SOURCES})
+add_executable(grainflow app/main.cpp ${GRAINFLOW_BENCH_SOURCES})
 target_link_libraries(grainflow PRIVATE grainflow_io grainflow_warnings)
 target_compile_definitions(grainflow_io PRIVATE GRAINFLOW_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 

@@ -28,7 +28,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <numeric>
 
 #include "bench/machine.h"
@@ -38,6 +37,7 @@
 #include "io/case.h"
 #include "io/checkpoint.h"
 #include "io/cli_numbers.h"
+#include "io/records.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR
 #define GRAINFLOW_SOURCE_DIR "."
@@ -46,7 +46,6 @@
 namespace gf {
 
 namespace fs = std::filesystem;
-using nlohmann::json;
 
 namespace {
 
@@ -84,7 +83,7 @@ options:
                      gather+scalar: the scalar general kernel (contact/forces.cpp)
                      for every step;
                      gather+equal: the threads' shares fixed equal, instead of moved
-                     towards each core's measured speed (TeamBalance, engine/parallel.h);
+                     towards each core's measured speed (TeamBalance, core/parallel.h);
                      gather+all: every listed pair on every step, without the near pairs
                      of a scene with clumps (broadphase/near_pairs.h);
                      gather+near: the near pairs on every step, even where the automatic
@@ -808,39 +807,39 @@ int bench_main(const std::vector<std::string>& args) {
   }
   std::printf("peak memory %.1f MiB\n", peak_rss_kib() / 1024.0);
   if (!json_path.empty()) {
-    json j = json::array();
+    std::vector<Record> records;
+    auto count = [](auto v) { return static_cast<double>(v); };
     for (const Result& r : results)
-      j.push_back({{"bench", r.bench},
-                   {"threads", r.threads},
-                   {"strategy", r.strategy},
-                   {"bodies", r.bodies},
-                   {"pebbles", r.pebbles},
-                   {"steps", r.steps},
-                   {"repeat", repeat},
-                   {"steps_per_second_median", r.steps_per_second},
-                   {"steps_per_second_min", r.spread_low},
-                   {"steps_per_second_max", r.spread_high},
-                   {"steps_per_second_rounds", r.rates},
-                   {"ns_per_pebble_step", r.ns_per_pebble_step},
-                   {"stage_fraction",
-                    {{"broadphase", r.stage_fraction[0]},
-                     {"forces", r.stage_fraction[1]},
-                     {"integrate", r.stage_fraction[2]},
-                     {"other", r.other_fraction}}},
-                   {"substep_fraction",
-                    {{"forces", r.substep_fraction[1]}, {"integrate", r.substep_fraction[2]}}},
-                   {"fast_pairs", r.fast_pairs},
-                   {"contacts_per_pebble", r.contacts_per_pebble},
-                   {"pairs_per_pebble", r.pairs_per_pebble},
-                   {"steps_per_rebuild", r.steps_per_rebuild},
-                   {"near_refreshes", r.near_refreshes},
-                   {"fast_pair_rebuilds", r.fast_rebuilds},
-                   {"near_pairs_per_pebble", r.near_pairs_per_pebble},
-                   {"slow_pairs_per_pebble", r.slow_pairs_per_pebble},
-                   {"bytes_per_body", r.bytes_per_body},
-                   {"peak_rss_kib", r.peak_rss_kib},
-                   {"cpu", cpu}});
-    std::ofstream(json_path) << j.dump(2) << "\n";
+      records.push_back({{"bench", r.bench},
+                         {"threads", count(r.threads)},
+                         {"strategy", r.strategy},
+                         {"bodies", count(r.bodies)},
+                         {"pebbles", count(r.pebbles)},
+                         {"steps", count(r.steps)},
+                         {"repeat", count(repeat)},
+                         {"steps_per_second_median", r.steps_per_second},
+                         {"steps_per_second_min", r.spread_low},
+                         {"steps_per_second_max", r.spread_high},
+                         {"steps_per_second_rounds", r.rates},
+                         {"ns_per_pebble_step", r.ns_per_pebble_step},
+                         {"stage_fraction.broadphase", r.stage_fraction[0]},
+                         {"stage_fraction.forces", r.stage_fraction[1]},
+                         {"stage_fraction.integrate", r.stage_fraction[2]},
+                         {"stage_fraction.other", r.other_fraction},
+                         {"substep_fraction.forces", r.substep_fraction[1]},
+                         {"substep_fraction.integrate", r.substep_fraction[2]},
+                         {"fast_pairs", r.fast_pairs},
+                         {"contacts_per_pebble", r.contacts_per_pebble},
+                         {"pairs_per_pebble", r.pairs_per_pebble},
+                         {"steps_per_rebuild", r.steps_per_rebuild},
+                         {"near_refreshes", count(r.near_refreshes)},
+                         {"fast_pair_rebuilds", count(r.fast_rebuilds)},
+                         {"near_pairs_per_pebble", r.near_pairs_per_pebble},
+                         {"slow_pairs_per_pebble", r.slow_pairs_per_pebble},
+                         {"bytes_per_body", r.bytes_per_body},
+                         {"peak_rss_kib", count(r.peak_rss_kib)},
+                         {"cpu", std::string(cpu)}});
+    write_records_json(json_path, records);
   }
   return 0;
 }

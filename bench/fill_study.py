@@ -118,7 +118,7 @@ def overrides_of(variant, model):
     return base
 
 
-def variant_case(model, variant, seed, no_vtk, outlet):
+def variant_case(model, variant, seed, no_vtk, outlet, discharge_time=None):
     with open(os.path.join(ROOT, BASE[model])) as f:
         case = json.load(f)
     case = copy.deepcopy(case)
@@ -128,11 +128,13 @@ def variant_case(model, variant, seed, no_vtk, outlet):
         case["silo"]["outlet_width"] = outlet
     if no_vtk:
         case["output"]["snapshot_interval"] = "0 s"
+    if discharge_time:
+        case["stages"]["discharge"]["max_time"] = discharge_time
     case["name"] = f"{model}_{variant}_s{seed}"
     return case
 
 
-def run_one(exe, work, model, variant, seed, threads, no_vtk, outlet, tag):
+def run_one(exe, work, model, variant, seed, threads, no_vtk, outlet, tag, discharge_time=None):
     name = f"{model}_{variant}{tag}_s{seed}"
     out = os.path.join(work, name)
     summary = os.path.join(out, "summary.json")
@@ -143,7 +145,7 @@ def run_one(exe, work, model, variant, seed, threads, no_vtk, outlet, tag):
     os.makedirs(work, exist_ok=True)
     case_path = os.path.join(work, name + ".json")
     with open(case_path, "w") as f:
-        json.dump(variant_case(model, variant, seed, no_vtk, outlet), f, indent=1)
+        json.dump(variant_case(model, variant, seed, no_vtk, outlet, discharge_time), f, indent=1)
     env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE")
     start = time.time()
     with open(os.path.join(work, name + ".log"), "w") as log:
@@ -200,7 +202,9 @@ def metrics(out):
         "K": (sp.get("janssen") or {}).get("K", float("nan")),
         "K_mobilised": (sp.get("janssen_mobilised") or {}).get("K", float("nan")),
         "p_infinity": (sp.get("janssen") or {}).get("p_infinity", float("nan")),
-        "discharge_time": s["discharge"]["discharge_time"],
+        "discharge_time": s["discharge"]["discharge_time"]
+        if not s["discharge"].get("end_reason", "").startswith("stages.discharge.max_time")
+        else float("nan"),
         "contacts_2_4s": s["force_chain"]["contacts"],
         "wall_clock": s["wall_clock_seconds"],
         "complete": s.get("complete", False),
@@ -363,6 +367,8 @@ def main():
     ap.add_argument("--outlet", help="outlet width for every run (e.g. '42 mm'); default the case's")
     ap.add_argument("--tag", default="", help="suffix of the variant's folder name (e.g. _o42)")
     ap.add_argument("--no-vtk", action="store_true")
+    ap.add_argument("--discharge-time", help="stop each discharge after this long (e.g. '5 s'): "
+                    "the static state, the peaks and the contacts at 2.4 s, no discharge time")
     ap.add_argument("--collect", action="store_true")
     ap.add_argument("--table")
     ap.add_argument("--plot")
@@ -374,7 +380,8 @@ def main():
             if variant not in VARIANTS:
                 ap.error(f"unknown variant {variant} ({', '.join(VARIANTS)})")
             for seed in (int(s) for s in a.seeds.split(",")):
-                run_one(a.exe, a.work, a.model, variant, seed, a.threads, a.no_vtk, a.outlet, a.tag)
+                run_one(a.exe, a.work, a.model, variant, seed, a.threads, a.no_vtk, a.outlet, a.tag,
+                        a.discharge_time)
     groups = collect(a.work)
     text = [f"Fill study, collected {datetime.datetime.utcnow():%Y-%m-%d %H:%M} UTC on "
             f"{platform.node()} ({os.cpu_count()} CPUs)", "", "Variants:", ""]

@@ -21,7 +21,7 @@
 #include <utility>
 #include <vector>
 
-#include "engine/parallel.h"
+#include "core/parallel.h"
 
 namespace gf {
 
@@ -164,7 +164,7 @@ double stream_bandwidth(std::size_t elements, int reads, int writes, int repeats
 }
 
 // Nanoseconds per barrier of a team of the current size: the engine's spinning barrier (the dust
-// sub-steps' stages wait at it, engine/parallel.h) and OpenMP's; the best of `repeats` runs of
+// sub-steps' stages wait at it, core/parallel.h) and OpenMP's; the best of `repeats` runs of
 // `count` barriers each.
 struct BarrierCost {
   double spin_ns, openmp_ns;

@@ -4,7 +4,7 @@
 
 #include <vector>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

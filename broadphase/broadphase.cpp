@@ -9,8 +9,8 @@
 
 #include "broadphase/halo.h"
 #include "broadphase/history.h"
-#include "engine/arrays.h"
-#include "engine/parallel.h"
+#include "core/arrays.h"
+#include "core/parallel.h"
 
 namespace gf {
 

@@ -1,7 +1,7 @@
 // Broadphase: cell grid -> Verlet candidate pairs -> contact history carried over -> colours.
 #pragma once
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

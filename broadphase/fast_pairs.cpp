@@ -10,10 +10,8 @@
 #include "broadphase/broadphase.h"
 #include "broadphase/halo.h"
 #include "broadphase/history.h"
-#include "contact/forces.h"
-#include "engine/arrays.h"
-#include "engine/integrate.h"
-#include "engine/parallel.h"
+#include "core/arrays.h"
+#include "core/parallel.h"
 
 namespace gf {
 
@@ -352,22 +350,17 @@ void store_fast_block(World& world, const HaloRule& rule, double slow_max_excess
 
 }  // namespace
 
-bool rebuild_fast_pairs_if_enough(World& world) {
+bool rebuild_fast_pairs_if_enough(World& world, std::size_t& old_pair_count) {
   const HaloRule rule(world);
   if (!state_allows(world, rule)) return false;
   const double excess = slow_excess(world, rule);
   if (excess > 0.0) return false;  // a slow pebble left its halo: the slow pairs need a build
   search_fast_pairs(world, rule, slow_reach(world, rule));
   if (!partners_within_halos(world, rule)) return false;
-  const std::size_t old_pairs = world.pairs.pair_count();
+  old_pair_count = world.pairs.pair_count();
   store_fast_block(world, rule, excess);
   mark_fast_movers(world);  // at the speeds of this build, as a full build does
   ++world.fast_rebuild_count;
-  // A restored world has no per-body lists yet: all of them, as after a full build.
-  if (world.accumulation_ready)
-    prepare_after_fast_rebuild(world, old_pairs);
-  else
-    prepare_force_accumulation(world);
   return true;
 }
 

@@ -18,13 +18,14 @@
 // checkpoint holds: a restored world makes the same choice and the same block.
 #pragma once
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 
-// If the fast block alone may be rebuilt (above), rebuilds it and the lists derived from it
-// (prepare_force_accumulation's multi-rate lists; the slow ones stay) and returns true; else
-// returns false and changes nothing. Call it where a stale list would be rebuilt.
-bool rebuild_fast_pairs_if_enough(World& world);
+// If the fast block alone may be rebuilt (above), rebuilds it, sets old_pair_count to the pair
+// count before it and returns true; else returns false and changes nothing. Call it where a
+// stale list would be rebuilt; the force accumulation's lists are then made again from the new
+// block (engine/step.h: rebuild_fast_pairs_and_lists).
+bool rebuild_fast_pairs_if_enough(World& world, std::size_t& old_pair_count);
 
 }  // namespace gf

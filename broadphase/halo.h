@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstddef>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

@@ -6,8 +6,7 @@
 #include <cmath>
 #include <limits>
 
-#include "contact/forces.h"
-#include "engine/parallel.h"
+#include "core/parallel.h"
 
 namespace gf {
 
@@ -39,7 +38,6 @@ constexpr double kNearIntervalWeight = 0.25;
 void update_near_pairs(World& world) {
   const bool automatic = world.settings.near_pairs == NearPairs::automatic;
   if (automatic && world.step_count < world.near_resume_step) return;  // resting: the full list
-  if (!world.accumulation_ready) prepare_force_accumulation(world);
   if (!near_pairs_stale(world)) return;
   if (automatic && world.near_refresh_count > 0 && world.step_count >= world.near_refresh_step) {
     const auto interval = static_cast<double>(world.step_count - world.near_refresh_step);

@@ -18,7 +18,7 @@
 // near_allow = d + allowance, the pebble is within h of its place at the refresh.
 #pragma once
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 
@@ -39,7 +39,8 @@ void refresh_near_pairs(World& world);
 // on every step after it, so once the mean interval between refreshes falls below
 // kNearMinInterval steps (as on a discharging pack) the full list is evaluated for
 // kNearRestSteps steps, then the near pairs are tried again (settings.near_pairs automatic;
-// always: refreshed whenever stale).
+// always: refreshed whenever stale). Needs the per-body lists of the gather
+// (prepare_force_accumulation).
 void update_near_pairs(World& world);
 
 }  // namespace gf

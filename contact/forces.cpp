@@ -11,8 +11,8 @@
 #include "contact/kinematics.h"
 #include "contact/linear.h"
 #include "contact/vector_kernels.h"
-#include "engine/arrays.h"
-#include "engine/parallel.h"
+#include "core/arrays.h"
+#include "core/parallel.h"
 
 namespace gf {
 
@@ -254,7 +254,7 @@ inline void store_result(ContactResult* result, const ContactForce& f, std::size
   result[k] = {f.fx, f.fy, {f.torque_a, f.torque_b}};
 }
 
-// This thread's run [first, second) of the items [begin, end) (thread_run, engine/parallel.h).
+// This thread's run [first, second) of the items [begin, end) (thread_run, core/parallel.h).
 inline std::pair<std::ptrdiff_t, std::ptrdiff_t> run_of(const TeamBalance* balance,
                                                         std::ptrdiff_t begin, std::ptrdiff_t end) {
   const auto n = static_cast<std::size_t>(std::max<std::ptrdiff_t>(end - begin, 0));

@@ -15,7 +15,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "engine/materials.h"
+#include "core/materials.h"
 
 namespace gf::contact {
 

@@ -7,8 +7,8 @@
 #include <utility>
 
 #include "contact/linear.h"
-#include "engine/parallel.h"
-#include "engine/world.h"
+#include "core/parallel.h"
+#include "core/world.h"
 
 namespace gf {
 

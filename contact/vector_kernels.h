@@ -30,7 +30,7 @@ class TeamBalance;
 // stores its history (shear, normal force, sliding flag) and its result for the gather (force on
 // side a, the torques on both). Orphaned loops without a barrier: called by every thread of a
 // team, or by one thread outside a parallel region. Each thread takes its run of the pairs from
-// balance (engine/parallel.h), or an equal split without one.
+// balance (core/parallel.h), or an equal split without one.
 void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
                          const TeamBalance* balance = nullptr);
 void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,

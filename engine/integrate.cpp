@@ -5,8 +5,8 @@
 #include <limits>
 #include <utility>
 
-#include "contact/forces.h"
-#include "engine/parallel.h"
+#include "core/accumulate.h"
+#include "core/parallel.h"
 
 namespace gf {
 
@@ -233,7 +233,7 @@ double advance_bodies(World& world, double dt, const std::uint32_t* list, std::p
   const BodyArrays arrays(world);
   TeamBalance& balance = world.balance;
   double max_speed2 = 0.0;
-  // Short lists run on one thread (engine/parallel.h).
+  // Short lists run on one thread (core/parallel.h).
 #pragma omp parallel reduction(max : max_speed2) if (n > kParallelMinimum)
   {
     const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
@@ -1094,7 +1094,7 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
 // Each body's arithmetic is the same whichever thread does it, and the maxima are exact in any
 // order: the bits do not depend on the threads.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
-void advance_nested_sub_step(World& world, int substep) {
+void advance_nested_sub_step(World& world, int substep, InnerContacts inner_contacts) {
   RateClasses& rc = world.rates;
   const BodyArrays a(world);
   const Bodies& b = world.bodies;
@@ -1162,7 +1162,7 @@ void advance_nested_sub_step(World& world, int substep) {
   // slower and slows the coarse moves down too (bench/RESULTS.md, section 3).
   const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
   for (int sub = 0; sub < inner; ++sub) {
-    compute_fine_contact_forces_in_team(world);
+    inner_contacts(world);
     const bool last_move = last_coarse && sub + 1 == inner;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t j = 0; j < fine; ++j)
@@ -1194,17 +1194,17 @@ void advance_nested_sub_step(World& world, int substep) {
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).
 template <bool Nested, DampingMode Mode, bool DampGravity, bool Clumps>
-void sub_step(World& world, int substep) {
+void sub_step(World& world, int substep, InnerContacts inner_contacts) {
   if constexpr (Nested) {
-    advance_nested_sub_step<Mode, DampGravity, Clumps>(world, substep);
+    advance_nested_sub_step<Mode, DampGravity, Clumps>(world, substep, inner_contacts);
   } else {
     advance_fast_set<Mode, DampGravity, Clumps>(world, substep);
   }
 }
 
 template <bool Nested>
-void run_sub_step(World& world, int substep) {
-  using SubStepKernel = void (*)(World&, int);
+void run_sub_step(World& world, int substep, InnerContacts inner_contacts) {
+  using SubStepKernel = void (*)(World&, int, InnerContacts);
   static constexpr SubStepKernel kernels[2][2][2] = {
       {{sub_step<Nested, DampingMode::per_component, false, false>,
         sub_step<Nested, DampingMode::per_component, false, true>},
@@ -1216,7 +1216,7 @@ void run_sub_step(World& world, int substep) {
         sub_step<Nested, DampingMode::vector, true, true>}}};
   const WorldSettings& s = world.settings;
   const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
-  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep);
+  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep, inner_contacts);
 }
 
 }  // namespace
@@ -1231,12 +1231,12 @@ double finish_disk_step(World& world, const DiskMaxima& maxima) {
   return std::sqrt(maxima.speed2);
 }
 
-void integrate_nested_sub_step(World& world, int substep) {
-  run_sub_step<true>(world, substep);
+void integrate_nested_sub_step(World& world, int substep, InnerContacts inner_contacts) {
+  run_sub_step<true>(world, substep, inner_contacts);
 }
 
 void integrate_fast_bodies(World& world, int substep) {
-  run_sub_step<false>(world, substep);
+  run_sub_step<false>(world, substep, nullptr);
 }
 
 }  // namespace gf

@@ -12,18 +12,9 @@
 #include <cstdint>
 #include <limits>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
-
-// m: the margin a partner of the fast set (a slow body that shares a fast pair) is checked with
-// at a step's end, twice its travel over a step: 2 dt (linear_speed + |omega| x its reach),
-// linear_speed (m/s) its centroid's. RateClasses::excess_margin holds it for the partners.
-inline double partner_check_margin(const World& world, std::uint32_t body, double linear_speed) {
-  const Bodies& b = world.bodies;
-  const double reach = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
-  return 2.0 * world.settings.dt * (linear_speed + std::abs(b.omega[body]) * reach);
-}
 
 // Advances bodies and walls by one step, zeroes the force accumulators, refreshes pebble
 // positions and the displacement since the last pair-list build. Returns the largest body speed
@@ -67,10 +58,12 @@ void fold_partner_swings(World& world);
 void integrate_fast_bodies(World& world, int substep);
 
 // Nested sub-steps (RateClasses::inner_substeps > 1), coarse sub-step `substep`: the fine
-// partners' kick by their coarse contacts; the inner sub-steps of the fine level (their contacts
-// included: compute_fine_contact_forces_in_team); the coarse fast bodies' and partners' kick and
-// drift by dt / substeps; their pebbles placed. Team-callable (orphaned loops).
-void integrate_nested_sub_step(World& world, int substep);
+// partners' kick by their coarse contacts; the inner sub-steps of the fine level, each evaluating
+// its contacts with inner_contacts (the stepper passes the contact stage's
+// compute_fine_contact_forces_in_team) before its moves; the coarse fast bodies' and partners'
+// kick and drift by dt / substeps; their pebbles placed. Team-callable (orphaned loops).
+using InnerContacts = void (*)(World&);
+void integrate_nested_sub_step(World& world, int substep, InnerContacts inner_contacts);
 
 // The damping law on one force component (or the force vector's projection), exposed for tests:
 // returns force * (1 - alpha sign(force * velocity)).

@@ -8,7 +8,7 @@
 #include <span>
 #include <vector>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

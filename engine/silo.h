@@ -16,7 +16,7 @@
 
 #include <vector>
 
-#include "engine/defs.h"
+#include "core/defs.h"
 
 namespace gf {
 

@@ -8,8 +8,8 @@
 #include "broadphase/fast_pairs.h"
 #include "broadphase/near_pairs.h"
 #include "contact/forces.h"
+#include "core/parallel.h"
 #include "engine/integrate.h"
-#include "engine/parallel.h"
 
 namespace gf {
 
@@ -64,7 +64,8 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
         }
         // Nested: the inner sub-steps' contacts are timed here, with the motion they overlap.
         StageTimer timer(mine, Stage::integrate, true);
-        nested ? integrate_nested_sub_step(world, k) : integrate_fast_bodies(world, k);
+        nested ? integrate_nested_sub_step(world, k, compute_fine_contact_forces_in_team)
+               : integrate_fast_bodies(world, k);
       }
       StageTimer timer(mine, Stage::integrate, true);
       damp_slow_partners(world);
@@ -129,27 +130,47 @@ void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& repo
 
 }  // namespace
 
+bool rebuild_fast_pairs_and_lists(World& world) {
+  std::size_t old_pairs = 0;
+  if (!rebuild_fast_pairs_if_enough(world, old_pairs)) return false;
+  // A restored world has no per-body lists yet: all of them, as after a full build.
+  if (world.accumulation_ready)
+    prepare_after_fast_rebuild(world, old_pairs);
+  else
+    prepare_force_accumulation(world);
+  return true;
+}
+
+bool find_pairs(World& world) {
+  bool rebuilt = false;
+  if (!pair_list_stale(world) && world.pairs_refresh_needed) {
+    refresh_pair_list(world);
+    prepare_force_accumulation(world);
+  }
+  // The fast pairs alone when nothing else needs a new list (multi-rate); else a full build.
+  if (pair_list_stale(world) && !rebuild_fast_pairs_and_lists(world)) {
+    if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
+        world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
+      sort_bodies_spatially(world);  // keeps memory traffic local; history follows
+    rebuild_pair_list(world);
+    prepare_force_accumulation(world);
+    rebuilt = true;
+  }
+  // A dust disk squeezed out of a pore since the last build takes the inner level now.
+  if (mark_new_fast_movers(world)) relevel_fast_movers(world);
+  if (uses_near_pairs(world)) {
+    if (!world.accumulation_ready) prepare_force_accumulation(world);
+    update_near_pairs(world);
+  }
+  return rebuilt;
+}
+
 StepReport step(World& world, StepProfile* profile) {
   StepReport report;
   {
     StageTimer timer(profile, Stage::broadphase);
-    if (!pair_list_stale(world) && world.pairs_refresh_needed) {
-      refresh_pair_list(world);
-      prepare_force_accumulation(world);
-    }
-    // The fast pairs alone when nothing else needs a new list (multi-rate); else a full build.
-    if (pair_list_stale(world) && !rebuild_fast_pairs_if_enough(world)) {
-      if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
-          world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
-        sort_bodies_spatially(world);  // keeps memory traffic local; history follows
-      rebuild_pair_list(world);
-      prepare_force_accumulation(world);
-      report.rebuilt = true;
-      if (profile) ++profile->rebuilds;
-    }
-    // A dust disk squeezed out of a pore since the last build takes the inner level now.
-    if (mark_new_fast_movers(world)) relevel_fast_movers(world);
-    if (uses_near_pairs(world)) update_near_pairs(world);
+    report.rebuilt = find_pairs(world);
+    if (report.rebuilt && profile) ++profile->rebuilds;
   }
   if (gathers_disks_in_step_team(world))
     step_disks_in_one_team(world, profile, report);

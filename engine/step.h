@@ -6,7 +6,7 @@
 #include <array>
 #include <cstdint>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 
@@ -33,7 +33,24 @@ struct StepReport {
   bool rebuilt = false;
 };
 
+// The step's stages, in order (docs/architecture.md):
+//   find_pairs     the pair list kept complete: a refresh after removals, a rebuild of the
+//                  fast block alone or of the whole list when a pebble may have left its halo,
+//                  the inner level's new members, the near pairs (broadphase/);
+//   contacts       every listed pair evaluated, its history and result stored (contact/);
+//   accumulate     each body's contacts summed into its force (core/accumulate.h);
+//   integrate      kick and drift with PFC local damping, pebbles placed, walls moved
+//                  (engine/integrate.h);
+// with dust (multi-rate), contacts, accumulate and integrate again on the sub-steps for the
+// fast class and its partners. Measurements are the scenario's, between steps.
 StepReport step(World& world, StepProfile* profile = nullptr);
+
+// The find_pairs stage alone: returns true if it rebuilt the whole list.
+bool find_pairs(World& world);
+
+// Multi-rate: the fast block of the pair list rebuilt alone, if that suffices
+// (broadphase/fast_pairs.h), and the force accumulation's lists made again from it.
+bool rebuild_fast_pairs_and_lists(World& world);
 
 // Runs n steps; returns the report of the last.
 StepReport advance(World& world, std::uint64_t steps, StepProfile* profile = nullptr);

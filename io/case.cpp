@@ -6,7 +6,7 @@
 // the key path in the case's vocabulary: "materials.ball.kn", "walls[3].material".
 #include "io/case.h"
 
-#include "engine/materials.h"
+#include "core/materials.h"
 
 #include <algorithm>
 #include <array>

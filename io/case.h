@@ -9,7 +9,7 @@
 
 #include <string>
 
-#include "engine/defs.h"
+#include "core/defs.h"
 
 namespace gf {
 

@@ -5,7 +5,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <string>
 
-#include "engine/defs.h"
+#include "core/defs.h"
 
 namespace gf {
 

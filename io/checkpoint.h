@@ -40,7 +40,7 @@
 
 #include "engine/scenario.h"
 #include "engine/step.h"
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

@@ -20,7 +20,7 @@
 
 #include <string>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

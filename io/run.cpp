@@ -16,7 +16,7 @@
 #include <optional>
 
 #include "engine/scenario.h"
-#include "engine/timestep.h"
+#include "core/timestep.h"
 #include "io/case.h"
 #include "io/checkpoint.h"
 #include "io/pictures.h"

@@ -32,7 +32,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/world.h"
+#include "core/world.h"
 
 namespace gf {
 

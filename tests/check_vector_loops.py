@@ -3,8 +3,8 @@
 
 The hot loops of the engine are written to vectorize: the pair kernels, the disk integrator and
 the coarse sub-steps' move. Nothing fails when one silently stops: the code stays correct, just
-slower. The coarse move ran scalar for two sessions that way (its selects needed trap-free
-floating point; bench/RESULTS.md, section 3, session 17). This test recompiles each translation
+slower (the coarse move's selects, for one, need trap-free floating point to vectorize: see
+CMakeLists.txt). This test recompiles each translation
 unit holding such a pragma with its own command from compile_commands.json plus
 -fopt-info-vec-all, and fails if a pragma's loop has a "couldn't vectorize loop" note in any
 template instantiation, or no "loop vectorized" note at all.
@@ -21,7 +21,7 @@ import tempfile
 
 # A loop's notes carry the line of the pragma or of the loop's first statements.
 WINDOW = 3
-CHECKED_DIRS = ("engine", "contact", "broadphase")
+CHECKED_DIRS = ("core", "engine", "contact", "broadphase")
 
 
 def pragma_lines(path):

@@ -16,8 +16,8 @@
 
 #include <omp.h>
 
-#include "engine/defs.h"
-#include "engine/world.h"
+#include "core/defs.h"
+#include "core/world.h"
 
 namespace gf::test {
 

@@ -1,5 +1,5 @@
 // Unit tests of the linear contact law (contact/linear.h), the material table
-// (engine/materials.h), the critical time step (engine/timestep.h) and the local damping law
+// (core/materials.h), the critical time step (core/timestep.h) and the local damping law
 // (engine/integrate.h), all against numbers worked out by hand in the comments.
 //
 // Tolerance, unless a test says otherwise: 1e-12 relative (plus 1e-15 absolute for expected
@@ -15,8 +15,8 @@
 
 #include "contact/linear.h"
 #include "engine/integrate.h"
-#include "engine/materials.h"
-#include "engine/world.h"
+#include "core/materials.h"
+#include "core/world.h"
 #include "scene_helpers.h"
 
 namespace {

@@ -7,7 +7,7 @@
 // pair list (pebble pairs, wall pairs, shear history, normal forces), its colour ranges and the
 // wall forces. Body re-sorting (every 10 rebuilds here) and many pair-list rebuilds happen
 // during the run, so the structural changes are covered as well. The threads' work shares
-// (TeamBalance, engine/parallel.h) are checked here too: uneven shares give the same bits, and
+// (TeamBalance, core/parallel.h) are checked here too: uneven shares give the same bits, and
 // the shares follow a thread that is made slower.
 
 #include <catch2/catch.hpp>
@@ -25,7 +25,7 @@
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
 #include "engine/step.h"
-#include "engine/world.h"
+#include "core/world.h"
 #include "io/checkpoint.h"
 #include "scene_helpers.h"
 

@@ -1,4 +1,4 @@
-// Multi-rate integration (engine/world.h, RateClasses): the paper's dust sub-stepped inside the
+// Multi-rate integration (core/world.h, RateClasses): the paper's dust sub-stepped inside the
 // grains' step, checked against the single-rate reference (one global step set by the dust).
 //
 // Materials are the paper's Table 2 (grain kn 3.2e5 / ks 1.6e5, density 1000; dust 0.5 mm,
@@ -18,12 +18,12 @@
 #include "broadphase/broadphase.h"
 #include "broadphase/fast_pairs.h"
 #include "contact/forces.h"
+#include "core/parallel.h"
+#include "core/timestep.h"
+#include "core/world.h"
 #include "engine/integrate.h"
 #include "engine/measure.h"
-#include "engine/parallel.h"
 #include "engine/step.h"
-#include "engine/timestep.h"
-#include "engine/world.h"
 #include "scene_helpers.h"
 
 namespace {
@@ -293,7 +293,7 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
 
 TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step", "[multirate]") {
   // Dust moves on the sub-steps, up to a step's travel beyond the positions the skin check saw;
-  // the fast margin covers that (engine/world.h, RateClasses). A dust disk at rest can be hit
+  // the fast margin covers that (core/world.h, RateClasses). A dust disk at rest can be hit
   // and leave at the speed of the one that hit it, within the step, so the margin must come
   // from the fastest fast body, not from each body's own speed (which missed contacts in a
   // dense grain-and-dust pack: test_stability.cpp). Here a cloud of grains and dust at up to
@@ -330,7 +330,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   const int steps = 400;
   for (int k = 0; k < steps; ++k) {
     // One step by hand, as step() does it, with the check after every sub-step.
-    if (pair_list_stale(w) && !rebuild_fast_pairs_if_enough(w)) rebuild_pair_list(w);
+    if (pair_list_stale(w) && !rebuild_fast_pairs_and_lists(w)) rebuild_pair_list(w);
     if (!w.accumulation_ready) prepare_force_accumulation(w);
     // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
     compute_contact_forces(w);
@@ -367,7 +367,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
       check_pairs();
       if (nested) {
         compute_coarse_contact_forces(w);
-        integrate_nested_sub_step(w, sub);
+        integrate_nested_sub_step(w, sub, compute_fine_contact_forces_in_team);
       } else {
         compute_fast_contact_forces(w);
         integrate_fast_bodies(w, sub);
@@ -415,7 +415,7 @@ TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait
   INFO((reorder ? "reordered" : "one grain removed"));
   World w = grain_and_dust_box(true);
   advance(w, 200);
-  REQUIRE(rebuild_fast_pairs_if_enough(w));  // allowed on the settling box
+  REQUIRE(rebuild_fast_pairs_and_lists(w));  // allowed on the settling box
   if (reorder) {
     std::vector<std::uint32_t> reversed(w.bodies.size());
     for (std::size_t k = 0; k < reversed.size(); ++k)
@@ -427,12 +427,12 @@ TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait
     remove_bodies(w, remove);
   }
   step(w);  // the list's colours and per-body lists redone for the new numbers
-  CHECK_FALSE(rebuild_fast_pairs_if_enough(w));
+  CHECK_FALSE(rebuild_fast_pairs_and_lists(w));
   const std::uint64_t builds = w.rebuild_count;
   w.rebuild_needed = true;
   step(w);  // a full build
   CHECK(w.rebuild_count == builds + 1);
-  CHECK(rebuild_fast_pairs_if_enough(w));
+  CHECK(rebuild_fast_pairs_and_lists(w));
 }
 
 TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, the rest kept",
@@ -468,7 +468,7 @@ TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, 
     std::vector<std::pair<std::pair<std::uint32_t, std::uint32_t>, double>> old_shear;
     for (std::size_t c = slow; c < pl.pair_count(); ++c)
       if (pl.shear[c] != 0.0) old_shear.push_back({{pl.pebble_a[c], pl.pebble_b[c]}, pl.shear[c]});
-    if (!rebuild_fast_pairs_if_enough(w)) {
+    if (!rebuild_fast_pairs_and_lists(w)) {
       step(w);  // a full rebuild
       continue;
     }

@@ -18,7 +18,7 @@
 
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
-#include "engine/world.h"
+#include "core/world.h"
 #include "scene_helpers.h"
 
 #ifndef GRAINFLOW_SOURCE_DIR

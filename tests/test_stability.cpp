@@ -14,7 +14,7 @@
 #include <fmt/format.h>
 
 #include "engine/step.h"
-#include "engine/world.h"
+#include "core/world.h"
 #include "scene_helpers.h"
 
 namespace {

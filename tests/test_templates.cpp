@@ -1,4 +1,4 @@
-// Union-of-disks geometry and template building (engine/templates.h).
+// Union-of-disks geometry and template building (core/templates.h).
 //
 // Expected values come from closed forms worked out here, by a different route from the code
 // under test (which integrates the union's boundary arcs with Green's theorem): whole disks,
@@ -35,7 +35,7 @@
 #include <utility>
 #include <vector>
 
-#include "engine/templates.h"
+#include "core/templates.h"
 
 namespace {
 

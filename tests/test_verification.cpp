@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "engine/step.h"
-#include "engine/world.h"
+#include "core/world.h"
 #include "scene_helpers.h"
 
 namespace {

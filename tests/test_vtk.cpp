@@ -27,7 +27,7 @@
 #include <vector>
 
 #include "engine/step.h"
-#include "engine/world.h"
+#include "core/world.h"
 #include "io/pictures.h"
 #include "io/vtk.h"
 

@@ -1,4 +1,4 @@
-#include "engine/materials.h"
+#include "core/materials.h"
 
 #include <fmt/format.h>
 #include <cmath>

@@ -1,14 +1,14 @@
 // Building the world and the structural changes between steps (insert, delete, re-sort).
 // Everything here is serial and in index order: that is what keeps runs bit-identical at any
 // thread count.
-#include "engine/world.h"
+#include "core/world.h"
 
 #include <fmt/format.h>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-#include "engine/timestep.h"
+#include "core/timestep.h"
 
 namespace gf {
 

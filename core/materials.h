@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/defs.h"
+#include "core/defs.h"
 
 namespace gf {
 

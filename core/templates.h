@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/defs.h"
+#include "core/defs.h"
 
 namespace gf {
 

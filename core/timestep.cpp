@@ -1,4 +1,4 @@
-#include "engine/timestep.h"
+#include "core/timestep.h"
 
 #include <fmt/format.h>
 #include <algorithm>

@@ -1,4 +1,4 @@
-#include "engine/templates.h"
+#include "core/templates.h"
 
 #include <fmt/format.h>
 #include <algorithm>

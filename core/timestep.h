@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/materials.h"
-#include "engine/templates.h"
+#include "core/materials.h"
+#include "core/templates.h"
 
 namespace gf {
 
@@ -33,7 +33,7 @@ TimeStepEstimate estimate_critical_time_step(const MaterialTable& materials,
                                              std::span<const std::uint16_t> wall_materials,
                                              std::span<const double> template_min_scale = {});
 
-// Rate classes (engine/world.h, RateClasses): a template's own limit is the smaller of its
+// Rate classes (core/world.h, RateClasses): a template's own limit is the smaller of its
 // contacts with itself and with the walls; templates whose own limit is below 1/kFastRatio of
 // the largest one are fast. slow covers the contacts among slow templates and with walls, fast
 // every contact that involves a fast template. No fast template: fast_template is all zeros and
@@ -44,7 +44,7 @@ struct RateEstimate {
   TimeStepEstimate slow, fast;
   // Every contact kind's own limit (s): pair_limit[a * templates + b] (symmetric) for templates a
   // and b, wall_limit[t] for template t against the stiffest wall material. The fast class's
-  // nested sub-steps (engine/world.h, RateClasses) give each kind the level it needs.
+  // nested sub-steps (core/world.h, RateClasses) give each kind the level it needs.
   std::vector<double> pair_limit, wall_limit;
   bool any_fast() const { return fast.critical < std::numeric_limits<double>::infinity(); }
 };

@@ -126,7 +126,7 @@ struct WorldDef {
   // discharging ball silo for few more pairs (bench/RESULTS.md, section 3).
   int adaptive_skin_steps = 20;
   ForceStrategy force_strategy = ForceStrategy::gather;
-  // Multi-rate integration (engine/world.h, RateClasses): bodies whose own stable step is below
+  // Multi-rate integration (core/world.h, RateClasses): bodies whose own stable step is below
   // a quarter of the largest template's are sub-stepped. false forces one global step.
   bool multi_rate = true;
   // Fast sub-steps per step; 0 = automatic, ceil(dt / (fast_safety_factor x fast limit)), or,

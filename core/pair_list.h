@@ -21,7 +21,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "engine/arrays.h"
+#include "core/arrays.h"
 
 namespace gf {
 

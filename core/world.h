@@ -8,7 +8,7 @@
 //                           : body offset_x offset_y radius material | x y (world, per step)
 //
 //   walls    w = 0 .. W-1   : segment, motion, material, accumulated force
-//   pairs    the Verlet candidate list with contact history, coloured (broadphase/pair_list.h)
+//   pairs    the Verlet candidate list with contact history, coloured (core/pair_list.h)
 //
 // Stable body ids survive re-sorting and deletion; dense indices do not. Structural changes
 // (insertion, deletion, re-sorting) happen between steps in one serial place (world.cpp), which
@@ -22,12 +22,12 @@
 #include <string>
 #include <vector>
 
-#include "broadphase/cell_grid.h"
-#include "broadphase/pair_list.h"
-#include "engine/defs.h"
-#include "engine/materials.h"
-#include "engine/parallel.h"
-#include "engine/templates.h"
+#include "core/cell_grid.h"
+#include "core/defs.h"
+#include "core/materials.h"
+#include "core/pair_list.h"
+#include "core/parallel.h"
+#include "core/templates.h"
 
 namespace gf {
 
@@ -283,7 +283,7 @@ inline void take_back_swing(Bodies& b, RateClasses& rc, std::uint32_t k) {
 // takes the inner sub-steps (RateClasses::inner_substeps).
 inline constexpr double kFineRatio = 2.0;
 
-// integration.skin = 0 chooses this many largest pebble radii (engine/defs.h): for a scene of
+// integration.skin = 0 chooses this many largest pebble radii (core/defs.h): for a scene of
 // disks, and for one with clumps (a template of more than one pebble).
 inline constexpr double kDefaultSkinPerRadius = 0.8;
 inline constexpr double kDefaultClumpSkinPerRadius = 0.25;
@@ -412,6 +412,15 @@ struct World {
 // for a scene with clumps or without bodies.
 UniformDisks find_uniform_disks(const World& world);
 
+// m: the margin a partner of the fast set (a slow body that shares a fast pair) is checked with
+// at a step's end, twice its travel over a step: 2 dt (linear_speed + |omega| x its reach),
+// linear_speed (m/s) its centroid's. RateClasses::excess_margin holds it for the partners.
+inline double partner_check_margin(const World& world, std::uint32_t body, double linear_speed) {
+  const Bodies& b = world.bodies;
+  const double reach = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
+  return 2.0 * world.settings.dt * (linear_speed + std::abs(b.omega[body]) * reach);
+}
+
 // Derives the fast class's sub-step counts from its contact kinds' limits, the step and the
 // requests (integration.substeps, integration.inner_substeps: 0 derived, 1 one level); sets the
 // kinds that need the inner sub-step. Called by build_world; the benchmark calls it to compare
@@ -437,7 +446,7 @@ void remove_bodies(World& world, std::span<const std::uint8_t> remove_flag);
 void reorder_bodies(World& world, std::span<const std::uint32_t> new_order);
 
 // Spatial order: bodies sorted by the cell of their centroid (cells numbered as the grid numbers
-// them, in strips: broadphase/cell_grid.h; cell = pair-list cell).
+// them, in strips: core/cell_grid.h; cell = pair-list cell).
 void sort_bodies_spatially(World& world);
 
 // Nested sub-steps: at a list build, records the fast bodies that move fast enough to take the
