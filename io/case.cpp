@@ -7,6 +7,7 @@
 #include "io/case.h"
 
 #include "core/materials.h"
+#include "core/templates.h"
 
 #include <algorithm>
 #include <array>
@@ -539,75 +540,15 @@ class Obj {
 
 // ----- Geometry -------------------------------------------------------------------------------
 
-// Centroid of the exact union of disks (Green's theorem over the arcs of each circle that lie
-// outside all others); the engine re-centres templates on it, so explicit bodies' positions refer
-// to it.
+// Centroid of the exact union of the pebbles (core/templates.h, the engine's own geometry): the
+// engine re-centres templates on it, so explicit bodies' positions refer to it.
 Vec2 union_centroid(const std::vector<PebbleDef>& pebbles) {
-  constexpr double kTwoPi = 2.0 * kPi;
-  double area = 0.0, moment_x = 0.0, moment_y = 0.0;
-  for (std::size_t i = 0; i < pebbles.size(); ++i) {
-    const PebbleDef& a = pebbles[i];
-    std::vector<std::pair<double, double>> covered;
-    bool hidden = false;
-    for (std::size_t j = 0; j < pebbles.size() && !hidden; ++j) {
-      if (j == i) continue;
-      const PebbleDef& b = pebbles[j];
-      const double dx = b.x - a.x, dy = b.y - a.y;
-      const double d = std::hypot(dx, dy);
-      if (d == 0.0 && a.radius == b.radius) {
-        hidden = j < i;  // identical disks: the first one counts
-        continue;
-      }
-      if (d >= a.radius + b.radius) continue;
-      if (d <= b.radius - a.radius) {
-        hidden = true;
-        continue;
-      }
-      if (d <= a.radius - b.radius) continue;
-      const double c = (d * d + a.radius * a.radius - b.radius * b.radius) / (2.0 * d * a.radius);
-      const double half = std::acos(std::clamp(c, -1.0, 1.0));
-      double start = std::atan2(dy, dx) - half;
-      start = std::fmod(start, kTwoPi);
-      if (start < 0.0) start += kTwoPi;
-      const double end = start + 2.0 * half;
-      if (end > kTwoPi) {
-        covered.emplace_back(start, kTwoPi);
-        covered.emplace_back(0.0, end - kTwoPi);
-      } else {
-        covered.emplace_back(start, end);
-      }
-    }
-    if (hidden) continue;
-    std::sort(covered.begin(), covered.end());
-    const double r = a.radius, cx = a.x, cy = a.y;
-    const auto add_arc = [&](double t0, double t1) {
-      if (t1 <= t0) return;
-      const auto area_f = [&](double t) {
-        return 0.5 * (r * cx * std::sin(t) - r * cy * std::cos(t) + r * r * t);
-      };
-      const auto mx_f = [&](double t) {
-        const double s = std::sin(t);
-        return 0.5 * r * cx * cx * s + cx * r * r * (0.5 * t + 0.25 * std::sin(2.0 * t)) +
-               0.5 * r * r * r * (s - s * s * s / 3.0);
-      };
-      const auto my_f = [&](double t) {
-        const double co = std::cos(t);
-        return -0.5 * r * cy * cy * co + cy * r * r * (0.5 * t - 0.25 * std::sin(2.0 * t)) +
-               0.5 * r * r * r * (-co + co * co * co / 3.0);
-      };
-      area += area_f(t1) - area_f(t0);
-      moment_x += mx_f(t1) - mx_f(t0);
-      moment_y += my_f(t1) - my_f(t0);
-    };
-    double cursor = 0.0;
-    for (const auto& [s, e] : covered) {
-      add_arc(cursor, s);
-      cursor = std::max(cursor, e);
-    }
-    add_arc(cursor, kTwoPi);
-  }
-  if (!(area > 0.0)) return {0.0, 0.0};
-  return {moment_x / area, moment_y / area};
+  std::vector<Disk> disks;
+  for (const PebbleDef& p : pebbles)
+    disks.push_back({p.x, p.y, p.radius});
+  const UnionGeometry g = union_of_disks(disks);
+  if (!(g.area > 0.0)) return {0.0, 0.0};
+  return {g.centroid_x, g.centroid_y};
 }
 
 // Connected union: every pebble overlaps the rest through a chain of overlapping pebbles.
