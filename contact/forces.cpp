@@ -79,14 +79,14 @@ inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl,
   const double nx = distance > 0.0 ? dx / distance : 1.0;
   const double ny = distance > 0.0 ? dy / distance : 0.0;
   const double overlap = radius_sum - distance;
-  // Contact point in the middle of the overlap.
-  const double to_contact = v.radius[a] - 0.5 * overlap;
-  const double cx = v.px[a] + nx * to_contact, cy = v.py[a] + ny * to_contact;
-  const contact::Vec2 lever_a{cx - v.bx[body_a], cy - v.by[body_a]};
-  const contact::Vec2 lever_b{cx - v.bx[body_b], cy - v.by[body_b]};
-  const contact::RelativeVelocity rv = contact::relative_velocity(
-      {v.bvx[body_a], v.bvy[body_a]}, v.bomega[body_a], lever_a, {v.bvx[body_b], v.bvy[body_b]},
-      v.bomega[body_b], lever_b, {nx, ny});
+  // Contact point in the middle of the overlap; the levers run from each body's centroid to it.
+  const contact::ContactPoint cp =
+      contact::contact_point(v.px[a], v.py[a], nx, ny, v.radius[a], overlap);
+  const double lever_ax = cp.x - v.bx[body_a], lever_ay = cp.y - v.by[body_a];
+  const double lever_bx = cp.x - v.bx[body_b], lever_by = cp.y - v.by[body_b];
+  const contact::NormalTangential rv = contact::relative_normal_tangential(
+      v.bvx[body_a], v.bvy[body_a], v.bomega[body_a], lever_ax, lever_ay, v.bvx[body_b],
+      v.bvy[body_b], v.bomega[body_b], lever_bx, lever_by, nx, ny);
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (v.inv_mass[body_a] + v.inv_mass[body_b]);
   const contact::LinearContactForce f =
@@ -97,8 +97,8 @@ inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl,
   ContactForce out;
   out.fx = -f.normal * nx - f.shear * ny;
   out.fy = -f.normal * ny + f.shear * nx;
-  out.torque_a = lever_a.x() * out.fy - lever_a.y() * out.fx;
-  out.torque_b = -(lever_b.x() * out.fy - lever_b.y() * out.fx);
+  out.torque_a = lever_ax * out.fy - lever_ay * out.fx;
+  out.torque_b = -(lever_bx * out.fy - lever_by * out.fx);
   out.touching = true;
   return out;
 }
@@ -157,13 +157,12 @@ inline ContactForce wall_pair_force_at(const ForceView& v, const Walls& walls, P
     ny = -ex / length;
   }
   const double overlap = radius - distance;
-  const double to_contact = radius - 0.5 * overlap;
-  const double cx = px + nx * to_contact, cy = py + ny * to_contact;
-  const contact::Vec2 lever_a{cx - v.bx[body], cy - v.by[body]};
-  const contact::Vec2 lever_wall{cx - walls.pivot_x[wall], cy - walls.pivot_y[wall]};
-  const contact::RelativeVelocity rv = contact::relative_velocity(
-      {v.bvx[body], v.bvy[body]}, v.bomega[body], lever_a, {walls.vx[wall], walls.vy[wall]},
-      walls.omega[wall], lever_wall, {nx, ny});
+  const contact::ContactPoint cp = contact::contact_point(px, py, nx, ny, radius, overlap);
+  const double cx = cp.x, cy = cp.y;
+  const double lever_ax = cx - v.bx[body], lever_ay = cy - v.by[body];
+  const contact::NormalTangential rv = contact::relative_normal_tangential(
+      v.bvx[body], v.bvy[body], v.bomega[body], lever_ax, lever_ay, walls.vx[wall], walls.vy[wall],
+      walls.omega[wall], cx - walls.pivot_x[wall], cy - walls.pivot_y[wall], nx, ny);
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / v.inv_mass[body];
   const contact::LinearContactForce f =
@@ -175,7 +174,7 @@ inline ContactForce wall_pair_force_at(const ForceView& v, const Walls& walls, P
   ContactForce out;
   out.fx = -f.normal * nx - f.shear * ny;
   out.fy = -f.normal * ny + f.shear * nx;
-  out.torque_a = lever_a.x() * out.fy - lever_a.y() * out.fx;
+  out.torque_a = lever_ax * out.fy - lever_ay * out.fx;
   out.touching = true;
   pl.wall_force_x[k] = -out.fx;
   pl.wall_force_y[k] = -out.fy;

@@ -6,6 +6,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "contact/kinematics.h"
 #include "contact/linear.h"
 #include "core/parallel.h"
 #include "core/world.h"
@@ -77,9 +78,9 @@ inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& 
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
   const double radius_a = radius_of(a), radius_b = radius_of(b);
   const double lever_a = radius_a - 0.5 * overlap, lever_b = radius_b - 0.5 * overlap;
-  const double dvx = c.vx[a] - c.vx[b], dvy = c.vy[a] - c.vy[b];
-  const double approach_speed = dvx * nx + dvy * ny;
-  const double tangential_speed = dvy * nx - dvx * ny + c.omega[a] * lever_a + c.omega[b] * lever_b;
+  const contact::NormalTangential rv = contact::disk_normal_tangential(
+      c.vx[a], c.vy[a], c.omega[a], lever_a, c.vx[b], c.vy[b], c.omega[b], lever_b, nx, ny);
+  const double approach_speed = rv.normal, tangential_speed = rv.tangential;
   double effective_mass = 0.0;
   if constexpr (Viscous)
     effective_mass =
@@ -122,16 +123,14 @@ inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const 
   const bool touching = g.touching;
   const double nx = g.nx, ny = g.ny, overlap = g.overlap;
   // Contact point in the middle of the overlap; the levers run from each body's centroid to it.
-  const double to_contact = c.radius[a] - 0.5 * overlap;
-  const double cx = c.px[a] + nx * to_contact, cy = c.py[a] + ny * to_contact;
-  const double lever_ax = cx - c.bx[body_a], lever_ay = cy - c.by[body_a];
-  const double lever_bx = cx - c.bx[body_b], lever_by = cy - c.by[body_b];
-  // Point velocities v + omega x r, omega x r = (-omega r_y, omega r_x).
-  const double omega_a = c.omega[body_a], omega_b = c.omega[body_b];
-  const double dvx = (c.vx[body_a] - omega_a * lever_ay) - (c.vx[body_b] - omega_b * lever_by);
-  const double dvy = (c.vy[body_a] + omega_a * lever_ax) - (c.vy[body_b] + omega_b * lever_bx);
-  const double approach_speed = dvx * nx + dvy * ny;     // dv . n
-  const double tangential_speed = dvx * -ny + dvy * nx;  // dv . t, t = (-ny, nx)
+  const contact::ContactPoint cp =
+      contact::contact_point(c.px[a], c.py[a], nx, ny, c.radius[a], overlap);
+  const double lever_ax = cp.x - c.bx[body_a], lever_ay = cp.y - c.by[body_a];
+  const double lever_bx = cp.x - c.bx[body_b], lever_by = cp.y - c.by[body_b];
+  const contact::NormalTangential rv = contact::relative_normal_tangential(
+      c.vx[body_a], c.vy[body_a], c.omega[body_a], lever_ax, lever_ay, c.vx[body_b], c.vy[body_b],
+      c.omega[body_b], lever_bx, lever_by, nx, ny);
+  const double approach_speed = rv.normal, tangential_speed = rv.tangential;
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (c.inv_mass[body_a] + c.inv_mass[body_b]);
   const contact::LinearContactForce law = contact::linear_contact<Viscous>(
