@@ -58,7 +58,7 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
                         SubstepScheme scheme = {}) {
   if (single_rate) {
     world.settings.dt = h;
-    fold_partner_swings(world);  // the partners' end velocities, which single rate carries on
+    restore_end_velocities(world);  // the partners' end velocities, which single rate carries on
     world.rates.active = false;
   } else {
     world.rates.requested_substeps = scheme.substeps;

@@ -617,7 +617,7 @@ void build_fast_lists(World& world) {
     while (next < rc.partner_bodies.size() && rc.partner_bodies[next] < k)
       ++next;
     if (next < rc.partner_bodies.size() && rc.partner_bodies[next] == k) continue;
-    take_back_swing(b, rc, k);
+    restore_end_velocity(b, rc, k);
   }
   // The gather set: fast bodies and active partners, merged in increasing order.
   rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
@@ -759,7 +759,7 @@ void build_nested_lists(World& world) {
   rc.coarse_slot_partner.clear();
   const std::vector<std::uint32_t> none;
   merge_slots(none, true, rc.coarse_slot_body, rc.coarse_slot_partner);  // the fine partners
-  rc.coarse_kick_only = rc.coarse_slot_body.size();
+  rc.fine_partner_slots = rc.coarse_slot_body.size();
   merge_slots(rc.coarse_fast_bodies, false, rc.coarse_slot_body, rc.coarse_slot_partner);
   rc.fine_slot_body.clear();
   rc.fine_slot_partner.clear();
@@ -805,7 +805,7 @@ void build_nested_lists(World& world) {
   list_pebbles(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
   // The compact copy of the coarse level's moving slots: their constants and listed pebbles.
   RateClasses::CoarseMotion& m = rc.coarse_motion;
-  const std::size_t first = rc.coarse_kick_only, moving = rc.coarse_slot_body.size() - first;
+  const std::size_t first = rc.fine_partner_slots, moving = rc.coarse_slot_body.size() - first;
   m.body.assign(rc.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first),
                 rc.coarse_slot_body.end());
   m.partner.assign(rc.coarse_slot_partner.begin() + static_cast<std::ptrdiff_t>(first),
@@ -968,7 +968,7 @@ void prepare_force_accumulation(World& world) {
   if (world.rates.active) prepare_rate_lists(world);
 }
 
-void relevel_fast_movers(World& world) {
+void remake_nested_lists(World& world) {
   if (world.accumulation_ready) prepare_rate_lists(world);
 }
 

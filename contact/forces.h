@@ -23,7 +23,7 @@ void prepare_force_accumulation(World& world);
 // mark_new_fast_movers (core/world.h) put fast bodies on the inner level; the slow lists and
 // the near pairs stay. Nothing to do while the lists are not ready (the next
 // prepare_force_accumulation reads the marks).
-void relevel_fast_movers(World& world);
+void remake_nested_lists(World& world);
 
 // The same after a rebuild of the fast block alone (broadphase/fast_pairs.h) on a world whose
 // lists were ready: the slow lists stay (their wall entries move with the pair count, which was

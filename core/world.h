@@ -207,11 +207,11 @@ struct RateClasses {
   std::vector<std::uint32_t> fine_bodies, coarse_fast_bodies;
   // The gather sets, one slot per body, each slot's contacts at coarse_start / fine_start and its
   // partner index (in partner_bodies) or kNotPartner for a fast body. Coarse slots
-  // [0, coarse_kick_only) are the fine partners (kicked by their coarse contacts, drifted on the
+  // [0, fine_partner_slots) are the fine partners (kicked by their coarse contacts, drifted on the
   // inner sub-steps), then the coarse fast bodies and partners in increasing body order.
   static constexpr std::uint32_t kNotPartner = 0xffffffffu;
   std::vector<std::uint32_t> coarse_slot_body, coarse_slot_partner, coarse_start, coarse_entries;
-  std::size_t coarse_kick_only = 0;
+  std::size_t fine_partner_slots = 0;
   std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
   std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
   // Per slot of each level, the pebbles its sub-steps place (coarse_pebble_start[i] ..
@@ -221,9 +221,9 @@ struct RateClasses {
   // fast set's halo check and for anything that reads pebbles after the step.
   std::vector<std::uint32_t> coarse_pebble_start, coarse_pebbles, fine_pebble_start, fine_pebbles;
   std::vector<std::uint8_t> pebble_listed;  // scratch of the build: in a fast pair or wall pair
-  // The coarse level's moving slots [coarse_kick_only, coarse_slot_body.size()) as a compact
+  // The coarse level's moving slots [fine_partner_slots, coarse_slot_body.size()) as a compact
   // copy that the coarse sub-steps advance in vector loops (engine/integrate.cpp,
-  // move_coarse_slots): slot coarse_kick_only + i is entry i. Their bodies are scattered over the
+  // move_coarse_slots): slot fine_partner_slots + i is entry i. Their bodies are scattered over the
   // pack (the dust and about every fifth grain): on the body arrays, each of the ~20 values a move
   // reads or writes would come in on a cache line of its own. Each move sums the entries' coarse
   // contacts into fx, fy, torque here and places the listed pebbles here; the coarse contacts read
@@ -245,11 +245,11 @@ struct RateClasses {
     // The coarse contacts read this copy, not the body arrays (contact/forces.cpp,
     // coarse_contacts_on_copy), so that a move writes nothing back but on the step's last one:
     // the columns x, y, vx, vy, omega and inv_mass hold after the moving entries [0, size()) the
-    // kick-only slots' bodies (coarse slots [0, coarse_kick_only): the fine partners, which move
+    // kick-only slots' bodies (coarse slots [0, fine_partner_slots): the fine partners, which move
     // on the inner sub-steps and are copied in after them); pebble_x, pebble_y, pebble_radius
     // hold the pebbles the coarse contacts read: the entries' listed ones (in the order of
     // `pebble`), then the kick-only slots' listed ones (coarse_pebbles up to
-    // coarse_pebble_start[coarse_kick_only]).
+    // coarse_pebble_start[fine_partner_slots]).
     std::vector<double> pebble_x, pebble_y, pebble_radius;
     // Per pair of the fast block (k - PairList::fast_pair_begin), its pebbles and bodies as
     // places in the copy, and 1.0 for a coarse pair (0.0 and places 0 for a fine one: the coarse
@@ -270,9 +270,10 @@ struct RateClasses {
   double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
 };
 
-// Body k's pending swing (RateClasses::swing_vx) back into its velocity, and cleared: a
+// Body k's velocity back to its end-of-step value: its pending swing (RateClasses::swing_vx,
+// the end velocity less the mean one it holds between steps) added back and cleared. A
 // partner's at its kick, a former partner's where it leaves the partner list.
-inline void take_back_swing(Bodies& b, RateClasses& rc, std::uint32_t k) {
+inline void restore_end_velocity(Bodies& b, RateClasses& rc, std::uint32_t k) {
   b.vx[k] += rc.swing_vx[k];
   b.vy[k] += rc.swing_vy[k];
   b.omega[k] += rc.swing_omega[k];

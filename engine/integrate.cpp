@@ -619,7 +619,7 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
   rc.partner_x0[i] = b.x[k];
   rc.partner_y0[i] = b.y[k];
   rc.partner_angle0[i] = b.angle[k];
-  take_back_swing(b, rc, k);
+  restore_end_velocity(b, rc, k);
   if (moves > 0.0) {
     // The moves add their share (1 / moves) of the preloaded force to the damped force: that
     // holds here the rest of it, gravity if the scene does not damp it.
@@ -650,7 +650,7 @@ void load_coarse_tail(World& world) {
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const std::size_t moving = m.size(), listed = m.pebble.size();
-  const auto bodies = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
+  const auto bodies = static_cast<std::ptrdiff_t>(rc.fine_partner_slots);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < bodies; ++t) {
     const std::uint32_t k = rc.coarse_slot_body[static_cast<std::size_t>(t)];
@@ -661,7 +661,7 @@ void load_coarse_tail(World& world) {
     m.vy[i] = b.vy[k];
     m.omega[i] = b.omega[k];
   }
-  const auto pebbles = static_cast<std::ptrdiff_t>(rc.coarse_pebble_start[rc.coarse_kick_only]);
+  const auto pebbles = static_cast<std::ptrdiff_t>(rc.coarse_pebble_start[rc.fine_partner_slots]);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < pebbles; ++t) {
     const std::uint32_t q = rc.coarse_pebbles[static_cast<std::size_t>(t)];
@@ -735,7 +735,7 @@ void kick_slow_partners(World& world) {
   if (rc.inner_substeps > 1) {
     // The fine partners move on the inner sub-steps only: their first move is the first inner
     // one, dt / (substeps x inner_substeps).
-    const auto kick_only = static_cast<std::ptrdiff_t>(rc.coarse_kick_only);
+    const auto kick_only = static_cast<std::ptrdiff_t>(rc.fine_partner_slots);
     const double inner = rc.inner_substeps;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t slot = 0; slot < kick_only; ++slot) {
@@ -749,11 +749,11 @@ void kick_slow_partners(World& world) {
   }
 }
 
-void fold_partner_swings(World& world) {
+void restore_end_velocities(World& world) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
   for (const std::uint32_t k : rc.swung_bodies)
-    take_back_swing(b, rc, k);
+    restore_end_velocity(b, rc, k);
   rc.swung_bodies.clear();
 }
 
@@ -998,7 +998,7 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   const double* const __restrict alpha = m.alpha.data();
   // Each entry's coarse contacts, summed in the order of its list (as every gather sums).
   const PairList& pl = world.pairs;
-  const std::uint32_t* const start = rc.coarse_start.data() + rc.coarse_kick_only;
+  const std::uint32_t* const start = rc.coarse_start.data() + rc.fine_partner_slots;
   for (std::size_t i = begin; i < end; ++i) {
     const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), start[i], start[i + 1]);
     fx[i] += sum.fx;
@@ -1110,7 +1110,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   // touches neither their bodies nor their pairs, so they move first, while their sums are in
   // cache). Both by world.balance's shares, timed for it.
   const double coarse_start = omp_get_wtime();
-  const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.coarse_kick_only);
+  const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.fine_partner_slots);
   // A fine partner's coarse kick joins its first inner kick (as its slow kick: start_partner_step),
   // so that the inner contacts read the velocity of its last drift: its coarse contacts times the
   // inner sub-steps of h, which that kick multiplies by h / inner_substeps.

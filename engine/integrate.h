@@ -48,9 +48,9 @@ void kick_slow_partners(World& world);
 // at that mean velocity, its end velocity's swing kept for its next kick (RateClasses::swing_vx).
 void damp_slow_partners(World& world);
 
-// Multi-rate: every pending swing back into its body's velocity (the velocities then the end
-// velocities the integrator carries), for a world about to leave the multi-rate scheme.
-void fold_partner_swings(World& world);
+// Multi-rate: every partner's velocity back to its end-of-step value (restore_end_velocity), for
+// a world about to leave the multi-rate scheme.
+void restore_end_velocities(World& world);
 
 // Multi-rate, sub-step `substep` (0-based) of the step: kicks and drifts by dt / substeps the
 // fast bodies (contact force and gravity, damped) and their slow partners (the fast contacts'

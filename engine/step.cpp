@@ -157,7 +157,7 @@ bool find_pairs(World& world) {
     rebuilt = true;
   }
   // A dust disk squeezed out of a pore since the last build takes the inner level now.
-  if (mark_new_fast_movers(world)) relevel_fast_movers(world);
+  if (mark_new_fast_movers(world)) remake_nested_lists(world);
   if (uses_near_pairs(world)) {
     if (!world.accumulation_ready) prepare_force_accumulation(world);
     update_near_pairs(world);
