@@ -148,7 +148,7 @@ struct RateClasses {
   // velocity over the last step), its fast neighbours' bounds (two pairs away: a disk at rest is
   // hit within the step), twice its partners' speeds, and the walls' it may touch. Its halo at a
   // build is this plus half the skin. Per body, so that one fast disk does not widen every disk's
-  // check and force rebuilds (fast_margin is the class-wide margin the selection uses).
+  // check and force rebuilds (fast_margin above is the class-wide bound).
   std::vector<double> body_margin;
   std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
   std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch

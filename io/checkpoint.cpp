@@ -435,8 +435,9 @@ void world_fields(A& ar, W& w) {
      w.max_halo_excess, w.max_wall_displacement, w.rebuild_count, w.max_pebble_radius,
      w.min_pebble_radius, w.has_clumps);
   if constexpr (!std::is_const_v<W>) {
-    // Grids wider than one strip were numbered by rows before session 19 (cell_grid.h): their
-    // wall lists are made again at the next build, which gives a file of today the same lists.
+    // A grid wider than one strip may come from a file that numbered it by rows (cell_grid.h
+    // numbers it by strips): its wall lists are made again at the next build, which gives a
+    // file written by strips the same lists.
     if (g.nx > kStripColumns) g.walls_valid = false;
     // Version 3 had one margin for the whole fast class: every body gets it (wider than its own).
     if (ar.version < 4 && w.rates.active) {

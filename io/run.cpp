@@ -601,8 +601,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       ++next_speed_picture;
     }
     if (event == Event::phase_changed) {
-      // The checks so far, so that a log says in which stage warnings arose (session 8 found
-      // paper_clump's in the fill, not at the outlet where they had been put).
+      // The checks so far, so that a log says in which stage warnings arose.
       progress.message(fmt::format(
           "  {} began at t = {:.3f} s ({} bodies, {:.0f} s wall-clock; so far {} kinematic "
           "warnings, {} skin overruns)",

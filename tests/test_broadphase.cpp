@@ -375,7 +375,7 @@ TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the 
 TEST_CASE("broadphase: the default skin is 0.8 radii for disks, 0.25 for a scene with clumps",
           "[broadphase]") {
   // integration.skin = 0 chooses from the largest pebble radius (core/defs.h): the
-  // small_ball and small_clump sweeps (bench/RESULTS.md, section 4 and section 3, session 12).
+  // small_ball and small_clump sweeps (bench/RESULTS.md, sections 3 and 4).
   // Exact: one product of the radius by a constant, the same in the engine and here.
   WorldDef def = test::one_material_def(test::material("m", 1000, 1e5, 5e4, 0.3), 0.005, 0.1);
   def.skin = 0.0;

@@ -573,9 +573,9 @@ TEST_CASE(
   // The fast class's state between steps (the bodies' travel margins, the class's speeds and
   // halo excess) decides when the list is rebuilt: a margin the checkpoint missed would change
   // a rebuild's step and show up in the bytes, and so would the inner level's members chosen by
-  // speed at a list build (re-derived from the speeds at the restore before session 8). The
-  // small_clump case reduced to a silo 60 mm wide, in chunks of 50 steps: with 80 bodies (the
-  // sanitizer build's), 200-step chunks ended right after a removal at no boundary.
+  // speed at a list build (saved: re-derived from the speeds at the restore they would differ).
+  // The small_clump case reduced to a silo 60 mm wide, in chunks of 50 steps: with 80 bodies
+  // (the sanitizer build's), 200-step chunks would end right after a removal at no boundary.
   const OneThread one_thread;
   const fs::path dir = work_dir("every_chunk_multirate");
   json c = json::parse(read_file(fs::path(GRAINFLOW_SOURCE_DIR) / "cases" / "small_clump.json"));

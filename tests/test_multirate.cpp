@@ -151,7 +151,7 @@ TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step cou
   CHECK(multi.rates.substeps == 40);
   CHECK(multi.settings.dt / multi.rates.substeps <= 0.25 * multi.rates.fast_critical_dt);
 
-  // Nested (the default): the dust-grain contact is 3.3 times slower than the dust-dust one.
+  // Nested (the default): the dust-grain contact's limit is 3.3 times the dust-dust one's.
   // By hand: the grain's worst inverse mass 1/m + rho^2/I = 1/0.0188681 + (3e-3)^2/6.25795e-8 =
   // 196.8 per kg/m, the dust's 3/m = 7639.6; kn in series 3.2e6 x 3.2e5 / 3.52e6 = 2.909e5 N/m;
   // dt = 2 / sqrt(2.909e5 x 7836.4) = 4.189e-5 s. Coarse sub-steps: ceil(1.26e-4 / (0.25 x
@@ -251,8 +251,8 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   // constant, so the last step's velocity change is 0), its fast neighbours' bounds up to two
   // listed pairs away and twice a listed partner grain's speed. Pairs are listed within half the
   // skin per side (adaptive skin off), so the 0.2 mm gaps are listed and a 0.9 mm one is not.
-  // Before, every disk got the class's margin, set by the fastest one (5 m/s here): the
-  // paper_clump fill rebuilt every 4 steps on it. Tolerance: a few roundings of exact inputs.
+  // A class-wide margin, set by the fastest disk (5 m/s here), would widen every disk's halo
+  // and force frequent rebuilds. Tolerance: a few roundings of exact inputs.
   const test::ScopedThreads threads(1);
   WorldDef def = paper_materials_def(0.05, true);
   def.gravity = {0.0, 0.0};
@@ -283,7 +283,7 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   CHECK(margin[chain_mover] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
   CHECK(margin[chain_middle] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
   CHECK(margin[chain_end] == Approx(2.0 * dt * 1.0).epsilon(1e-12));  // two pairs away
-  // The class-wide margin the selection still uses: what every disk had before.
+  // The class-wide margin (RateClasses::fast_margin), set by the fastest fast body.
   CHECK(w.rates.fast_margin == Approx(2.0 * dt * 5.0).epsilon(1e-12));
   // The next build gives the resting disk only half the skin as halo.
   w.rebuild_needed = true;
@@ -594,13 +594,10 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // largest centroid difference is of first order in the grain step (fitted order within
   // 0.8-1.3), below 1 % of the default step's at one sub-step (rounding: the scheme is then the
   // single-rate step), and below 5 micrometres at the default step. Measured: 0.152, 0.082,
-  // 0.037, 0.018, 0.0037, 0.0002 um, order 1.22 over the first five (before session 24: 0.52,
-  // 0.24, 0.11, 0.047, 0.018, 0.011, order 1.08: the slow contacts read the partners' end
-  // velocities, and the first sub-step's contacts their kicked ones; bench/RESULTS.md, section
-  // 5, session 24). At 10 ms (as
-  // this test first did) the comparison measured the pack's chaos more than the step: stick-slip
-  // flips of contacts near the Coulomb limit make the differences saturate (one pack: order 0.46
-  // with 1.3 um left at one sub-step). A pack settled multi-rate is another matter: its floor
+  // 0.037, 0.018, 0.0037, 0.0002 um, order 1.22 over the first five. At 10 ms the comparison
+  // would measure the pack's chaos more than the step: stick-slip flips of contacts near the
+  // Coulomb limit make the differences saturate (one pack: order 0.46 with 1.3 um left at one
+  // sub-step), hence 1 ms. A pack settled multi-rate is another matter: its floor
   // force sits 1-3 % off the single-rate settle's (bench/RESULTS.md, section 5).
   const test::ScopedThreads threads(1);
   World settled = grain_and_dust_box(false);
@@ -686,10 +683,10 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   // stick-slip of the friction (the lists are rebuilt at other steps, so sums run in another
   // order). The pairwise ratios scatter, so the test fits every count whose error stands above
   // three times the one-sub-step error (at least three of them: a floor would flatten the fit).
-  // Until session 24 that floor was 0.011 um, 2 % of the 40 h error, and it was not rounding:
-  // the partners' slow kick came before the first sub-step's contacts, which read the kicked
-  // velocity, so one sub-step was not the single-rate step. With the kick deferred to the first
-  // move (engine/integrate.cpp, start_partner_step) it is 0.0002 um.
+  // That floor is rounding (0.0002 um) because the partners' slow kick is deferred to the first
+  // move (engine/integrate.cpp, start_partner_step): given before the first sub-step's
+  // contacts, which would read the kicked velocity, it would make one sub-step differ from the
+  // single-rate step.
   double sx = 0.0, sy = 0.0, sxx = 0.0, sxy = 0.0;
   double count = 0.0;
   for (std::size_t k = 0; k + 1 < errors.size(); ++k) {
@@ -728,7 +725,7 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
   // (-0.77 %; the one-level scheme 0.9127); 1 % is allowed for it.
   //
   // The reference is single rate at 0.25 of the dust's limit. At fast_safety_factor 0.5 (a
-  // case's choice; bench/RESULTS.md, section 5, session 23, measured it on paper_clump) this
+  // case's choice; bench/RESULTS.md, section 5, measures it on paper_clump) this
   // scene takes 7 x 3 sub-steps, the wall contact at 0.38 of its limit (the inner level: the
   // restitution of a single-rate run at the inner step, within 0.5 %, and of the reference, within
   // 0.5 %), the grain contact at 0.46 of its own, where a single-rate run at that step is refused
@@ -805,7 +802,7 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
   // (0.6 mm/s at the default step), halving with the step. Its mean velocity over the step,
   // (x_end - x_start) / dt, is what its local damping, its slow contacts and kinetic_energy()
   // use, and what the body arrays hold between steps (the swing waits apart). With the
-  // end-of-step velocity in the damping's sign the grain kept bouncing on the dust at 0.3-0.8
+  // end-of-step velocity in the damping's sign the grain keeps bouncing on the dust at 0.3-0.8
   // mm/s (0.15 um) after 0.2 s under damping 0.7, at the default and at half the step, where the
   // single-rate run is at rest to 1e-14 m/s. Tolerances: the end-of-step speed within 0.3-0.7
   // g dt and halving (20 %) with the step (measured 0.49 and 0.48 g dt); the mean speed below
@@ -999,9 +996,9 @@ TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner l
   // level. Given a speed above the fast-mover threshold (an eighth of its radius per coarse
   // sub-step) between two steps, as dust squeezed out of a closing pore gets within a step, it
   // must be on the inner level for the next step, before any list build: the re-levelling at
-  // the step's start (mark_new_fast_movers). Without it the disk stayed coarse until the next
-  // build, and the kinematic check counted its fast sub-steps (the reduced clump silo: 5
-  // warnings a run at fast_safety_factor 0.25, 124 at 0.5; with it 0 and 24).
+  // the step's start (mark_new_fast_movers). Without it the disk would stay coarse up to the
+  // next build, and the kinematic check would count its fast sub-steps (the reduced clump silo:
+  // 5 warnings a run at fast_safety_factor 0.25 and 124 at 0.5 without it, 0 and 24 with it).
   const test::ScopedThreads threads(1);
   WorldDef def = paper_materials_def(0.0, true);
   def.gravity = {0.0, 0.0};
@@ -1089,9 +1086,8 @@ TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels
   CHECK(std::abs(total_momentum(w, 0) - px0) < 1e-15);
   CHECK(std::abs(total_momentum(w, 1) - py0) < 1e-15);
   // B2 met B1 head on at 0.1 m/s for about 70 us (its contact's half period) and so left along
-  // +x. (The slot check above is what failed before the fix, on the step whose list build had
-  // B1 on the inner level and B2 on the coarse one; momentum balanced even then, as B1 took
-  // both sides of their impulse.)
+  // +x. (The slot check above catches a list build that puts B1 on the inner level and B2 on
+  // the coarse one; momentum alone would not, as B1 would take both sides of their impulse.)
   for (std::size_t b = 0; b < w.bodies.size(); ++b)
     if (w.bodies.id[b] == 2) CHECK(w.bodies.vx[b] > 0.0);
 }

@@ -130,7 +130,7 @@ void check_schema(const json& s) {
 void check_silo_results(const fs::path& out) {
   const json s = read_json(out / "summary.json");
   check_schema(s);
-  // Every key the issue lists.
+  // The summary's main keys (cases/summary_schema.md lists them all).
   for (const char* key :
        {"filled", "time_step", "steps", "wall_clock_seconds", "threads", "static", "discharge",
         "monitor_points", "force_chain", "paper", "static_pressure", "checks"})
