@@ -13,6 +13,7 @@
 #include <memory>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "io/vtk.h"
@@ -374,12 +375,19 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
         b.x[k] >= lo.x() && b.x[k] <= hi.x() && b.y[k] >= lo.y() && b.y[k] <= hi.y();
     if (inside && std::isfinite(speed[k])) max_speed = std::max(max_speed, speed[k]);
   }
-  const double speed_scale = max_speed > 0.0 ? max_speed : 1.0;
+  // A log scale over three decades below the fastest body: in a discharging silo the jet moves
+  // at m/s and the stagnant zones at mm/s, and a linear scale shows only the jet.
+  const double speed_high = max_speed > 0.0 ? max_speed : 1.0;
+  const double speed_low = 1e-3 * speed_high;
+  const double log_span = std::log(speed_high / speed_low);
+  auto speed_fraction = [&](double v) {
+    return v > speed_low ? std::min(std::log(v / speed_low) / log_span, 1.0) : 0.0;
+  };
 
   const std::vector<std::uint32_t> contacts =
       by == ColorBy::contacts ? contact_counts(world) : std::vector<std::uint32_t>();
   auto fill_of = [&](std::uint32_t body) {
-    if (by == ColorBy::speed) return viridis(speed[body] / speed_scale);
+    if (by == ColorBy::speed) return viridis(speed_fraction(speed[body]));
     if (by == ColorBy::contacts) return count_color(contacts[body]);
     return kind_color[template_kind[b.template_id[body]]];
   };
@@ -434,6 +442,8 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
   } else if (by == ColorBy::speed) {
     set_color(cr, kTextColor);
     text(cr, x0, y, 0.9 * L.font, "speed (m/s)", 0.0, true);
+    y += 1.1 * L.font;
+    text(cr, x0, y, 0.7 * L.font, "log scale");
     const double bar_top = y + 1.0 * L.font;
     const double bar_h = std::clamp(0.6 * (L.plot_bottom - bar_top), 6.0 * L.font, 0.5 * L.width);
     const double bar_w = 1.3 * L.font;
@@ -450,14 +460,15 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
     cairo_set_line_width(cr, 1.0);
     cairo_rectangle(cr, x0, bar_top, bar_w, bar_h);
     cairo_stroke(cr);
-    for (int t = 0; t <= 4; ++t) {
-      const double u = t / 4.0;
+    for (int decade = 0; decade <= 3; ++decade) {  // ticks at speed_low x 1, 10, 100, 1000
+      const double u = decade / 3.0;
       const double ty = bar_top + bar_h * (1.0 - u);
       cairo_move_to(cr, x0 + bar_w, ty);
       cairo_line_to(cr, x0 + bar_w + 0.35 * L.font, ty);
       cairo_stroke(cr);
+      const std::string label = legend_number(speed_low * std::pow(10.0, decade));
       text(cr, x0 + bar_w + 0.55 * L.font, ty + 0.3 * L.font, 0.8 * L.font,
-           legend_number(u * speed_scale));
+           decade == 0 ? "<= " + label : label);
     }
     y = bar_top + bar_h + 2.0 * L.font;
   } else {
