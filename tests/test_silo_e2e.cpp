@@ -109,31 +109,40 @@ void collect_paths(const json& v, const std::string& path, std::vector<std::stri
 }
 
 void check_schema(const json& s) {
-  std::vector<std::string> paths;
-  collect_paths(s, "", paths);
   REQUIRE(s.contains("units"));
-  for (const std::string& path : paths) {
-    const auto keys = gf::summary_keys();
-    const auto it = std::find_if(keys.begin(), keys.end(), [&](const gf::SummaryKey& k) {
+  const auto keys = gf::summary_keys();
+  const auto find_key = [&](const std::string& path) {
+    return std::find_if(keys.begin(), keys.end(), [&](const gf::SummaryKey& k) {
       return gf::summary_path_matches(k.path, path);
     });
+  };
+  // Every value outside the units block is a schema key, and the units block names its unit.
+  std::vector<std::string> paths;
+  for (const auto& [key, value] : s.items())
+    if (key != "units") collect_paths(value, key, paths);
+  for (const std::string& path : paths) {
     INFO("summary.json key " << path);
+    const auto it = find_key(path);
     REQUIRE(it != keys.end());
-    if (path.rfind("units.", 0) != 0) {
-      CHECK(s["units"].contains(std::string(it->path)));
-      if (s["units"].contains(std::string(it->path)))
-        CHECK(s["units"][std::string(it->path)].get<std::string>() == it->unit);
-    }
+    REQUIRE(s["units"].contains(std::string(it->path)));
+    CHECK(s["units"][std::string(it->path)].get<std::string>() == it->unit);
+  }
+  // The units block itself names only schema keys (a stale entry would describe nothing).
+  for (const auto& [key, value] : s["units"].items()) {
+    INFO("units block entry " << key);
+    CHECK(std::find_if(keys.begin(), keys.end(),
+                       [&](const gf::SummaryKey& k) { return k.path == key; }) != keys.end());
   }
 }
 
 void check_silo_results(const fs::path& out) {
   const json s = read_json(out / "summary.json");
   check_schema(s);
-  // The summary's main keys (cases/summary_schema.md lists them all).
+  // The summary's main keys (cases/summary_schema.md lists them all; "paper" only for a case
+  // that lists the paper's values).
   for (const char* key :
        {"filled", "time_step", "steps", "wall_clock_seconds", "threads", "static", "discharge",
-        "monitor_points", "force_chain", "paper", "static_pressure", "checks"})
+        "monitor_points", "force_chain", "static_pressure", "checks"})
     CHECK(s.contains(key));
   for (const char* key : {"storage_height", "circles", "porosity_2d", "porosity_3d", "coordination",
                           "coordination_without_rattlers", "contacts"})
@@ -244,6 +253,7 @@ TEST_CASE("e2e: the small clump-and-dust silo fills, settles and discharges cons
   check_silo_results(out);
   const json s = read_json(out / "summary.json");
   CHECK(s["filled"]["per_template"]["dust"]["count"].get<int>() > 0);
+  CHECK_FALSE(s.contains("paper"));  // small_clump lists no paper values to compare with
   CHECK(s["multi_rate"]["substeps"].get<int>() > 1);  // the dust was sub-stepped
   CHECK(s["checks"]["kinematic_warnings"].get<int>() == 0);
   // --picture-format pdf: a PDF beside every cairo PNG.
