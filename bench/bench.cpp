@@ -329,7 +329,7 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   omp_set_num_threads(config.threads);
   World world = start;  // the same start bits every time
   world.settings.force_strategy = config.strategy;
-  if (world.rates.active && config.one_level) configure_fast_levels(world, 1);
+  if (world.rates.config.active && config.one_level) configure_fast_levels(world, 1);
   world.settings.pair_kernel = config.pair_kernel;
   world.settings.near_pairs = config.near_pairs;
   world.balance.set_enabled(!config.equal_shares);
@@ -339,8 +339,8 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
     world.settings.skin = config.skin;
     world.grid.cell_start.clear();  // the next build sizes the cells for this skin
   }
-  tally.substeps = world.rates.substeps;
-  tally.inner_substeps = world.rates.inner_substeps;
+  tally.substeps = world.rates.config.substeps;
+  tally.inner_substeps = world.rates.config.inner_substeps;
   world.accumulation_ready = false;  // the fast lists follow the setting
   world.rebuild_needed = true;
   step(world);  // the first rebuild with this strategy, not timed
@@ -638,9 +638,10 @@ int bench_main(const std::vector<std::string>& args) {
         start = settled_silo((cases / "paper_clump.json").string(), 0.0, packs, "clump");
         std::vector<std::uint8_t> dust(start.bodies.size(), 0);
         for (std::size_t k = 0; k < dust.size(); ++k)
-          dust[k] = start.rates.active && start.rates.template_fast[start.bodies.template_id[k]];
+          dust[k] = start.rates.config.active &&
+                    start.rates.config.template_fast[start.bodies.template_id[k]];
         remove_bodies(start, dust);
-        start.rates.active = false;  // no fast class left: the single-rate step
+        start.rates.config.active = false;  // no fast class left: the single-rate step
         start.rebuild_needed = true;
       } else if (name == "small") {
         start = settled_silo((cases / "small_ball.json").string(), 0.0, packs, "small");
@@ -660,16 +661,16 @@ int bench_main(const std::vector<std::string>& args) {
       // With --substeps, a multi-rate pack is timed once per dust sub-step scheme, from the same
       // start state (the pack's own scheme is not timed unless listed).
       std::vector<std::pair<std::string, World>> variants;
-      if (!substep_counts.empty() && start.rates.active) {
+      if (!substep_counts.empty() && start.rates.config.active) {
         for (const SubstepScheme& scheme : substep_counts) {
           World copy = start;
-          copy.rates.requested_substeps = scheme.substeps;
+          copy.rates.config.requested_substeps = scheme.substeps;
           configure_fast_levels(copy, scheme.inner_substeps);
           copy.rebuild_needed = true;
           copy.accumulation_ready = false;
-          variants.emplace_back(
-              fmt::format("{} {}x{}", name, copy.rates.substeps, copy.rates.inner_substeps),
-              std::move(copy));
+          variants.emplace_back(fmt::format("{} {}x{}", name, copy.rates.config.substeps,
+                                            copy.rates.config.inner_substeps),
+                                std::move(copy));
         }
       } else {
         if (!substep_counts.empty())
@@ -679,12 +680,12 @@ int bench_main(const std::vector<std::string>& args) {
       }
       for (auto& [label, pack] : variants) {
         for (const Config& variant : strategies) {
-          if (pack.rates.active && variant.strategy != ForceStrategy::gather) {
+          if (pack.rates.config.active && variant.strategy != ForceStrategy::gather) {
             std::printf("  %s: multi-rate runs the gather strategy only; %s skipped\n",
                         label.c_str(), strategy_name(variant.strategy));
             continue;
           }
-          if (!pack.rates.active && variant.one_level) {
+          if (!pack.rates.config.active && variant.one_level) {
             std::printf("  %s: no fast class; gather+flat skipped\n", label.c_str());
             continue;
           }
@@ -748,7 +749,7 @@ int bench_main(const std::vector<std::string>& args) {
             r.bench.c_str(), r.threads, r.strategy.c_str(), r.near_pairs_per_pebble,
             r.slow_pairs_per_pebble, static_cast<unsigned long long>(r.near_refreshes),
             static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
-      if (bench.start.rates.active)
+      if (bench.start.rates.config.active)
         std::printf(
             "  %s %d thr %s: %llu full list builds and %llu of the fast pairs alone in %llu "
             "steps\n",
@@ -756,7 +757,7 @@ int bench_main(const std::vector<std::string>& args) {
             static_cast<unsigned long long>(r.full_rebuilds),
             static_cast<unsigned long long>(r.fast_rebuilds),
             static_cast<unsigned long long>(r.steps * static_cast<std::uint64_t>(repeat)));
-      if (bench.start.rates.active)
+      if (bench.start.rates.config.active)
         std::printf(
             "  %s %d thr: the %d x %d sub-steps take %.0f %% of the step (fast contacts "
             "%.0f %%, moving the dust and its partners %.0f %%, nested: with the inner "

@@ -59,9 +59,9 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
   if (single_rate) {
     world.settings.dt = h;
     restore_end_velocities(world);  // the partners' end velocities, which single rate carries on
-    world.rates.active = false;
+    world.rates.config.active = false;
   } else {
-    world.rates.requested_substeps = scheme.substeps;
+    world.rates.config.requested_substeps = scheme.substeps;
     configure_fast_levels(world, scheme.inner_substeps);
   }
   world.rebuild_needed = true;
@@ -132,7 +132,7 @@ World perturbed_copy(const World& start, std::size_t rank) {
   World copy = start;
   std::vector<std::pair<double, std::size_t>> by_distance;
   for (std::size_t b = 0; b < copy.bodies.size(); ++b) {
-    if (copy.rates.template_fast[copy.bodies.template_id[b]]) continue;
+    if (copy.rates.config.template_fast[copy.bodies.template_id[b]]) continue;
     by_distance.emplace_back(std::hypot(copy.bodies.x[b], copy.bodies.y[b] - 0.45), b);
   }
   std::partial_sort(by_distance.begin(),
@@ -145,30 +145,31 @@ World perturbed_copy(const World& start, std::size_t rank) {
 
 int rate_error_main(const World& settled, double window, bool open_outlet,
                     std::vector<SubstepScheme> schemes, SpreadRuns spread) {
-  if (!settled.rates.active) {
+  if (!settled.rates.config.active) {
     std::fprintf(stderr, "grainflow bench rates: the start state is not multi-rate\n");
     return 2;
   }
   if (schemes.empty()) {  // the case's, and one level if it nests
-    schemes.push_back({settled.rates.substeps, settled.rates.inner_substeps});
-    if (settled.rates.inner_substeps > 1) {
+    schemes.push_back({settled.rates.config.substeps, settled.rates.config.inner_substeps});
+    if (settled.rates.config.inner_substeps > 1) {
       World one_level = settled;
       configure_fast_levels(one_level, 1);
-      schemes.push_back({one_level.rates.substeps, 1});
+      schemes.push_back({one_level.rates.config.substeps, 1});
     }
   }
   World start = settled;
   if (open_outlet) deactivate_wall(start, find_wall(start, "outlet_plate"));
 
   // The reference step: the case's finest sub-step.
-  const double h = start.settings.dt / (start.rates.substeps * start.rates.inner_substeps);
+  const double h =
+      start.settings.dt / (start.rates.config.substeps * start.rates.config.inner_substeps);
   std::printf("grainflow bench rates | %d threads | window %.3g s | outlet %s | %zu bodies\n",
               omp_get_max_threads(), window, open_outlet ? "open" : "closed", start.bodies.size());
   std::printf(
       "  reference: single-rate at %.4g s (the case's finest dust sub-step, %.3g x the dust's "
       "limit); multi-rate: grains at %.4g s, the dust at that / N (N x M: / N for dust on "
       "grains, / (N M) for dust against dust and walls)\n",
-      h, h / start.rates.fast_critical_dt, start.settings.dt);
+      h, h / start.rates.config.fast_critical_dt, start.settings.dt);
   std::fflush(stdout);
   const WindowResult reference = run_window(start, window, true, h);
   std::printf("  single-rate: %llu steps in %.1f s\n",
@@ -192,7 +193,7 @@ int rate_error_main(const World& settled, double window, bool open_outlet,
         "  multi-rate N = %s (finest dust sub-step %.3g x its limit): %llu steps in %.1f s "
         "(%.1fx faster; skin overruns %llu)\n",
         label(m).c_str(),
-        start.settings.dt / (m.substeps * m.inner_substeps) / start.rates.fast_critical_dt,
+        start.settings.dt / (m.substeps * m.inner_substeps) / start.rates.config.fast_critical_dt,
         static_cast<unsigned long long>(multi.back().steps), multi.back().seconds,
         reference.seconds / multi.back().seconds,
         static_cast<unsigned long long>(multi.back().overruns));

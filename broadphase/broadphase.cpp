@@ -351,7 +351,7 @@ void color_and_store(World& world) {
   const RateClasses& rates = world.rates;
   // One colour and no overflow: every contact keeps its canonical place, and the serial passes
   // that count and place the colours are skipped.
-  const bool canonical = !colored && !rates.active;
+  const bool canonical = !colored && !rates.config.active;
   if (!colored && !canonical) {
     std::fill(s.pair_color.begin(), s.pair_color.end(), 0);
     std::fill(s.wall_color.begin(), s.wall_color.end(), 0);
@@ -363,11 +363,11 @@ void color_and_store(World& world) {
   // those that involve a fast body, each in canonical order. A stable split: the pebble pairs'
   // places follow from each thread's count of slow pairs in its static range (the serial places
   // at any thread count).
-  const bool split_by_rate = rates.active && !colored;
+  const bool split_by_rate = rates.config.active && !colored;
   if (split_by_rate) {
     const std::vector<std::uint16_t>& template_id = world.bodies.template_id;
     auto fast = [&](std::uint32_t pebble) {
-      return rates.template_fast[template_id[p.body[pebble]]] != 0;
+      return rates.config.template_fast[template_id[p.body[pebble]]] != 0;
     };
     const int threads =
         pair_count > static_cast<std::size_t>(kParallelMinimum) ? omp_get_max_threads() : 1;
@@ -502,9 +502,9 @@ void color_and_store(World& world) {
   }
   world.conditions.overflow_contacts = overflow;
   pl.fast_pair_begin =
-      rates.active ? pl.pair_color_begin[1] : static_cast<std::uint32_t>(pair_count);
+      rates.config.active ? pl.pair_color_begin[1] : static_cast<std::uint32_t>(pair_count);
   pl.fast_wall_begin =
-      rates.active ? pl.wall_color_begin[1] : static_cast<std::uint32_t>(wall_count);
+      rates.config.active ? pl.wall_color_begin[1] : static_cast<std::uint32_t>(wall_count);
   world.accumulation_ready = false;
 }
 
@@ -536,7 +536,7 @@ void refresh_pair_list(World& world) {
 
 bool pair_list_stale(const World& world) {
   return world.rebuild_needed || world.max_halo_excess > 0.0 ||
-         (world.rates.active && world.rates.fast_halo_excess > 0.0) ||
+         (world.rates.config.active && world.rates.state.fast_halo_excess > 0.0) ||
          world.max_wall_displacement > 0.5 * world.settings.skin;
 }
 

@@ -68,7 +68,7 @@ bool state_allows(World& world, const HaloRule& rule) {
   const Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
   const Walls& w = world.walls;
-  if (!rc.active) return false;
+  if (!rc.config.active) return false;
   if (world.rebuild_needed || world.pairs_refresh_needed) return false;
   if (world.max_wall_displacement > 0.5 * world.settings.skin) return false;
   if (w.any_moving()) return false;
@@ -95,8 +95,8 @@ bool state_allows(World& world, const HaloRule& rule) {
 }
 
 // The new block's slow bodies against the check a partner's pebbles take at a step's end (moved
-// since the build + twice the body's travel over a step <= halo: RateClasses::excess_margin):
-// each may move on the sub-steps of this step already.
+// since the build + twice the body's travel over a step <= halo:
+// RateClasses::Scratch::excess_margin): each may move on the sub-steps of this step already.
 bool partners_within_halos(const World& world, const HaloRule& rule) {
   const Pebbles& p = world.pebbles;
   const Bodies& b = world.bodies;
@@ -345,7 +345,7 @@ void store_fast_block(World& world, const HaloRule& rule, double slow_max_excess
                               static_cast<std::uint32_t>(wall_pairs)});
   // Nothing fast has moved since this build; the fast set's check starts again at the step's end.
   world.max_halo_excess = std::max(slow_max_excess, -smallest_halo);
-  world.rates.fast_halo_excess = -std::numeric_limits<double>::infinity();
+  world.rates.state.fast_halo_excess = -std::numeric_limits<double>::infinity();
 }
 
 }  // namespace

@@ -11,8 +11,8 @@
 // within its new halo of where it is now, the slow one within its own of where it was built.
 //
 // A slow body that comes to share a fast pair moves on the sub-steps, and its pebbles are then
-// checked with twice its step's travel as a margin (RateClasses::excess_margin). So the fast
-// pairs alone are rebuilt only when every slow pebble passes that check already, whichever
+// checked with twice its step's travel as a margin (RateClasses::Scratch::excess_margin). So the
+// fast pairs alone are rebuilt only when every slow pebble passes that check already, whichever
 // partners the new pairs give; and only when no wall moves, and the full build's grid is the
 // one the list was built on. The decision and the new block depend only on the state a
 // checkpoint holds: a restored world makes the same choice and the same block.

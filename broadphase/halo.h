@@ -33,7 +33,7 @@ class HaloRule {
 
   bool fast(std::uint32_t body) const {
     const RateClasses& rc = world_.rates;
-    return rc.active && rc.template_fast[world_.bodies.template_id[body]] != 0;
+    return rc.config.active && rc.config.template_fast[world_.bodies.template_id[body]] != 0;
   }
 
   double halo(std::size_t q) const {
@@ -45,7 +45,7 @@ class HaloRule {
     const bool is_fast = fast(owner);
     if (is_fast) {
       // A body added since the last step has no margin yet: its first check sets one.
-      const double margin = owner < rc.body_margin.size() ? rc.body_margin[owner] : 0.0;
+      const double margin = owner < rc.state.body_margin.size() ? rc.state.body_margin[owner] : 0.0;
       halo = std::max(half_skin_, std::min(margin + half_skin_, half_cell_ - p.radius[q]));
     }
     if (travel_time_ > 0.0) {

@@ -107,7 +107,7 @@ void refresh_near_pairs(World& world) {
     for (std::ptrdiff_t i = 0; i < static_cast<std::ptrdiff_t>(pebbles); ++i) {
       const auto q = static_cast<std::size_t>(i);
       const std::uint32_t owner = p.body[q];
-      if (rc.active && rc.template_fast[b.template_id[owner]] != 0) {
+      if (rc.config.active && rc.config.template_fast[b.template_id[owner]] != 0) {
         near_halo[q] = 0.0;
         p.near_allow[q] = std::numeric_limits<double>::infinity();
         continue;

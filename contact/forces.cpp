@@ -481,16 +481,17 @@ template <bool Viscous>
 void fast_gathered_forces(World& world) {
   ForceView view = make_view(world);
   const RateClasses& rc = world.rates;
-  view.dt = world.settings.dt / rc.substeps;
+  view.dt = world.settings.dt / rc.config.substeps;
   PairList& pl = world.pairs;
   evaluate_and_gather_in_team<Viscous, true>(
-      world, view, PairKernel::scalar, 0, static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size()),
-      pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
-      rc.fast_gather_bodies.data(), static_cast<std::ptrdiff_t>(rc.fast_gather_bodies.size()),
-      rc.fast_start.data(), rc.fast_entries.data(), rc.active_fast_pairs.data());
+      world, view, PairKernel::scalar, 0,
+      static_cast<std::ptrdiff_t>(rc.lists.active_fast_pairs.size()), pl.fast_wall_begin,
+      static_cast<std::ptrdiff_t>(pl.wall_pair_count()), rc.lists.fast_gather_bodies.data(),
+      static_cast<std::ptrdiff_t>(rc.lists.fast_gather_bodies.size()), rc.lists.fast_start.data(),
+      rc.lists.fast_entries.data(), rc.lists.active_fast_pairs.data());
 }
 
-// Nested sub-steps (RateClasses::inner_substeps): the inner level's contacts, pairs and
+// Nested sub-steps (RateClasses::Config::inner_substeps): the inner level's contacts, pairs and
 // wall_pairs (by index), with dt for the shear increment, each storing its result; the slots sum
 // their own as they move (integrate_nested_sub_step), so no gather pass of its own. A few hundred
 // pairs: equal halves of the team. Team-callable; ends with a barrier. (The coarse level reads
@@ -519,25 +520,26 @@ void evaluate_level_contacts(World& world, double dt, const std::vector<std::uin
 template <bool Viscous>
 void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   const RateClasses& rc = world.rates;
-  const RateClasses::CoarseMotion& m = rc.coarse_motion;
+  const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
+  const RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
   ForceView view = make_view(world);
   view.dt = dt;
-  view.px = m.pebble_x.data();
-  view.py = m.pebble_y.data();
+  view.px = copy.pebble_x.data();
+  view.py = copy.pebble_y.data();
   view.radius = m.pebble_radius.data();
-  view.bx = m.x.data();
-  view.by = m.y.data();
-  view.bvx = m.vx.data();
-  view.bvy = m.vy.data();
-  view.bomega = m.omega.data();
+  view.bx = copy.x.data();
+  view.by = copy.y.data();
+  view.bvx = copy.vx.data();
+  view.bvy = copy.vy.data();
+  view.bomega = copy.omega.data();
   view.inv_mass = m.inv_mass.data();
   PairList& pl = world.pairs;
   const double start = balance ? omp_get_wtime() : 0.0;
   evaluate_coarse_pairs_on_copy(world, dt, balance);
   if (balance) balance->add_busy(omp_get_wtime() - start);
   evaluate_wall_pairs<Viscous>(
-      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.coarse_wall_pairs.size()),
-      rc.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(), m.wall_body.data());
+      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.lists.coarse_wall_pairs.size()),
+      rc.lists.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(), m.wall_body.data());
   team_barrier();
 }
 
@@ -598,41 +600,43 @@ void build_body_lists(const PairList& pl, std::size_t p0, std::size_t p1, std::s
 }
 
 // The partners of the active fast pairs, the gather set they form with the fast bodies and its
-// contact lists. Reads rc.active_fast_pairs and, per body, scratch.body_flag (1: in an active
+// contact lists. Reads rc.lists.active_fast_pairs and, per body, scratch.body_flag (1: in an active
 // pair or a fast wall pair).
 void build_fast_lists(World& world) {
   RateClasses& rc = world.rates;
   const PairList& pl = world.pairs;
   const std::vector<std::uint8_t>& active = world.scratch.body_flag;
-  rc.partner_bodies.clear();
-  rc.idle_partner_bodies.clear();
-  for (const std::uint32_t k : rc.partner_candidates)
-    (active[k] ? rc.partner_bodies : rc.idle_partner_bodies).push_back(k);
+  rc.lists.partner_bodies.clear();
+  rc.lists.idle_partner_bodies.clear();
+  for (const std::uint32_t k : rc.lists.partner_candidates)
+    (active[k] ? rc.lists.partner_bodies : rc.lists.idle_partner_bodies).push_back(k);
   // A body with a pending swing that is no partner now drifts with the slow bodies from its end
   // velocity: the swing goes back into its velocity here (the partners take theirs at their
   // kick). Both lists increase.
   Bodies& b = world.bodies;
   std::size_t next = 0;
-  for (const std::uint32_t k : rc.swung_bodies) {
-    while (next < rc.partner_bodies.size() && rc.partner_bodies[next] < k)
+  for (const std::uint32_t k : rc.state.swung_bodies) {
+    while (next < rc.lists.partner_bodies.size() && rc.lists.partner_bodies[next] < k)
       ++next;
-    if (next < rc.partner_bodies.size() && rc.partner_bodies[next] == k) continue;
+    if (next < rc.lists.partner_bodies.size() && rc.lists.partner_bodies[next] == k) continue;
     restore_end_velocity(b, rc, k);
   }
   // The gather set: fast bodies and active partners, merged in increasing order.
-  rc.fast_gather_bodies.resize(rc.fast_bodies.size() + rc.partner_bodies.size());
-  std::merge(rc.fast_bodies.begin(), rc.fast_bodies.end(), rc.partner_bodies.begin(),
-             rc.partner_bodies.end(), rc.fast_gather_bodies.begin());
+  rc.lists.fast_gather_bodies.resize(rc.lists.fast_bodies.size() + rc.lists.partner_bodies.size());
+  std::merge(rc.lists.fast_bodies.begin(), rc.lists.fast_bodies.end(),
+             rc.lists.partner_bodies.begin(), rc.lists.partner_bodies.end(),
+             rc.lists.fast_gather_bodies.begin());
   std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
   slot_of.resize(world.bodies.size());
-  for (std::size_t i = 0; i < rc.fast_gather_bodies.size(); ++i)
-    slot_of[rc.fast_gather_bodies[i]] = static_cast<std::uint32_t>(i);
-  build_body_lists(pl, 0, rc.active_fast_pairs.size(), pl.fast_wall_begin, pl.wall_pair_count(),
-                   slot_of, rc.fast_gather_bodies.size(), rc.fast_start, rc.fast_entries,
-                   world.scratch.color_fill, rc.active_fast_pairs.data());
-  for (auto* v : {&rc.partner_fx, &rc.partner_fy, &rc.partner_torque, &rc.partner_x0,
-                  &rc.partner_y0, &rc.partner_angle0})
-    v->resize(rc.partner_bodies.size());
+  for (std::size_t i = 0; i < rc.lists.fast_gather_bodies.size(); ++i)
+    slot_of[rc.lists.fast_gather_bodies[i]] = static_cast<std::uint32_t>(i);
+  build_body_lists(pl, 0, rc.lists.active_fast_pairs.size(), pl.fast_wall_begin,
+                   pl.wall_pair_count(), slot_of, rc.lists.fast_gather_bodies.size(),
+                   rc.lists.fast_start, rc.lists.fast_entries, world.scratch.color_fill,
+                   rc.lists.active_fast_pairs.data());
+  for (auto* v : {&rc.scratch.partner_fx, &rc.scratch.partner_fy, &rc.scratch.partner_torque,
+                  &rc.scratch.partner_x0, &rc.scratch.partner_y0, &rc.scratch.partner_angle0})
+    v->resize(rc.lists.partner_bodies.size());
 }
 
 }  // namespace
@@ -641,12 +645,12 @@ void build_fast_lists(World& world) {
 static void activate_every_fast_pair(World& world) {
   RateClasses& rc = world.rates;
   const PairList& pl = world.pairs;
-  rc.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
-  for (std::size_t i = 0; i < rc.active_fast_pairs.size(); ++i)
-    rc.active_fast_pairs[i] = static_cast<std::uint32_t>(pl.fast_pair_begin + i);
+  rc.lists.active_fast_pairs.resize(pl.pair_count() - pl.fast_pair_begin);
+  for (std::size_t i = 0; i < rc.lists.active_fast_pairs.size(); ++i)
+    rc.lists.active_fast_pairs[i] = static_cast<std::uint32_t>(pl.fast_pair_begin + i);
   std::vector<std::uint8_t>& active = world.scratch.body_flag;
   active.assign(world.bodies.size(), 0);
-  for (const std::uint32_t k : rc.partner_candidates)
+  for (const std::uint32_t k : rc.lists.partner_candidates)
     active[k] = 1;
   build_fast_lists(world);
 }
@@ -655,30 +659,30 @@ namespace {
 
 // Nested sub-steps, at a list build (every fast pair and candidate takes part): the levels. A
 // fast body is fine if one of its pairs or wall pairs is of a kind that needs the inner sub-step
-// (RateClasses::fine_pair_kind), or if it moves fast (below); a fast pair is fine if it involves a
-// fine body, and its slow side is then a fine partner; every other fast pair is coarse. A coarse
-// pair never involves a fine body, so the inner sub-steps and the coarse bodies' motion touch
-// disjoint data.
+// (RateClasses::Config::fine_pair_kind), or if it moves fast (below); a fast pair is fine if it
+// involves a fine body, and its slow side is then a fine partner; every other fast pair is coarse.
+// A coarse pair never involves a fine body, so the inner sub-steps and the coarse bodies' motion
+// touch disjoint data.
 void build_nested_lists(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
   const PairList& pl = world.pairs;
-  const std::size_t kinds = rc.template_fast.size();
+  const std::size_t kinds = rc.config.template_fast.size();
   constexpr std::uint8_t kFine = 1, kFinePartner = 2;
-  std::vector<std::uint8_t>& level = rc.body_level;
+  std::vector<std::uint8_t>& level = rc.scratch.body_level;
   level.assign(b.size(), 0);
-  auto fast = [&](std::uint32_t body) { return rc.template_fast[b.template_id[body]] != 0; };
+  auto fast = [&](std::uint32_t body) { return rc.config.template_fast[b.template_id[body]] != 0; };
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
     const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
-    if (!rc.fine_pair_kind[b.template_id[ba] * kinds + b.template_id[bb]]) continue;
+    if (!rc.config.fine_pair_kind[b.template_id[ba] * kinds + b.template_id[bb]]) continue;
     if (fast(ba)) level[ba] = kFine;
     if (fast(bb)) level[bb] = kFine;
   }
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
-    if (rc.fine_wall_kind[b.template_id[pl.wall_body[k]]]) level[pl.wall_body[k]] = kFine;
+    if (rc.config.fine_wall_kind[b.template_id[pl.wall_body[k]]]) level[pl.wall_body[k]] = kFine;
   // The fast movers of the last list build (mark_fast_movers) take the inner level too.
-  for (const std::uint32_t k : rc.fast_bodies)
-    if (k < rc.fine_by_speed.size() && rc.fine_by_speed[k] != 0) level[k] = kFine;
+  for (const std::uint32_t k : rc.lists.fast_bodies)
+    if (k < rc.state.fine_by_speed.size() && rc.state.fine_by_speed[k] != 0) level[k] = kFine;
   // A pair with an inner-level side is evaluated on the inner level, and each level gathers onto
   // its own slots: so a fast body sharing a pair of any kind with an inner-level body takes the
   // inner level too (a slow one becomes a fine partner, below). Without this a coarse-kind pair
@@ -717,34 +721,34 @@ void build_nested_lists(World& world) {
       }
     }
   }
-  rc.coarse_pairs.clear();
-  rc.fine_pairs.clear();
+  rc.lists.coarse_pairs.clear();
+  rc.lists.fine_pairs.clear();
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k) {
     const std::uint32_t ba = pl.body_a[k], bb = pl.body_b[k];
     if (level[ba] != kFine && level[bb] != kFine) {
-      rc.coarse_pairs.push_back(static_cast<std::uint32_t>(k));
+      rc.lists.coarse_pairs.push_back(static_cast<std::uint32_t>(k));
       continue;
     }
-    rc.fine_pairs.push_back(static_cast<std::uint32_t>(k));
+    rc.lists.fine_pairs.push_back(static_cast<std::uint32_t>(k));
     if (!fast(ba)) level[ba] = kFinePartner;
     if (!fast(bb)) level[bb] = kFinePartner;
   }
-  rc.coarse_wall_pairs.clear();
-  rc.fine_wall_pairs.clear();
+  rc.lists.coarse_wall_pairs.clear();
+  rc.lists.fine_wall_pairs.clear();
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
-    (level[pl.wall_body[k]] == kFine ? rc.fine_wall_pairs : rc.coarse_wall_pairs)
+    (level[pl.wall_body[k]] == kFine ? rc.lists.fine_wall_pairs : rc.lists.coarse_wall_pairs)
         .push_back(static_cast<std::uint32_t>(k));
-  rc.fine_bodies.clear();
-  rc.coarse_fast_bodies.clear();
-  for (const std::uint32_t k : rc.fast_bodies)
-    (level[k] == kFine ? rc.fine_bodies : rc.coarse_fast_bodies).push_back(k);
+  rc.lists.fine_bodies.clear();
+  rc.lists.coarse_fast_bodies.clear();
+  for (const std::uint32_t k : rc.lists.fast_bodies)
+    (level[k] == kFine ? rc.lists.fine_bodies : rc.lists.coarse_fast_bodies).push_back(k);
   // The slots: a fast body (kNotPartner) or partner i, merged in increasing body order.
   auto merge_slots = [&](const std::vector<std::uint32_t>& fast_list, bool fine_partners,
                          std::vector<std::uint32_t>& body, std::vector<std::uint32_t>& partner) {
     std::size_t f = 0;
-    for (std::size_t i = 0; i <= rc.partner_bodies.size(); ++i) {
-      const bool end = i == rc.partner_bodies.size();
-      const std::uint32_t k = end ? 0 : rc.partner_bodies[i];
+    for (std::size_t i = 0; i <= rc.lists.partner_bodies.size(); ++i) {
+      const bool end = i == rc.lists.partner_bodies.size();
+      const std::uint32_t k = end ? 0 : rc.lists.partner_bodies[i];
       if (!end && (level[k] == kFinePartner) != fine_partners) continue;
       for (; f < fast_list.size() && (end || fast_list[f] < k); ++f) {
         body.push_back(fast_list[f]);
@@ -755,15 +759,17 @@ void build_nested_lists(World& world) {
       partner.push_back(static_cast<std::uint32_t>(i));
     }
   };
-  rc.coarse_slot_body.clear();
-  rc.coarse_slot_partner.clear();
+  rc.lists.coarse_slot_body.clear();
+  rc.lists.coarse_slot_partner.clear();
   const std::vector<std::uint32_t> none;
-  merge_slots(none, true, rc.coarse_slot_body, rc.coarse_slot_partner);  // the fine partners
-  rc.fine_partner_slots = rc.coarse_slot_body.size();
-  merge_slots(rc.coarse_fast_bodies, false, rc.coarse_slot_body, rc.coarse_slot_partner);
-  rc.fine_slot_body.clear();
-  rc.fine_slot_partner.clear();
-  merge_slots(rc.fine_bodies, true, rc.fine_slot_body, rc.fine_slot_partner);
+  merge_slots(none, true, rc.lists.coarse_slot_body,
+              rc.lists.coarse_slot_partner);  // the fine partners
+  rc.lists.fine_partner_slots = rc.lists.coarse_slot_body.size();
+  merge_slots(rc.lists.coarse_fast_bodies, false, rc.lists.coarse_slot_body,
+              rc.lists.coarse_slot_partner);
+  rc.lists.fine_slot_body.clear();
+  rc.lists.fine_slot_partner.clear();
+  merge_slots(rc.lists.fine_bodies, true, rc.lists.fine_slot_body, rc.lists.fine_slot_partner);
   // Each level's contact lists over its slots.
   std::vector<std::uint32_t>& slot_of = world.scratch.body_slot;
   slot_of.resize(b.size());
@@ -776,11 +782,12 @@ void build_nested_lists(World& world) {
     build_body_lists(pl, 0, pairs.size(), 0, wall_pairs.size(), slot_of, slot_body.size(), start,
                      entries, world.scratch.color_fill, pairs.data(), wall_pairs.data());
   };
-  list_level(rc.coarse_slot_body, rc.coarse_pairs, rc.coarse_wall_pairs, rc.coarse_start,
-             rc.coarse_entries);
-  list_level(rc.fine_slot_body, rc.fine_pairs, rc.fine_wall_pairs, rc.fine_start, rc.fine_entries);
+  list_level(rc.lists.coarse_slot_body, rc.lists.coarse_pairs, rc.lists.coarse_wall_pairs,
+             rc.lists.coarse_start, rc.lists.coarse_entries);
+  list_level(rc.lists.fine_slot_body, rc.lists.fine_pairs, rc.lists.fine_wall_pairs,
+             rc.lists.fine_start, rc.lists.fine_entries);
   // The pebbles each slot's sub-steps place: a fast body's all, a partner's listed ones.
-  std::vector<std::uint8_t>& listed = rc.pebble_listed;
+  std::vector<std::uint8_t>& listed = rc.scratch.pebble_listed;
   listed.assign(world.pebbles.size(), 0);
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k)
     listed[pl.pebble_a[k]] = listed[pl.pebble_b[k]] = 1;
@@ -800,21 +807,25 @@ void build_nested_lists(World& world) {
     }
     start[slot_body.size()] = static_cast<std::uint32_t>(pebbles.size());
   };
-  list_pebbles(rc.coarse_slot_body, rc.coarse_slot_partner, rc.coarse_pebble_start,
-               rc.coarse_pebbles);
-  list_pebbles(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
+  list_pebbles(rc.lists.coarse_slot_body, rc.lists.coarse_slot_partner,
+               rc.lists.coarse_pebble_start, rc.lists.coarse_pebbles);
+  list_pebbles(rc.lists.fine_slot_body, rc.lists.fine_slot_partner, rc.lists.fine_pebble_start,
+               rc.lists.fine_pebbles);
   // The compact copy of the coarse level's moving slots: their constants and listed pebbles.
-  RateClasses::CoarseMotion& m = rc.coarse_motion;
-  const std::size_t first = rc.fine_partner_slots, moving = rc.coarse_slot_body.size() - first;
-  m.body.assign(rc.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first),
-                rc.coarse_slot_body.end());
-  m.partner.assign(rc.coarse_slot_partner.begin() + static_cast<std::ptrdiff_t>(first),
-                   rc.coarse_slot_partner.end());
-  for (auto* v : {&m.is_partner, &m.inv_inertia, &m.mass, &m.alpha, &m.angle, &m.cos_angle,
-                  &m.sin_angle, &m.fx, &m.fy, &m.torque, &m.share_fx, &m.share_fy, &m.share_torque})
+  RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
+  RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
+  const std::size_t first = rc.lists.fine_partner_slots,
+                    moving = rc.lists.coarse_slot_body.size() - first;
+  m.body.assign(rc.lists.coarse_slot_body.begin() + static_cast<std::ptrdiff_t>(first),
+                rc.lists.coarse_slot_body.end());
+  m.partner.assign(rc.lists.coarse_slot_partner.begin() + static_cast<std::ptrdiff_t>(first),
+                   rc.lists.coarse_slot_partner.end());
+  for (auto* v : {&m.is_partner, &m.inv_inertia, &m.mass, &m.alpha, &copy.angle, &copy.cos_angle,
+                  &copy.sin_angle, &copy.fx, &copy.fy, &copy.torque, &copy.share_fx, &copy.share_fy,
+                  &copy.share_torque})
     v->resize(moving);
   // The columns the coarse contacts read also hold the kick-only slots (the tail).
-  for (auto* v : {&m.inv_mass, &m.x, &m.y, &m.vx, &m.vy, &m.omega})
+  for (auto* v : {&m.inv_mass, &copy.x, &copy.y, &copy.vx, &copy.vy, &copy.omega})
     v->resize(moving + first);
   m.pebble_start.resize(moving + 1);
   m.pebble.clear();
@@ -829,9 +840,9 @@ void build_nested_lists(World& world) {
     m.mass[i] = b.mass[k];
     m.alpha[i] = b.local_damping[k];
     m.pebble_start[i] = static_cast<std::uint32_t>(m.pebble.size());
-    for (std::uint32_t j = rc.coarse_pebble_start[first + i];
-         j < rc.coarse_pebble_start[first + i + 1]; ++j) {
-      const std::uint32_t q = rc.coarse_pebbles[j];
+    for (std::uint32_t j = rc.lists.coarse_pebble_start[first + i];
+         j < rc.lists.coarse_pebble_start[first + i + 1]; ++j) {
+      const std::uint32_t q = rc.lists.coarse_pebbles[j];
       m.pebble.push_back(q);
       m.pebble_entry.push_back(static_cast<std::uint32_t>(i));
       m.offset_x.push_back(world.pebbles.offset_x[q]);
@@ -842,20 +853,21 @@ void build_nested_lists(World& world) {
   // The tail (the kick-only slots, coarse slots [0, first), and their listed pebbles) and every
   // body's and pebble's place in the copy.
   for (std::size_t t = 0; t < first; ++t)
-    m.inv_mass[moving + t] = b.inv_mass[rc.coarse_slot_body[t]];
+    m.inv_mass[moving + t] = b.inv_mass[rc.lists.coarse_slot_body[t]];
   std::vector<std::uint32_t>& body_place = world.scratch.body_slot;
   std::vector<std::uint32_t>& pebble_place = world.scratch.pebble_slot;
   pebble_place.resize(world.pebbles.size());
   for (std::size_t i = 0; i < moving; ++i)
     body_place[m.body[i]] = static_cast<std::uint32_t>(i);
   for (std::size_t t = 0; t < first; ++t)
-    body_place[rc.coarse_slot_body[t]] = static_cast<std::uint32_t>(moving + t);
+    body_place[rc.lists.coarse_slot_body[t]] = static_cast<std::uint32_t>(moving + t);
   const std::size_t listed_count = m.pebble.size();
-  m.pebble_radius.resize(listed_count + rc.coarse_pebble_start[first]);
-  m.pebble_x.resize(m.pebble_radius.size());
-  m.pebble_y.resize(m.pebble_radius.size());
+  m.pebble_radius.resize(listed_count + rc.lists.coarse_pebble_start[first]);
+  copy.pebble_x.resize(m.pebble_radius.size());
+  copy.pebble_y.resize(m.pebble_radius.size());
   for (std::size_t j = 0; j < m.pebble_radius.size(); ++j) {
-    const std::uint32_t q = j < listed_count ? m.pebble[j] : rc.coarse_pebbles[j - listed_count];
+    const std::uint32_t q =
+        j < listed_count ? m.pebble[j] : rc.lists.coarse_pebbles[j - listed_count];
     pebble_place[q] = static_cast<std::uint32_t>(j);
     m.pebble_radius[j] = world.pebbles.radius[q];
   }
@@ -863,7 +875,7 @@ void build_nested_lists(World& world) {
   for (auto* v : {&m.block_pebble_a, &m.block_pebble_b, &m.block_body_a, &m.block_body_b})
     v->assign(block, 0);
   m.block_in_set.assign(block, 0.0);
-  for (const std::uint32_t k : rc.coarse_pairs) {
+  for (const std::uint32_t k : rc.lists.coarse_pairs) {
     const std::size_t j = k - pl.fast_pair_begin;
     m.block_pebble_a[j] = pebble_place[pl.pebble_a[k]];
     m.block_pebble_b[j] = pebble_place[pl.pebble_b[k]];
@@ -871,10 +883,10 @@ void build_nested_lists(World& world) {
     m.block_body_b[j] = body_place[pl.body_b[k]];
     m.block_in_set[j] = 1.0;
   }
-  m.wall_pebble.resize(rc.coarse_wall_pairs.size());
-  m.wall_body.resize(rc.coarse_wall_pairs.size());
-  for (std::size_t i = 0; i < rc.coarse_wall_pairs.size(); ++i) {
-    const std::uint32_t k = rc.coarse_wall_pairs[i];
+  m.wall_pebble.resize(rc.lists.coarse_wall_pairs.size());
+  m.wall_body.resize(rc.lists.coarse_wall_pairs.size());
+  for (std::size_t i = 0; i < rc.lists.coarse_wall_pairs.size(); ++i) {
+    const std::uint32_t k = rc.lists.coarse_wall_pairs[i];
     m.wall_pebble[i] = pebble_place[pl.wall_pebble[k]];
     m.wall_body[i] = body_place[pl.wall_body[k]];
   }
@@ -894,26 +906,26 @@ void prepare_rate_lists(World& world) {
     in_set[pl.body_a[k]] = in_set[pl.body_b[k]] = 1;
   for (std::size_t k = pl.fast_wall_begin; k < pl.wall_pair_count(); ++k)
     in_set[pl.wall_body[k]] = 1;
-  rc.fast_bodies.clear();
-  rc.partner_candidates.clear();
-  rc.free_slow_bodies.clear();
+  rc.lists.fast_bodies.clear();
+  rc.lists.partner_candidates.clear();
+  rc.lists.free_slow_bodies.clear();
   for (std::size_t k = 0; k < bodies; ++k) {
     const auto body = static_cast<std::uint32_t>(k);
-    if (rc.template_fast[b.template_id[k]] != 0)
-      rc.fast_bodies.push_back(body);
+    if (rc.config.template_fast[b.template_id[k]] != 0)
+      rc.lists.fast_bodies.push_back(body);
     else
-      (in_set[k] ? rc.partner_candidates : rc.free_slow_bodies).push_back(body);
+      (in_set[k] ? rc.lists.partner_candidates : rc.lists.free_slow_bodies).push_back(body);
   }
-  // Bodies added since the last build have no swing (RateClasses::swing_vx).
-  for (auto* v : {&rc.swing_vx, &rc.swing_vy, &rc.swing_omega})
+  // Bodies added since the last build have no swing (RateClasses::State::swing_vx).
+  for (auto* v : {&rc.state.swing_vx, &rc.state.swing_vy, &rc.state.swing_omega})
     v->resize(bodies, 0.0);
   // Only the fast set is checked with a margin (update_travel_margins sets its bodies').
-  rc.excess_margin.assign(bodies, -std::numeric_limits<double>::infinity());
-  rc.fast_vx0.resize(rc.fast_bodies.size());
-  rc.fast_vy0.resize(rc.fast_bodies.size());
+  rc.scratch.excess_margin.assign(bodies, -std::numeric_limits<double>::infinity());
+  rc.scratch.fast_vx0.resize(rc.lists.fast_bodies.size());
+  rc.scratch.fast_vy0.resize(rc.lists.fast_bodies.size());
   // Every fast pair and every candidate takes part: the lists hold until the next build.
   activate_every_fast_pair(world);
-  if (rc.inner_substeps > 1) build_nested_lists(world);
+  if (rc.config.inner_substeps > 1) build_nested_lists(world);
 }
 
 // Every body's own contacts of the slow set (pairs [0, fast_pair_begin), wall pairs [0,
@@ -965,7 +977,7 @@ void prepare_force_accumulation(World& world) {
   if (strategy != ForceStrategy::gather) return;
   // Every body's contacts of the slow set (single rate: all of them), in increasing order.
   build_own_body_lists(world);
-  if (world.rates.active) prepare_rate_lists(world);
+  if (world.rates.config.active) prepare_rate_lists(world);
 }
 
 void remake_nested_lists(World& world) {
@@ -1003,7 +1015,7 @@ void compute_contact_forces(World& world) {
   // A pair list rebuilt outside step() (tests, tools) or restored from a checkpoint has no
   // per-body lists yet.
   if (!world.accumulation_ready) prepare_force_accumulation(world);
-  if (world.rates.active && world.settings.force_strategy != ForceStrategy::gather)
+  if (world.rates.config.active && world.settings.force_strategy != ForceStrategy::gather)
     throw std::logic_error(
         "multi-rate integration needs the gather strategy (build_world refuses "
         "the others; the strategy was changed afterwards)");
@@ -1020,7 +1032,7 @@ void compute_contact_forces(World& world) {
 }
 
 bool gathers_disks_in_step_team(const World& world) {
-  return !world.has_clumps && !world.rates.active &&
+  return !world.has_clumps && !world.rates.config.active &&
          world.settings.force_strategy == ForceStrategy::gather &&
          world.settings.pair_kernel == PairKernel::automatic;
 }
@@ -1050,23 +1062,24 @@ void sum_wall_forces(World& world) {
 void compute_coarse_contact_forces(World& world) {
   if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   const RateClasses& rc = world.rates;
-  const double h = world.settings.dt / rc.substeps;
+  const double h = world.settings.dt / rc.config.substeps;
   (world.settings.viscous ? coarse_contacts_on_copy<true>
                           : coarse_contacts_on_copy<false>)(world, h, &world.balance);
 #pragma omp single nowait
-  add_wall_sums(world, 0, rc.coarse_wall_pairs.size(), 1.0 / rc.substeps,
-                rc.coarse_wall_pairs.data());
+  add_wall_sums(world, 0, rc.lists.coarse_wall_pairs.size(), 1.0 / rc.config.substeps,
+                rc.lists.coarse_wall_pairs.data());
 }
 
 void compute_fine_contact_forces_in_team(World& world) {
   const RateClasses& rc = world.rates;
-  const double h_inner = world.settings.dt / (rc.substeps * rc.inner_substeps);
-  (world.settings.viscous
-       ? evaluate_level_contacts<true>
-       : evaluate_level_contacts<false>)(world, h_inner, rc.fine_pairs, rc.fine_wall_pairs);
+  const double h_inner = world.settings.dt / (rc.config.substeps * rc.config.inner_substeps);
+  (world.settings.viscous ? evaluate_level_contacts<true>
+                          : evaluate_level_contacts<false>)(world, h_inner, rc.lists.fine_pairs,
+                                                            rc.lists.fine_wall_pairs);
 #pragma omp single nowait
-  add_wall_sums(world, 0, rc.fine_wall_pairs.size(), 1.0 / (rc.substeps * rc.inner_substeps),
-                rc.fine_wall_pairs.data());
+  add_wall_sums(world, 0, rc.lists.fine_wall_pairs.size(),
+                1.0 / (rc.config.substeps * rc.config.inner_substeps),
+                rc.lists.fine_wall_pairs.data());
 }
 
 void compute_fast_contact_forces(World& world) {
@@ -1077,7 +1090,7 @@ void compute_fast_contact_forces(World& world) {
   // integration's barrier.
 #pragma omp single nowait
   add_wall_sums(world, world.pairs.fast_wall_begin, world.pairs.wall_pair_count(),
-                1.0 / world.rates.substeps);  // the walls report the step's mean force
+                1.0 / world.rates.config.substeps);  // the walls report the step's mean force
 }
 
 }  // namespace gf

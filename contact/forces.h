@@ -52,8 +52,8 @@ void sum_wall_forces(World& world);
 // outside a parallel region.
 void compute_fast_contact_forces(World& world);
 
-// Nested sub-steps (RateClasses::inner_substeps > 1), once per coarse sub-step: the coarse fast
-// pairs and wall pairs with dt / substeps, each storing its result for the slots that sum them
+// Nested sub-steps (RateClasses::Config::inner_substeps > 1), once per coarse sub-step: the coarse
+// fast pairs and wall pairs with dt / substeps, each storing its result for the slots that sum them
 // as they move (integrate_nested_sub_step), and 1/substeps of them added to the walls' sums.
 // Team-callable, as compute_fast_contact_forces; ends at a barrier (the walls' sums excepted:
 // one thread adds them without one).

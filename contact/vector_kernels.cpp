@@ -402,8 +402,9 @@ void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* bala
 
 void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance) {
   PairList& pl = world.pairs;
-  const RateClasses::CoarseMotion& m = world.rates.coarse_motion;
-  if (world.rates.coarse_pairs.empty()) return;  // the copy may be empty
+  const RateClasses::CoarseMotion& m = world.rates.lists.coarse_motion;
+  const RateClasses::CoarseCopy& copy = world.rates.scratch.coarse_copy;
+  if (world.rates.lists.coarse_pairs.empty()) return;  // the copy may be empty
   // The fast block's columns from its first pair on; the sides' places in the copy.
   const std::size_t f = pl.fast_pair_begin;
   const PairColumns columns{m.block_pebble_a.data(),
@@ -411,14 +412,14 @@ void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* b
                             m.block_body_a.data(),
                             m.block_body_b.data(),
                             pl.params.data() + f,
-                            m.pebble_x.data(),
-                            m.pebble_y.data(),
+                            copy.pebble_x.data(),
+                            copy.pebble_y.data(),
                             m.pebble_radius.data(),
-                            m.x.data(),
-                            m.y.data(),
-                            m.vx.data(),
-                            m.vy.data(),
-                            m.omega.data(),
+                            copy.x.data(),
+                            copy.y.data(),
+                            copy.vx.data(),
+                            copy.vy.data(),
+                            copy.omega.data(),
                             m.inv_mass.data(),
                             world.materials.pairs.data(),
                             pl.shear.data() + f,

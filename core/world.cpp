@@ -110,65 +110,67 @@ int find_template(const World& world, const std::string& name) {
 
 void configure_fast_levels(World& world, int inner_request) {
   RateClasses& rc = world.rates;
-  const double dt = world.settings.dt, f = rc.fast_safety_factor;
-  const std::size_t n = rc.template_fast.size();
+  const double dt = world.settings.dt, f = rc.config.fast_safety_factor;
+  const std::size_t n = rc.config.template_fast.size();
   // The fast contact kinds within kFineRatio of the shortest limit need the inner sub-step; the
   // shortest of the others sets the coarse level.
-  rc.fine_pair_kind.assign(n * n, 0);
-  rc.fine_wall_kind.assign(n, 0);
-  rc.coarse_critical_dt = std::numeric_limits<double>::infinity();
-  rc.coarse_limit.clear();
-  const double fine_bound = kFineRatio * rc.fast_critical_dt;
+  rc.config.fine_pair_kind.assign(n * n, 0);
+  rc.config.fine_wall_kind.assign(n, 0);
+  rc.config.coarse_critical_dt = std::numeric_limits<double>::infinity();
+  rc.config.coarse_limit.clear();
+  const double fine_bound = kFineRatio * rc.config.fast_critical_dt;
   for (std::size_t a = 0; a < n; ++a) {
-    if (!rc.template_fast[a]) continue;
+    if (!rc.config.template_fast[a]) continue;
     for (std::size_t b = 0; b < n; ++b) {
-      const double limit = rc.pair_kind_limit[a * n + b];
+      const double limit = rc.config.pair_kind_limit[a * n + b];
       if (limit < fine_bound) {
-        rc.fine_pair_kind[a * n + b] = rc.fine_pair_kind[b * n + a] = 1;
-      } else if (limit < rc.coarse_critical_dt) {
-        rc.coarse_critical_dt = limit;
-        rc.coarse_limit = fmt::format("{} - {} contact", world.templates[a].name,
-                                      world.templates[b].name);  // the fast one first
+        rc.config.fine_pair_kind[a * n + b] = rc.config.fine_pair_kind[b * n + a] = 1;
+      } else if (limit < rc.config.coarse_critical_dt) {
+        rc.config.coarse_critical_dt = limit;
+        rc.config.coarse_limit = fmt::format("{} - {} contact", world.templates[a].name,
+                                             world.templates[b].name);  // the fast one first
       }
     }
-    const double wall = rc.wall_kind_limit[a];
+    const double wall = rc.config.wall_kind_limit[a];
     if (wall < fine_bound) {
-      rc.fine_wall_kind[a] = 1;
-    } else if (wall < rc.coarse_critical_dt) {
-      rc.coarse_critical_dt = wall;
-      rc.coarse_limit = fmt::format("{} - wall contact", world.templates[a].name);
+      rc.config.fine_wall_kind[a] = 1;
+    } else if (wall < rc.config.coarse_critical_dt) {
+      rc.config.coarse_critical_dt = wall;
+      rc.config.coarse_limit = fmt::format("{} - wall contact", world.templates[a].name);
     }
   }
-  if (inner_request > 1 && !std::isfinite(rc.coarse_critical_dt))
+  if (inner_request > 1 && !std::isfinite(rc.config.coarse_critical_dt))
     throw DefinitionError("integration.inner_substeps",
                           fmt::format("every fast contact kind needs the shortest sub-step (the "
                                       "{}), so there is no coarse level to nest in; remove the key",
-                                      rc.fast_limit));
-  const bool nested = inner_request != 1 && std::isfinite(rc.coarse_critical_dt);
-  const double level_limit = nested ? rc.coarse_critical_dt : rc.fast_critical_dt;
-  const std::string& level_what = nested ? rc.coarse_limit : rc.fast_limit;
-  rc.substeps = rc.requested_substeps > 0 ? rc.requested_substeps
-                                          : static_cast<int>(std::ceil(dt / (f * level_limit)));
-  if (dt / rc.substeps > level_limit)
+                                      rc.config.fast_limit));
+  const bool nested = inner_request != 1 && std::isfinite(rc.config.coarse_critical_dt);
+  const double level_limit = nested ? rc.config.coarse_critical_dt : rc.config.fast_critical_dt;
+  const std::string& level_what = nested ? rc.config.coarse_limit : rc.config.fast_limit;
+  rc.config.substeps = rc.config.requested_substeps > 0
+                           ? rc.config.requested_substeps
+                           : static_cast<int>(std::ceil(dt / (f * level_limit)));
+  if (dt / rc.config.substeps > level_limit)
     throw DefinitionError(
         "integration.substeps",
         fmt::format("{} sub-steps of {:.4g} s make {:.4g} s, above the stable limit {:.4g} s of "
                     "the {}; use at least {}",
-                    rc.substeps, dt, dt / rc.substeps, level_limit, level_what,
+                    rc.config.substeps, dt, dt / rc.config.substeps, level_limit, level_what,
                     static_cast<int>(std::ceil(dt / level_limit))));
-  rc.inner_substeps = 1;
+  rc.config.inner_substeps = 1;
   if (nested) {
-    const double h = dt / rc.substeps;
-    rc.inner_substeps = inner_request > 0
-                            ? inner_request
-                            : static_cast<int>(std::ceil(h / (f * rc.fast_critical_dt)));
-    if (h / rc.inner_substeps > rc.fast_critical_dt)
+    const double h = dt / rc.config.substeps;
+    rc.config.inner_substeps =
+        inner_request > 0 ? inner_request
+                          : static_cast<int>(std::ceil(h / (f * rc.config.fast_critical_dt)));
+    if (h / rc.config.inner_substeps > rc.config.fast_critical_dt)
       throw DefinitionError(
           "integration.inner_substeps",
           fmt::format("{} inner sub-steps of the {:.4g} s sub-step make {:.4g} s, above the "
                       "stable limit {:.4g} s of the {}; use at least {}",
-                      rc.inner_substeps, h, h / rc.inner_substeps, rc.fast_critical_dt,
-                      rc.fast_limit, static_cast<int>(std::ceil(h / rc.fast_critical_dt))));
+                      rc.config.inner_substeps, h, h / rc.config.inner_substeps,
+                      rc.config.fast_critical_dt, rc.config.fast_limit,
+                      static_cast<int>(std::ceil(h / rc.config.fast_critical_dt))));
   }
 }
 
@@ -281,15 +283,15 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   const RateEstimate rates =
       estimate_rate_classes(world.materials, world.templates, wall_materials, template_min_scale);
   RateClasses& rc = world.rates;
-  rc.active = def.multi_rate && rates.any_fast() && std::isfinite(rates.slow.critical);
+  rc.config.active = def.multi_rate && rates.any_fast() && std::isfinite(rates.slow.critical);
   if (def.substeps < 0) throw DefinitionError("integration.substeps", "must be >= 0");
-  if (def.substeps > 0 && !rc.active)
+  if (def.substeps > 0 && !rc.config.active)
     throw DefinitionError("integration.substeps",
                           def.multi_rate ? "no template is fast enough to be sub-stepped (every "
                                            "template's stable step is within a factor 4 of the "
                                            "largest); remove the key"
                                          : "needs integration.multi_rate true");
-  if (rc.active && s.force_strategy != ForceStrategy::gather)
+  if (rc.config.active && s.force_strategy != ForceStrategy::gather)
     throw DefinitionError(
         "integration.force_strategy",
         fmt::format("multi-rate integration (the {} needs sub-steps) works with the \"gather\" "
@@ -298,8 +300,8 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   if (!(def.fast_safety_factor > 0.0 && def.fast_safety_factor <= 1.0))
     throw DefinitionError("integration.fast_safety_factor", "must be in (0, 1]");
   // With sub-steps, the step answers to the slow contacts only.
-  const double limit = rc.active ? rates.slow.critical : estimate.critical;
-  const std::string& limiting = rc.active ? rates.slow.limiting : estimate.limiting;
+  const double limit = rc.config.active ? rates.slow.critical : estimate.critical;
+  const std::string& limiting = rc.config.active ? rates.slow.limiting : estimate.limiting;
   if (def.time_step) {
     if (!(*def.time_step > 0.0)) throw DefinitionError("integration.time_step", "must be positive");
     if (*def.time_step > limit)
@@ -314,27 +316,28 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
       throw DefinitionError("integration.safety_factor", "must be in (0, 1]");
     s.dt = def.safety_factor * limit;
     // One global step in a scene with a fast class: its contacts get their own safety factor.
-    if (!rc.active && rates.any_fast())
+    if (!rc.config.active && rates.any_fast())
       s.dt = std::min({s.dt, def.fast_safety_factor * rates.fast.critical,
                        def.safety_factor * rates.slow.critical});
   }
-  if (rc.active) {
-    rc.template_fast = rates.fast_template;
-    rc.slow_critical_dt = rates.slow.critical;
-    rc.fast_critical_dt = rates.fast.critical;
-    rc.slow_limit = rates.slow.limiting;
-    rc.fast_limit = rates.fast.limiting;
-    rc.slow_min_radius = rc.fast_min_radius = std::numeric_limits<double>::infinity();
+  if (rc.config.active) {
+    rc.config.template_fast = rates.fast_template;
+    rc.config.slow_critical_dt = rates.slow.critical;
+    rc.config.fast_critical_dt = rates.fast.critical;
+    rc.config.slow_limit = rates.slow.limiting;
+    rc.config.fast_limit = rates.fast.limiting;
+    rc.config.slow_min_radius = rc.config.fast_min_radius = std::numeric_limits<double>::infinity();
     for (std::size_t t = 0; t < world.templates.size(); ++t) {
       const double r = world.templates[t].min_radius *
                        (t < template_min_scale.size() ? template_min_scale[t] : 1.0);
-      double& class_min = rc.template_fast[t] ? rc.fast_min_radius : rc.slow_min_radius;
+      double& class_min =
+          rc.config.template_fast[t] ? rc.config.fast_min_radius : rc.config.slow_min_radius;
       class_min = std::min(class_min, r);
     }
-    rc.fast_safety_factor = def.fast_safety_factor;
-    rc.requested_substeps = def.substeps;
-    rc.pair_kind_limit = rates.pair_limit;
-    rc.wall_kind_limit = rates.wall_limit;
+    rc.config.fast_safety_factor = def.fast_safety_factor;
+    rc.config.requested_substeps = def.substeps;
+    rc.config.pair_kind_limit = rates.pair_limit;
+    rc.config.wall_kind_limit = rates.wall_limit;
     if (def.inner_substeps < 0) throw DefinitionError("integration.inner_substeps", "must be >= 0");
     configure_fast_levels(world, def.inner_substeps);
   }
@@ -440,22 +443,23 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order) {
       pebble_source.push_back(b.first_pebble[old] + q);
     }
   }
-  if (std::vector<double>& margin = world.rates.body_margin; !margin.empty()) {
+  if (std::vector<double>& margin = world.rates.state.body_margin; !margin.empty()) {
     margin.resize(b.size(), 0.0);  // bodies added since the last step have none yet
     gather_all(new_order, margin);
   }
-  if (RateClasses& rc = world.rates; !rc.swing_vx.empty()) {
-    for (auto* swing : {&rc.swing_vx, &rc.swing_vy, &rc.swing_omega}) {
+  if (RateClasses& rc = world.rates; !rc.state.swing_vx.empty()) {
+    for (auto* swing : {&rc.state.swing_vx, &rc.state.swing_vy, &rc.state.swing_omega}) {
       swing->resize(b.size(), 0.0);  // bodies added since the last build have none
       gather_all(new_order, *swing);
     }
     // The pending swings under the bodies' new numbers, in increasing order.
-    rc.swung_bodies.clear();
+    rc.state.swung_bodies.clear();
     for (std::uint32_t k = 0; k < body_count; ++k)
-      if (rc.swing_vx[k] != 0.0 || rc.swing_vy[k] != 0.0 || rc.swing_omega[k] != 0.0)
-        rc.swung_bodies.push_back(k);
+      if (rc.state.swing_vx[k] != 0.0 || rc.state.swing_vy[k] != 0.0 ||
+          rc.state.swing_omega[k] != 0.0)
+        rc.state.swung_bodies.push_back(k);
   }
-  if (std::vector<std::uint8_t>& marked = world.rates.fine_by_speed; !marked.empty()) {
+  if (std::vector<std::uint8_t>& marked = world.rates.state.fine_by_speed; !marked.empty()) {
     marked.resize(b.size(), 0);  // nor a mark, until the build their insertion asks for
     gather_all(new_order, marked);
   }
@@ -496,7 +500,7 @@ namespace {
 // at about twice that speed, too fast for the coarse sub-step alone.
 double fast_mover_speed(const World& world) {
   const RateClasses& rc = world.rates;
-  return 0.125 * rc.fast_min_radius / (world.settings.dt / rc.substeps);
+  return 0.125 * rc.config.fast_min_radius / (world.settings.dt / rc.config.substeps);
 }
 
 }  // namespace
@@ -504,27 +508,30 @@ double fast_mover_speed(const World& world) {
 void mark_fast_movers(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
-  if (!rc.active || rc.inner_substeps <= 1) {  // one level: nothing to mark, nothing to carry
-    rc.fine_by_speed.clear();
+  if (!rc.config.active ||
+      rc.config.inner_substeps <= 1) {  // one level: nothing to mark, nothing to carry
+    rc.state.fine_by_speed.clear();
     return;
   }
-  rc.fine_by_speed.assign(b.size(), 0);
+  rc.state.fine_by_speed.assign(b.size(), 0);
   const double fast_speed = fast_mover_speed(world);
   for (std::size_t k = 0; k < b.size(); ++k)
-    if (rc.template_fast[b.template_id[k]] != 0 &&
+    if (rc.config.template_fast[b.template_id[k]] != 0 &&
         b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed)
-      rc.fine_by_speed[k] = 1;
+      rc.state.fine_by_speed[k] = 1;
 }
 
 bool mark_new_fast_movers(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
-  if (!rc.active || rc.inner_substeps <= 1 || rc.fine_by_speed.size() != b.size()) return false;
+  if (!rc.config.active || rc.config.inner_substeps <= 1 ||
+      rc.state.fine_by_speed.size() != b.size())
+    return false;
   const double fast_speed = fast_mover_speed(world);
   bool marked = false;
-  for (const std::uint32_t k : rc.coarse_fast_bodies)
+  for (const std::uint32_t k : rc.lists.coarse_fast_bodies)
     if (b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k] > fast_speed * fast_speed) {
-      rc.fine_by_speed[k] = 1;
+      rc.state.fine_by_speed[k] = 1;
       marked = true;
     }
   return marked;

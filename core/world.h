@@ -104,123 +104,17 @@ struct Walls {
 // A partner's slow kick is taken with its first sub-step's kick, after that sub-step's contacts,
 // so that every contact reads the velocity that moved the bodies since it was last evaluated (its
 // shear spring grows by that velocity times its interval); between steps a partner holds its mean
-// velocity over the step, for the same reason (swing_vx below). Every contact force acts on both
-// of its sides over the same interval, so momentum is exchanged exactly, and with one sub-step
+// velocity over the step, for the same reason (State::swing_vx below). Every contact force acts on
+// both of its sides over the same interval, so momentum is exchanged exactly, and with one sub-step
 // the scheme is the single-rate step (to rounding: tests/test_multirate.cpp). A scene without a
-// fast class uses none of this (active = false).
+// fast class uses none of this (Config::active false). Its members are grouped by lifetime:
+// Config (the settings), State (carried across steps, checkpointed), Lists (derived at each list
+// build), Scratch (within a step or a build) and Stats (the last step's maxima).
 struct RateClasses {
-  bool active = false;
-  int substeps = 1;  // fast sub-steps per step (the coarse level)
-  // Nested sub-steps. The fast class's contacts are not all as stiff against its mass: a dust
-  // disk on a grain (paper_clump) has a limit 3.3 times a dust-dust or dust-wall contact's. With
-  // inner_substeps > 1, each of the `substeps` sub-steps (the coarse level, h = dt / substeps)
-  // is split into inner_substeps inner ones. The fast bodies with a contact of a kind that needs
-  // the inner step (fine_pair_kind, fine_wall_kind: within kFineRatio of the class's shortest
-  // limit), the contacts that involve them and the partners those touch move on the inner
-  // sub-steps; the other fast pairs (coarse pairs: dust on grains) are evaluated once per coarse
-  // sub-step, their bodies kick and drift by h, and the fine partners they touch receive their
-  // impulse as one kick, as the partners receive their slow force once per step. A scene whose
-  // fast contacts all need the shortest step keeps one level (inner_substeps 1).
-  int inner_substeps = 1;
-  double fast_safety_factor = 0.25;          // the sub-steps' fraction of their limits
-  int requested_substeps = 0;                // integration.substeps (0: derived)
-  double coarse_critical_dt = 0.0;           // s, the coarse fast contacts' limit (inf: none)
-  std::string coarse_limit;                  // which contact sets it
-  std::vector<double> pair_kind_limit;       // s, per template pair a * templates + b
-  std::vector<double> wall_kind_limit;       // s, per template against the walls
-  std::vector<std::uint8_t> fine_pair_kind;  // per template pair: 1 if it needs the inner step
-  std::vector<std::uint8_t> fine_wall_kind;  // per template
-  double slow_critical_dt = 0.0;             // s, limit of the contacts among slow bodies
-  double fast_critical_dt = 0.0;             // s, limit of the contacts that involve a fast body
-  std::string slow_limit, fast_limit;        // which contacts set them
-  std::vector<std::uint8_t> template_fast;   // per template: 1 if its bodies are fast
-  // The fast bodies and their partners move on the sub-steps, so their contacts are evaluated
-  // up to one step's travel ahead of the positions the skin check saw. fast_margin (m) is how
-  // far a fast body may travel within the next step: twice dt times the larger of the fastest
-  // fast body and twice the fastest partner of the last step (a dust disk can be kicked to
-  // those speeds within the step). A partner's margin is twice its own last step's travel (a
-  // grain is 48 times heavier than a dust disk: a collision barely changes its speed). A body
-  // that moves further than that within a step is counted as a skin overrun.
-  double fast_margin = 0.0;
-  // Per body (m, read for the fast bodies): how far it may travel within the next step, set at
-  // each step's end by update_travel_margins (engine/integrate.cpp) from what can move it: twice
-  // dt times the largest of its own speed bound (speed, turn times lever, and the change of
-  // velocity over the last step), its fast neighbours' bounds (two pairs away: a disk at rest is
-  // hit within the step), twice its partners' speeds, and the walls' it may touch. Its halo at a
-  // build is this plus half the skin. Per body, so that one fast disk does not widen every disk's
-  // check and force rebuilds (fast_margin above is the class-wide bound).
-  std::vector<double> body_margin;
-  std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
-  std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch
-  // m, per body: the margin its pebbles' travel since the build is checked with at the step's
-  // end (fast_halo_excess below): a fast body's body_margin, a partner candidate's twice its own
-  // travel over a step, -infinity for every other body (set at each list build: those are not
-  // checked with one). Set by update_travel_margins, read where the pebbles are placed.
-  std::vector<double> excess_margin;
-  // m: the largest (distance moved since the last build + margin - halo) over the pebbles of
-  // the fast bodies and partners, set by integration; the list is complete while it is < 0.
-  double fast_halo_excess = 0.0;
-  double fast_max_speed = 0.0;     // m/s, largest speed on the last step's sub-steps
-  double slow_max_speed = 0.0;     // m/s, largest slow-body speed after the last step
-  double partner_max_speed = 0.0;  // m/s, largest partner speed on the last step's sub-steps
-  double slow_min_radius = 0.0, fast_min_radius = 0.0;  // m, smallest pebble of each class
-  // Derived from the bodies and the pair list by prepare_force_accumulation (not state); dense
-  // body indices in increasing order.
-  std::vector<std::uint32_t> fast_bodies;
-  std::vector<std::uint32_t> partner_candidates;  // slow bodies with pairs in the fast set
-  std::vector<std::uint32_t> free_slow_bodies;    // the other slow bodies
-  // Made at each list build (prepare_rate_lists): every fast pair and every candidate takes part
-  // in the sub-steps; the slow bodies outside the fast set step with the slow step.
-  std::vector<std::uint32_t> active_fast_pairs;         // pair indices, increasing
-  std::vector<std::uint32_t> partner_bodies;            // candidates with an active pair
-  std::vector<std::uint32_t> idle_partner_bodies;       // the other candidates
-  std::vector<std::uint32_t> fast_gather_bodies;        // fast bodies and partners, merged in order
-  std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
-  // Set within a step by the team's halo check of the fast set (count_fast_set_overrun), read and
-  // cleared there: not state.
-  bool fast_overrun_seen = false;
-  // Per partner, over the current step: the force to damp (N/m, N m/m).
-  std::vector<double> partner_fx, partner_fy, partner_torque;
-  // Per partner: its pose at the step's start (m, rad).
-  std::vector<double> partner_x0, partner_y0, partner_angle0;
-  // Per body (m/s, rad/s): a partner's velocity at the end of its last sub-step less its mean
-  // velocity over the step, zero for every other body. The velocity a partner ends its sub-steps
-  // with carries the in-step swing of its slow kick against its dust (about slow force x dt /
-  // mass, while the partner stays put; a grain lying on dust ends every step at +g dt / 2), so
-  // between steps the body arrays hold every body's leapfrog velocity, (x_end - x_start) / dt,
-  // and the swing waits here (damp_slow_partners). The next step's slow contacts read that
-  // velocity: their shear spring grows by it times dt, and it must be the velocity that moved
-  // the body (with the end velocity, the springs of every grain touching dust slide by the swing
-  // each step, and the wall pressures of a discharging clump silo come out high:
-  // bench/RESULTS.md, section 5). So do the partners' local damping and the
-  // measurements (kinetic energy, the settle criterion, output). The next kick adds a partner's
-  // swing back (start_partner_step); a body that is no partner on that step gets it back where
-  // the partner list is made (build_fast_lists), before it drifts with the slow bodies. State:
-  // written in checkpoints, permuted with the bodies.
-  std::vector<double> swing_vx, swing_vy, swing_omega;
-  std::vector<std::uint32_t> swung_bodies;  // the bodies whose swing is set, increasing
-  // Nested sub-steps (inner_substeps > 1), derived at each list build (prepare_force_accumulation;
-  // every fast pair and candidate takes part): the fast pairs and fast wall pairs of each level,
-  // in increasing order; the fast bodies on the inner level (fine_bodies), the others
-  // (coarse_fast_bodies).
-  std::vector<std::uint32_t> coarse_pairs, fine_pairs, coarse_wall_pairs, fine_wall_pairs;
-  std::vector<std::uint32_t> fine_bodies, coarse_fast_bodies;
-  // The gather sets, one slot per body, each slot's contacts at coarse_start / fine_start and its
-  // partner index (in partner_bodies) or kNotPartner for a fast body. Coarse slots
-  // [0, fine_partner_slots) are the fine partners (kicked by their coarse contacts, drifted on the
-  // inner sub-steps), then the coarse fast bodies and partners in increasing body order.
+  // A slot's partner index for a fast body (Lists::coarse_slot_partner, fine_slot_partner,
+  // CoarseMotion::partner).
   static constexpr std::uint32_t kNotPartner = 0xffffffffu;
-  std::vector<std::uint32_t> coarse_slot_body, coarse_slot_partner, coarse_start, coarse_entries;
-  std::size_t fine_partner_slots = 0;
-  std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
-  std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
-  // Per slot of each level, the pebbles its sub-steps place (coarse_pebble_start[i] ..
-  // coarse_pebble_start[i + 1] index coarse_pebbles): a fast body's all, a partner's those that a
-  // fast pair or fast wall pair lists (of a grain touching dust, usually one of three). The other
-  // pebbles of a partner are read by no sub-step; its last sub-step places them all, for the
-  // fast set's halo check and for anything that reads pebbles after the step.
-  std::vector<std::uint32_t> coarse_pebble_start, coarse_pebbles, fine_pebble_start, fine_pebbles;
-  std::vector<std::uint8_t> pebble_listed;  // scratch of the build: in a fast pair or wall pair
+
   // The coarse level's moving slots [fine_partner_slots, coarse_slot_body.size()) as a compact
   // copy that the coarse sub-steps advance in vector loops (engine/integrate.cpp,
   // move_coarse_slots): slot fine_partner_slots + i is entry i. Their bodies are scattered over the
@@ -229,6 +123,8 @@ struct RateClasses {
   // contacts into fx, fy, torque here and places the listed pebbles here; the coarse contacts read
   // the copy too, so everything goes back to the body and pebble arrays at the step's last move
   // only. The same operations in the same order as a move on the body arrays: same bits.
+  // CoarseMotion is what a list build makes of the copy (Lists::coarse_motion), CoarseCopy what
+  // a step moves in it (Scratch::coarse_copy).
   struct CoarseMotion {
     // Made at each list build: per entry its body, partner index (kNotPartner: a fast body) and
     // 1.0 for a partner, 0.0 for a fast body (a select mask for the vector loop), the body's
@@ -238,19 +134,9 @@ struct RateClasses {
     std::vector<double> is_partner, inv_mass, inv_inertia, mass, alpha;
     std::vector<std::uint32_t> pebble_start, pebble, pebble_entry;
     std::vector<double> offset_x, offset_y;
-    // Over a step (loaded after the partners' slow kick): the pose, velocity, the coarse
-    // contacts' accumulated force (N/m, N m/m) and a partner's force share to damp.
-    std::vector<double> x, y, angle, cos_angle, sin_angle, vx, vy, omega, fx, fy, torque;
-    std::vector<double> share_fx, share_fy, share_torque;
-    // The coarse contacts read this copy, not the body arrays (contact/forces.cpp,
-    // coarse_contacts_on_copy), so that a move writes nothing back but on the step's last one:
-    // the columns x, y, vx, vy, omega and inv_mass hold after the moving entries [0, size()) the
-    // kick-only slots' bodies (coarse slots [0, fine_partner_slots): the fine partners, which move
-    // on the inner sub-steps and are copied in after them); pebble_x, pebble_y, pebble_radius
-    // hold the pebbles the coarse contacts read: the entries' listed ones (in the order of
-    // `pebble`), then the kick-only slots' listed ones (coarse_pebbles up to
-    // coarse_pebble_start[fine_partner_slots]).
-    std::vector<double> pebble_x, pebble_y, pebble_radius;
+    // m, per pebble of the copy (CoarseCopy::pebble_x's order): the radii the coarse contacts
+    // read. inv_mass holds after the entries the kick-only slots' bodies (as CoarseCopy's x).
+    std::vector<double> pebble_radius;
     // Per pair of the fast block (k - PairList::fast_pair_begin), its pebbles and bodies as
     // places in the copy, and 1.0 for a coarse pair (0.0 and places 0 for a fine one: the coarse
     // contacts' vector loop runs over the whole block and drops those lanes); per coarse wall
@@ -260,28 +146,191 @@ struct RateClasses {
     std::vector<std::uint32_t> wall_pebble, wall_body;
     std::size_t size() const { return body.size(); }
   };
-  CoarseMotion coarse_motion;
-  // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
-  // per coarse sub-step at the last list build (mark_fast_movers), or at the start of a step
-  // since (mark_new_fast_movers), so on the inner level until the next build. State: a restore or a
-  // refresh after removals must not re-derive it from the speeds of that moment (the checkpoint
-  // writes it).
-  std::vector<std::uint8_t> fine_by_speed;
-  double fast_max_travel = 0.0;  // m, the furthest a fast body moved in one of its sub-steps
+  struct CoarseCopy {
+    // Over a step (loaded after the partners' slow kick): the pose, velocity, the coarse
+    // contacts' accumulated force (N/m, N m/m) and a partner's force share to damp.
+    std::vector<double> x, y, angle, cos_angle, sin_angle, vx, vy, omega, fx, fy, torque;
+    std::vector<double> share_fx, share_fy, share_torque;
+    // The coarse contacts read this copy, not the body arrays (contact/forces.cpp,
+    // coarse_contacts_on_copy), so that a move writes nothing back but on the step's last one:
+    // the columns x, y, vx, vy, omega (and CoarseMotion::inv_mass) hold after the moving entries
+    // [0, CoarseMotion::size()) the kick-only slots' bodies (coarse slots [0, fine_partner_slots):
+    // the fine partners, which move on the inner sub-steps and are copied in after them);
+    // pebble_x, pebble_y (and CoarseMotion::pebble_radius) hold the pebbles the coarse contacts
+    // read: the entries' listed ones (in the order of CoarseMotion::pebble), then the kick-only
+    // slots' listed ones (coarse_pebbles up to coarse_pebble_start[fine_partner_slots]).
+    std::vector<double> pebble_x, pebble_y;
+  };
+
+  // Settings: set when the world is built (build_world, configure_fast_levels, which the
+  // benchmark also calls to compare schemes on one start state); every step reads them.
+  struct Config {
+    bool active = false;
+    int substeps = 1;  // fast sub-steps per step (the coarse level)
+    // Nested sub-steps. The fast class's contacts are not all as stiff against its mass: a dust
+    // disk on a grain (paper_clump) has a limit 3.3 times a dust-dust or dust-wall contact's. With
+    // inner_substeps > 1, each of the `substeps` sub-steps (the coarse level, h = dt / substeps)
+    // is split into inner_substeps inner ones. The fast bodies with a contact of a kind that needs
+    // the inner step (fine_pair_kind, fine_wall_kind: within kFineRatio of the class's shortest
+    // limit), the contacts that involve them and the partners those touch move on the inner
+    // sub-steps; the other fast pairs (coarse pairs: dust on grains) are evaluated once per coarse
+    // sub-step, their bodies kick and drift by h, and the fine partners they touch receive their
+    // impulse as one kick, as the partners receive their slow force once per step. A scene whose
+    // fast contacts all need the shortest step keeps one level (inner_substeps 1).
+    int inner_substeps = 1;
+    double fast_safety_factor = 0.25;          // the sub-steps' fraction of their limits
+    int requested_substeps = 0;                // integration.substeps (0: derived)
+    double coarse_critical_dt = 0.0;           // s, the coarse fast contacts' limit (inf: none)
+    std::string coarse_limit;                  // which contact sets it
+    std::vector<double> pair_kind_limit;       // s, per template pair a * templates + b
+    std::vector<double> wall_kind_limit;       // s, per template against the walls
+    std::vector<std::uint8_t> fine_pair_kind;  // per template pair: 1 if it needs the inner step
+    std::vector<std::uint8_t> fine_wall_kind;  // per template
+    double slow_critical_dt = 0.0;             // s, limit of the contacts among slow bodies
+    double fast_critical_dt = 0.0;             // s, limit of the contacts that involve a fast body
+    std::string slow_limit, fast_limit;        // which contacts set them
+    std::vector<std::uint8_t> template_fast;   // per template: 1 if its bodies are fast
+    double slow_min_radius = 0.0, fast_min_radius = 0.0;  // m, smallest pebble of each class
+  };
+
+  // State: carried from one step to the next and written in checkpoints (io/checkpoint.cpp);
+  // the per-body columns are permuted and compacted with the bodies (core/world.cpp).
+  struct State {
+    // The fast bodies and their partners move on the sub-steps, so their contacts are evaluated
+    // up to one step's travel ahead of the positions the skin check saw. fast_margin (m) is how
+    // far a fast body may travel within the next step: twice dt times the larger of the fastest
+    // fast body and twice the fastest partner of the last step (a dust disk can be kicked to
+    // those speeds within the step). A partner's margin is twice its own last step's travel (a
+    // grain is 48 times heavier than a dust disk: a collision barely changes its speed). A body
+    // that moves further than that within a step is counted as a skin overrun.
+    double fast_margin = 0.0;
+    // Per body (m, read for the fast bodies): how far it may travel within the next step, set at
+    // each step's end by update_travel_margins (engine/integrate.cpp) from what can move it: twice
+    // dt times the largest of its own speed bound (speed, turn times lever, and the change of
+    // velocity over the last step), its fast neighbours' bounds (two pairs away: a disk at rest is
+    // hit within the step), twice its partners' speeds, and the walls' it may touch. Its halo at a
+    // build is this plus half the skin. Per body, so that one fast disk does not widen every disk's
+    // check and force rebuilds (fast_margin above is the class-wide bound).
+    std::vector<double> body_margin;
+    // m: the largest (distance moved since the last build + margin - halo) over the pebbles of
+    // the fast bodies and partners, set by integration; the list is complete while it is < 0.
+    double fast_halo_excess = 0.0;
+    // Per body (m/s, rad/s): a partner's velocity at the end of its last sub-step less its mean
+    // velocity over the step, zero for every other body. The velocity a partner ends its sub-steps
+    // with carries the in-step swing of its slow kick against its dust (about slow force x dt /
+    // mass, while the partner stays put; a grain lying on dust ends every step at +g dt / 2), so
+    // between steps the body arrays hold every body's leapfrog velocity, (x_end - x_start) / dt,
+    // and the swing waits here (damp_slow_partners). The next step's slow contacts read that
+    // velocity: their shear spring grows by it times dt, and it must be the velocity that moved
+    // the body (with the end velocity, the springs of every grain touching dust slide by the swing
+    // each step, and the wall pressures of a discharging clump silo come out high:
+    // bench/RESULTS.md, section 5). So do the partners' local damping and the
+    // measurements (kinetic energy, the settle criterion, output). The next kick adds a partner's
+    // swing back (start_partner_step); a body that is no partner on that step gets it back where
+    // the partner list is made (build_fast_lists), before it drifts with the slow bodies. State:
+    // written in checkpoints, permuted with the bodies.
+    std::vector<double> swing_vx, swing_vy, swing_omega;
+    std::vector<std::uint32_t> swung_bodies;  // the bodies whose swing is set, increasing
+    // Per body: 1 for a fast body that moved faster than an eighth of its class's smallest radius
+    // per coarse sub-step at the last list build (mark_fast_movers), or at the start of a step
+    // since (mark_new_fast_movers), so on the inner level until the next build. State: a restore
+    // or a refresh after removals must not re-derive it from the speeds of that moment (the
+    // checkpoint writes it).
+    std::vector<std::uint8_t> fine_by_speed;
+  };
+
+  // Derived from the bodies and the pair list at each list build or refresh (prepare_rate_lists,
+  // called by prepare_force_accumulation and prepare_after_fast_rebuild; the nested lists again
+  // by remake_nested_lists), valid until the next one; not written in checkpoints (a restored
+  // world derives them again).
+  struct Lists {
+    // Derived from the bodies and the pair list by prepare_force_accumulation (not state); dense
+    // body indices in increasing order.
+    std::vector<std::uint32_t> fast_bodies;
+    std::vector<std::uint32_t> partner_candidates;  // slow bodies with pairs in the fast set
+    std::vector<std::uint32_t> free_slow_bodies;    // the other slow bodies
+    // Made at each list build (prepare_rate_lists): every fast pair and every candidate takes
+    // part in the sub-steps; the slow bodies outside the fast set step with the slow step.
+    std::vector<std::uint32_t> active_fast_pairs;    // pair indices, increasing
+    std::vector<std::uint32_t> partner_bodies;       // candidates with an active pair
+    std::vector<std::uint32_t> idle_partner_bodies;  // the other candidates
+    std::vector<std::uint32_t> fast_gather_bodies;   // fast bodies and partners, merged in order
+    std::vector<std::uint32_t> fast_start, fast_entries;  // their active contacts
+    // Nested sub-steps (inner_substeps > 1), derived at each list build
+    // (prepare_force_accumulation; every fast pair and candidate takes part): the fast pairs and
+    // fast wall pairs of each level, in increasing order; the fast bodies on the inner level
+    // (fine_bodies), the others (coarse_fast_bodies).
+    std::vector<std::uint32_t> coarse_pairs, fine_pairs, coarse_wall_pairs, fine_wall_pairs;
+    std::vector<std::uint32_t> fine_bodies, coarse_fast_bodies;
+    // The gather sets, one slot per body, each slot's contacts at coarse_start / fine_start and
+    // its partner index (in partner_bodies) or kNotPartner for a fast body. Coarse slots
+    // [0, fine_partner_slots) are the fine partners (kicked by their coarse contacts, drifted on
+    // the inner sub-steps), then the coarse fast bodies and partners in increasing body order.
+    std::vector<std::uint32_t> coarse_slot_body, coarse_slot_partner, coarse_start, coarse_entries;
+    std::size_t fine_partner_slots = 0;
+    std::vector<std::uint32_t> fine_slot_body, fine_slot_partner, fine_start, fine_entries;
+    // Per slot of each level, the pebbles its sub-steps place (coarse_pebble_start[i] ..
+    // coarse_pebble_start[i + 1] index coarse_pebbles): a fast body's all, a partner's those that
+    // a fast pair or fast wall pair lists (of a grain touching dust, usually one of three). The
+    // other pebbles of a partner are read by no sub-step; its last sub-step places them all, for
+    // the fast set's halo check and for anything that reads pebbles after the step.
+    std::vector<std::uint32_t> coarse_pebble_start, coarse_pebbles, fine_pebble_start, fine_pebbles;
+    CoarseMotion coarse_motion;  // the coarse level's compact copy, as the build makes it
+  };
+
+  // Scratch: written by a step for its own later stages (sized, and excess_margin set, at each
+  // list build); no step reads what an earlier step left here. body_level and pebble_listed are
+  // a list build's own scratch.
+  struct Scratch {
+    std::vector<double> fast_vx0, fast_vy0;  // m/s, per fast body (list order): at the step's start
+    std::vector<double> speed_bound;         // m/s, per body: update_travel_margins' scratch
+    // m, per body: the margin its pebbles' travel since the build is checked with at the step's
+    // end (State::fast_halo_excess): a fast body's body_margin, a partner candidate's twice its
+    // own travel over a step, -infinity for every other body (set at each list build: those are
+    // not checked with one). Set by update_travel_margins, read where the pebbles are placed.
+    std::vector<double> excess_margin;
+    // Set within a step by the team's halo check of the fast set (count_fast_set_overrun), read
+    // and cleared there: not state.
+    bool fast_overrun_seen = false;
+    // Per partner, over the current step: the force to damp (N/m, N m/m).
+    std::vector<double> partner_fx, partner_fy, partner_torque;
+    // Per partner: its pose at the step's start (m, rad).
+    std::vector<double> partner_x0, partner_y0, partner_angle0;
+    std::vector<std::uint8_t> body_level;  // scratch of the build: 1 fine fast body, 2 fine partner
+    std::vector<std::uint8_t> pebble_listed;  // scratch of the build: in a fast pair or wall pair
+    CoarseCopy coarse_copy;  // the coarse level's compact copy, as the step moves it
+  };
+
+  // Statistics: the last step's maxima, reset where its sub-steps start (kick_slow_partners) and
+  // reported by step() (StepReport::travel_per_radius); no motion depends on them.
+  // fast_max_speed and partner_max_speed also give the class-wide State::fast_margin, and the
+  // checkpoint's layout holds fast_max_speed.
+  struct Stats {
+    double fast_max_speed = 0.0;     // m/s, largest speed on the last step's sub-steps
+    double slow_max_speed = 0.0;     // m/s, largest slow-body speed after the last step
+    double partner_max_speed = 0.0;  // m/s, largest partner speed on the last step's sub-steps
+    double fast_max_travel = 0.0;    // m, the furthest a fast body moved in one of its sub-steps
+  };
+
+  Config config;
+  State state;
+  Lists lists;
+  Scratch scratch;
+  Stats stats;
 };
 
-// Body k's velocity back to its end-of-step value: its pending swing (RateClasses::swing_vx,
+// Body k's velocity back to its end-of-step value: its pending swing (RateClasses::State::swing_vx,
 // the end velocity less the mean one it holds between steps) added back and cleared. A
 // partner's at its kick, a former partner's where it leaves the partner list.
 inline void restore_end_velocity(Bodies& b, RateClasses& rc, std::uint32_t k) {
-  b.vx[k] += rc.swing_vx[k];
-  b.vy[k] += rc.swing_vy[k];
-  b.omega[k] += rc.swing_omega[k];
-  rc.swing_vx[k] = rc.swing_vy[k] = rc.swing_omega[k] = 0.0;
+  b.vx[k] += rc.state.swing_vx[k];
+  b.vy[k] += rc.state.swing_vy[k];
+  b.omega[k] += rc.state.swing_omega[k];
+  rc.state.swing_vx[k] = rc.state.swing_vy[k] = rc.state.swing_omega[k] = 0.0;
 }
 
 // A fast contact kind whose limit is within this factor of the fast class's shortest limit
-// takes the inner sub-steps (RateClasses::inner_substeps).
+// takes the inner sub-steps (RateClasses::Config::inner_substeps).
 inline constexpr double kFineRatio = 2.0;
 
 // integration.skin = 0 chooses this many largest pebble radii (core/defs.h): for a scene of
@@ -415,7 +464,7 @@ UniformDisks find_uniform_disks(const World& world);
 
 // m: the margin a partner of the fast set (a slow body that shares a fast pair) is checked with
 // at a step's end, twice its travel over a step: 2 dt (linear_speed + |omega| x its reach),
-// linear_speed (m/s) its centroid's. RateClasses::excess_margin holds it for the partners.
+// linear_speed (m/s) its centroid's. RateClasses::Scratch::excess_margin holds it for the partners.
 inline double partner_check_margin(const World& world, std::uint32_t body, double linear_speed) {
   const Bodies& b = world.bodies;
   const double reach = world.templates[b.template_id[body]].bounding_radius * b.scale[body];
@@ -451,7 +500,7 @@ void reorder_bodies(World& world, std::span<const std::uint32_t> new_order);
 void sort_bodies_spatially(World& world);
 
 // Nested sub-steps: at a list build, records the fast bodies that move fast enough to take the
-// inner level (RateClasses::fine_by_speed). Called by rebuild_pair_list.
+// inner level (RateClasses::State::fine_by_speed). Called by rebuild_pair_list.
 void mark_fast_movers(World& world);
 
 // Nested sub-steps, at a step's start: marks the coarse-level fast bodies that now move as fast

@@ -276,7 +276,7 @@ void advance_walls(World& world) {
 
 // The largest halo excesses (m) at a step's end: over every pebble (distance moved since the
 // last build - halo), and, multi-rate, over the fast set's (the same + the body's margin:
-// RateClasses::excess_margin, -infinity for the other bodies).
+// RateClasses::Scratch::excess_margin, -infinity for the other bodies).
 struct HaloExcess {
   double all = -std::numeric_limits<double>::infinity();
   double fast_set = -std::numeric_limits<double>::infinity();
@@ -290,7 +290,7 @@ template <bool Clumps, bool FastSet, bool Near>
 HaloExcess refresh_pebbles(World& world) {
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
-  const double* const margin = world.rates.excess_margin.data();
+  const double* const margin = world.rates.scratch.excess_margin.data();
   const double* const near_allow = p.near_allow.data();
   const auto n = static_cast<std::ptrdiff_t>(p.size());
   double max_excess = -std::numeric_limits<double>::infinity();
@@ -326,7 +326,7 @@ PebblePass select_pebble_pass(const World& world) {
        {refresh_pebbles<true, true, false>, refresh_pebbles<true, true, true>}}};
   const bool near =
       world.pairs.near_valid && world.pebbles.near_allow.size() == world.pebbles.size();
-  return passes[world.has_clumps ? 1 : 0][world.rates.active ? 1 : 0][near ? 1 : 0];
+  return passes[world.has_clumps ? 1 : 0][world.rates.config.active ? 1 : 0][near ? 1 : 0];
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
@@ -481,7 +481,7 @@ inline double speed(double x, double y) {
 // is therefore its own and its neighbours' (update_travel_margins). The check itself is taken
 // where the pebbles are placed (refresh_pebbles).
 //
-// RateClasses::body_margin, at the step's end: what can move each fast body within the next
+// RateClasses::State::body_margin, at the step's end: what can move each fast body within the next
 // step. The passes over the fast pairs are serial: each writes both sides of a pair.
 void update_travel_margins(World& world) {
   RateClasses& rc = world.rates;
@@ -489,38 +489,38 @@ void update_travel_margins(World& world) {
   const PairList& pl = world.pairs;
   const Walls& walls = world.walls;
   const double dt = world.settings.dt;
-  std::vector<double>& bound = rc.speed_bound;  // m/s
-  std::vector<double>& margin = rc.body_margin;
+  std::vector<double>& bound = rc.scratch.speed_bound;  // m/s
+  std::vector<double>& margin = rc.state.body_margin;
   bound.assign(b.size(), 0.0);
   margin.resize(b.size(), 0.0);
   auto lever = [&](std::uint32_t k) {
     return world.templates[b.template_id[k]].max_offset * b.scale[k];
   };
-  auto is_fast = [&](std::uint32_t k) { return rc.template_fast[b.template_id[k]] != 0; };
+  auto is_fast = [&](std::uint32_t k) { return rc.config.template_fast[b.template_id[k]] != 0; };
   // Sized at each list build (prepare_rate_lists); a body added since then is outside the fast
   // set until the next build.
-  if (rc.excess_margin.size() != b.size())
-    rc.excess_margin.resize(b.size(), -std::numeric_limits<double>::infinity());
-  double* const excess_margin = rc.excess_margin.data();
+  if (rc.scratch.excess_margin.size() != b.size())
+    rc.scratch.excess_margin.resize(b.size(), -std::numeric_limits<double>::infinity());
+  double* const excess_margin = rc.scratch.excess_margin.data();
   // A fast body's own bound: pebble speed now, plus the velocity change of the last step as the
   // next one's. A slow partner hitting a disk at rest can give it twice its own speed (a paper
   // grain is 48 times heavier than a dust disk). One range for the team; each body its own.
-  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
-  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_candidates.size());
+  const auto fast = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
+  const auto count = fast + static_cast<std::ptrdiff_t>(rc.lists.partner_candidates.size());
 #pragma omp parallel for schedule(static) if (count > kParallelMinimum)
   for (std::ptrdiff_t j = 0; j < count; ++j) {
     const auto i = static_cast<std::size_t>(j);
     if (j < fast) {
-      const std::uint32_t k = rc.fast_bodies[i];
+      const std::uint32_t k = rc.lists.fast_bodies[i];
       bound[k] = std::sqrt(b.vx[k] * b.vx[k] + b.vy[k] * b.vy[k]) +
                  std::abs(b.omega[k]) * lever(k) +
-                 speed(b.vx[k] - rc.fast_vx0[i], b.vy[k] - rc.fast_vy0[i]);
+                 speed(b.vx[k] - rc.scratch.fast_vx0[i], b.vy[k] - rc.scratch.fast_vy0[i]);
       margin[k] = bound[k];
     } else {
-      const std::uint32_t k = rc.partner_candidates[i - rc.fast_bodies.size()];
+      const std::uint32_t k = rc.lists.partner_candidates[i - rc.lists.fast_bodies.size()];
       // The velocity its next step starts from: the end velocity, swing included.
-      const double linear = speed(b.vx[k] + rc.swing_vx[k], b.vy[k] + rc.swing_vy[k]);
-      bound[k] = 2.0 * (linear + std::abs(b.omega[k] + rc.swing_omega[k]) * lever(k));
+      const double linear = speed(b.vx[k] + rc.state.swing_vx[k], b.vy[k] + rc.state.swing_vy[k]);
+      bound[k] = 2.0 * (linear + std::abs(b.omega[k] + rc.state.swing_omega[k]) * lever(k));
       // Its pebbles' check: twice its travel at its speed, turn times its largest lever.
       excess_margin[k] = partner_check_margin(world, k, linear);
     }
@@ -541,7 +541,7 @@ void update_travel_margins(World& world) {
         margin[k], 2.0 * (std::hypot(walls.vx[w], walls.vy[w]) + std::abs(walls.omega[w]) * arm));
   }
   // Two pairs away, through fast neighbours: a disk hit within the step hits the next one.
-  for (const std::uint32_t k : rc.fast_bodies)
+  for (const std::uint32_t k : rc.lists.fast_bodies)
     bound[k] = margin[k];
   for (std::size_t c = pl.fast_pair_begin; c < pl.pair_count(); ++c) {
     const std::uint32_t ka = pl.body_a[c], kb = pl.body_b[c];
@@ -549,7 +549,7 @@ void update_travel_margins(World& world) {
     margin[ka] = std::max(margin[ka], bound[kb]);
     margin[kb] = std::max(margin[kb], bound[ka]);
   }
-  for (const std::uint32_t k : rc.fast_bodies) {
+  for (const std::uint32_t k : rc.lists.fast_bodies) {
     margin[k] *= 2.0 * dt;
     excess_margin[k] = margin[k];
   }
@@ -560,16 +560,16 @@ void update_travel_margins(World& world) {
 double integrate(World& world) {
   RateClasses& rc = world.rates;
   double max_speed;
-  if (rc.active) {
+  if (rc.config.active) {
     // The slow bodies outside the fast set, and the partner candidates without a fast pair; the
     // partners moved on the sub-steps.
     const Kernel kernel = select_kernel<true>(world);
-    max_speed = std::max(kernel(world, world.settings.dt, rc.free_slow_bodies.data(),
-                                static_cast<std::ptrdiff_t>(rc.free_slow_bodies.size())),
-                         kernel(world, world.settings.dt, rc.idle_partner_bodies.data(),
-                                static_cast<std::ptrdiff_t>(rc.idle_partner_bodies.size())));
-    rc.slow_max_speed = std::max(max_speed, rc.partner_max_speed);
-    max_speed = std::max(rc.slow_max_speed, rc.fast_max_speed);
+    max_speed = std::max(kernel(world, world.settings.dt, rc.lists.free_slow_bodies.data(),
+                                static_cast<std::ptrdiff_t>(rc.lists.free_slow_bodies.size())),
+                         kernel(world, world.settings.dt, rc.lists.idle_partner_bodies.data(),
+                                static_cast<std::ptrdiff_t>(rc.lists.idle_partner_bodies.size())));
+    rc.stats.slow_max_speed = std::max(max_speed, rc.stats.partner_max_speed);
+    max_speed = std::max(rc.stats.slow_max_speed, rc.stats.fast_max_speed);
   } else if (!world.has_clumps) {
     return finish_disk_step(world, advance_disks(world));
   } else {
@@ -577,16 +577,16 @@ double integrate(World& world) {
                                             static_cast<std::ptrdiff_t>(world.bodies.size()));
   }
   advance_walls(world);
-  if (rc.active) {
+  if (rc.config.active) {
     // The margins read no pebble: taken first, the pebbles' pass checks the fast set with them.
-    rc.fast_margin =
-        2.0 * world.settings.dt * std::max(rc.fast_max_speed, 2.0 * rc.partner_max_speed);
+    rc.state.fast_margin = 2.0 * world.settings.dt *
+                           std::max(rc.stats.fast_max_speed, 2.0 * rc.stats.partner_max_speed);
     update_travel_margins(world);
   }
   const HaloExcess excess = select_pebble_pass(world)(world);
   world.max_halo_excess = excess.all;
   world.max_near_excess = excess.near;
-  if (rc.active) rc.fast_halo_excess = excess.fast_set;
+  if (rc.config.active) rc.state.fast_halo_excess = excess.fast_set;
   return max_speed;
 }
 
@@ -615,26 +615,26 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
                                bool damp_gravity, double moves) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
-  const std::uint32_t k = rc.partner_bodies[i];
-  rc.partner_x0[i] = b.x[k];
-  rc.partner_y0[i] = b.y[k];
-  rc.partner_angle0[i] = b.angle[k];
+  const std::uint32_t k = rc.lists.partner_bodies[i];
+  rc.scratch.partner_x0[i] = b.x[k];
+  rc.scratch.partner_y0[i] = b.y[k];
+  rc.scratch.partner_angle0[i] = b.angle[k];
   restore_end_velocity(b, rc, k);
   if (moves > 0.0) {
     // The moves add their share (1 / moves) of the preloaded force to the damped force: that
     // holds here the rest of it, gravity if the scene does not damp it.
-    rc.partner_fx[i] = damp_gravity ? 0.0 : -b.mass[k] * gx;
-    rc.partner_fy[i] = damp_gravity ? 0.0 : -b.mass[k] * gy;
-    rc.partner_torque[i] = 0.0;
+    rc.scratch.partner_fx[i] = damp_gravity ? 0.0 : -b.mass[k] * gx;
+    rc.scratch.partner_fy[i] = damp_gravity ? 0.0 : -b.mass[k] * gy;
+    rc.scratch.partner_torque[i] = 0.0;
     b.fx[k] = (b.fx[k] + b.mass[k] * gx) * moves;
     b.fy[k] = (b.fy[k] + b.mass[k] * gy) * moves;
     b.torque[k] *= moves;
     return;
   }
   // The damped force: contacts, and gravity if the scene damps it.
-  rc.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
-  rc.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
-  rc.partner_torque[i] = b.torque[k];
+  rc.scratch.partner_fx[i] = b.fx[k] + (damp_gravity ? b.mass[k] * gx : 0.0);
+  rc.scratch.partner_fy[i] = b.fy[k] + (damp_gravity ? b.mass[k] * gy : 0.0);
+  rc.scratch.partner_torque[i] = b.torque[k];
   b.vx[k] += (b.fx[k] * b.inv_mass[k] + gx) * dt;
   b.vy[k] += (b.fy[k] * b.inv_mass[k] + gy) * dt;
   b.omega[k] += b.torque[k] * b.inv_inertia[k] * dt;
@@ -646,27 +646,29 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
 // sub-step's inner sub-steps moved them. An equal split of the team; no barrier.
 void load_coarse_tail(World& world) {
   const RateClasses& rc = world.rates;
-  RateClasses::CoarseMotion& m = world.rates.coarse_motion;
+  const RateClasses::CoarseMotion& m = world.rates.lists.coarse_motion;
+  RateClasses::CoarseCopy& copy = world.rates.scratch.coarse_copy;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
   const std::size_t moving = m.size(), listed = m.pebble.size();
-  const auto bodies = static_cast<std::ptrdiff_t>(rc.fine_partner_slots);
+  const auto bodies = static_cast<std::ptrdiff_t>(rc.lists.fine_partner_slots);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < bodies; ++t) {
-    const std::uint32_t k = rc.coarse_slot_body[static_cast<std::size_t>(t)];
+    const std::uint32_t k = rc.lists.coarse_slot_body[static_cast<std::size_t>(t)];
     const std::size_t i = moving + static_cast<std::size_t>(t);
-    m.x[i] = b.x[k];
-    m.y[i] = b.y[k];
-    m.vx[i] = b.vx[k];
-    m.vy[i] = b.vy[k];
-    m.omega[i] = b.omega[k];
+    copy.x[i] = b.x[k];
+    copy.y[i] = b.y[k];
+    copy.vx[i] = b.vx[k];
+    copy.vy[i] = b.vy[k];
+    copy.omega[i] = b.omega[k];
   }
-  const auto pebbles = static_cast<std::ptrdiff_t>(rc.coarse_pebble_start[rc.fine_partner_slots]);
+  const auto pebbles =
+      static_cast<std::ptrdiff_t>(rc.lists.coarse_pebble_start[rc.lists.fine_partner_slots]);
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t t = 0; t < pebbles; ++t) {
-    const std::uint32_t q = rc.coarse_pebbles[static_cast<std::size_t>(t)];
-    m.pebble_x[listed + static_cast<std::size_t>(t)] = p.x[q];
-    m.pebble_y[listed + static_cast<std::size_t>(t)] = p.y[q];
+    const std::uint32_t q = rc.lists.coarse_pebbles[static_cast<std::size_t>(t)];
+    copy.pebble_x[listed + static_cast<std::size_t>(t)] = p.x[q];
+    copy.pebble_y[listed + static_cast<std::size_t>(t)] = p.y[q];
   }
 }
 
@@ -675,33 +677,34 @@ void load_coarse_tail(World& world) {
 // share (world.balance's, as the moves take it; the shares change only between steps); no barrier.
 void load_coarse_motion(World& world) {
   RateClasses& rc = world.rates;
-  RateClasses::CoarseMotion& m = rc.coarse_motion;
+  const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
+  RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
   Bodies& b = world.bodies;
   const auto [begin, end] = world.balance.share(m.size());
   for (std::size_t i = begin; i < end; ++i) {
     const std::uint32_t k = m.body[i], partner = m.partner[i];
-    m.x[i] = b.x[k];
-    m.y[i] = b.y[k];
-    m.angle[i] = b.angle[k];
-    m.cos_angle[i] = b.cos_angle[k];
-    m.sin_angle[i] = b.sin_angle[k];
-    m.vx[i] = b.vx[k];
-    m.vy[i] = b.vy[k];
-    m.omega[i] = b.omega[k];
-    m.fx[i] = b.fx[k];
-    m.fy[i] = b.fy[k];
-    m.torque[i] = b.torque[k];
+    copy.x[i] = b.x[k];
+    copy.y[i] = b.y[k];
+    copy.angle[i] = b.angle[k];
+    copy.cos_angle[i] = b.cos_angle[k];
+    copy.sin_angle[i] = b.sin_angle[k];
+    copy.vx[i] = b.vx[k];
+    copy.vy[i] = b.vy[k];
+    copy.omega[i] = b.omega[k];
+    copy.fx[i] = b.fx[k];
+    copy.fy[i] = b.fy[k];
+    copy.torque[i] = b.torque[k];
     b.fx[k] = b.fy[k] = b.torque[k] = 0.0;  // as a move leaves them: the copy accumulates
     const bool is_partner = partner != RateClasses::kNotPartner;
-    m.share_fx[i] = is_partner ? rc.partner_fx[partner] : 0.0;
-    m.share_fy[i] = is_partner ? rc.partner_fy[partner] : 0.0;
-    m.share_torque[i] = is_partner ? rc.partner_torque[partner] : 0.0;
+    copy.share_fx[i] = is_partner ? rc.scratch.partner_fx[partner] : 0.0;
+    copy.share_fy[i] = is_partner ? rc.scratch.partner_fy[partner] : 0.0;
+    copy.share_torque[i] = is_partner ? rc.scratch.partner_torque[partner] : 0.0;
   }
   // The entries' listed pebbles, where the coarse contacts read them.
   const Pebbles& p = world.pebbles;
   for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
-    m.pebble_x[j] = p.x[m.pebble[j]];
-    m.pebble_y[j] = p.y[m.pebble[j]];
+    copy.pebble_x[j] = p.x[m.pebble[j]];
+    copy.pebble_y[j] = p.y[m.pebble[j]];
   }
   load_coarse_tail(world);
 }
@@ -716,30 +719,30 @@ void kick_slow_partners(World& world) {
   const bool damp_gravity = world.settings.damp_gravity;
   // The sub-steps' speed maxima start here (the loop's barrier publishes the reset).
 #pragma omp single nowait
-  rc.fast_max_speed = rc.partner_max_speed = rc.fast_max_travel = 0.0;
-  const auto fast_count = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
+  rc.stats.fast_max_speed = rc.stats.partner_max_speed = rc.stats.fast_max_travel = 0.0;
+  const auto fast_count = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = 0; i < fast_count; ++i) {  // for update_travel_margins
-    const std::uint32_t k = rc.fast_bodies[static_cast<std::size_t>(i)];
-    rc.fast_vx0[static_cast<std::size_t>(i)] = b.vx[k];
-    rc.fast_vy0[static_cast<std::size_t>(i)] = b.vy[k];
+    const std::uint32_t k = rc.lists.fast_bodies[static_cast<std::size_t>(i)];
+    rc.scratch.fast_vx0[static_cast<std::size_t>(i)] = b.vx[k];
+    rc.scratch.fast_vy0[static_cast<std::size_t>(i)] = b.vy[k];
   }
-  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+  const auto n = static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j)
     start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity,
-                       static_cast<double>(rc.substeps));
+                       static_cast<double>(rc.config.substeps));
 #pragma omp single nowait
-  rc.swung_bodies.clear();  // every pending swing taken (build_fast_lists folded the others)
+  rc.state.swung_bodies.clear();  // every pending swing taken (build_fast_lists folded the others)
   team_barrier();
-  if (rc.inner_substeps > 1) {
+  if (rc.config.inner_substeps > 1) {
     // The fine partners move on the inner sub-steps only: their first move is the first inner
     // one, dt / (substeps x inner_substeps).
-    const auto kick_only = static_cast<std::ptrdiff_t>(rc.fine_partner_slots);
-    const double inner = rc.inner_substeps;
+    const auto kick_only = static_cast<std::ptrdiff_t>(rc.lists.fine_partner_slots);
+    const double inner = rc.config.inner_substeps;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t slot = 0; slot < kick_only; ++slot) {
-      const std::uint32_t k = rc.coarse_slot_body[static_cast<std::size_t>(slot)];
+      const std::uint32_t k = rc.lists.coarse_slot_body[static_cast<std::size_t>(slot)];
       b.fx[k] *= inner;
       b.fy[k] *= inner;
       b.torque[k] *= inner;
@@ -752,9 +755,9 @@ void kick_slow_partners(World& world) {
 void restore_end_velocities(World& world) {
   RateClasses& rc = world.rates;
   Bodies& b = world.bodies;
-  for (const std::uint32_t k : rc.swung_bodies)
+  for (const std::uint32_t k : rc.state.swung_bodies)
     restore_end_velocity(b, rc, k);
-  rc.swung_bodies.clear();
+  rc.state.swung_bodies.clear();
 }
 
 void damp_slow_partners(World& world) {
@@ -763,16 +766,17 @@ void damp_slow_partners(World& world) {
   const double dt = world.settings.dt;
   const bool per_component = world.settings.damping_mode == DampingMode::per_component;
   auto sign = [](double v) { return static_cast<double>((v > 0.0) - (v < 0.0)); };
-  const auto n = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+  const auto n = static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j) {
     const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.partner_bodies[i];
+    const std::uint32_t k = rc.lists.partner_bodies[i];
     const double alpha = b.local_damping[k];
-    const double fx = rc.partner_fx[i], fy = rc.partner_fy[i];
+    const double fx = rc.scratch.partner_fx[i], fy = rc.scratch.partner_fy[i];
     // The mean velocity over the sub-steps, before the correction.
-    const double ux = (b.x[k] - rc.partner_x0[i]) / dt, uy = (b.y[k] - rc.partner_y0[i]) / dt;
-    const double u_omega = (b.angle[k] - rc.partner_angle0[i]) / dt;
+    const double ux = (b.x[k] - rc.scratch.partner_x0[i]) / dt,
+                 uy = (b.y[k] - rc.scratch.partner_y0[i]) / dt;
+    const double u_omega = (b.angle[k] - rc.scratch.partner_angle0[i]) / dt;
     double damping_x, damping_y;  // the damping force (N/m): F (1 - alpha s) - F = -alpha s F
     if (per_component) {
       damping_x = -alpha * sign(fx * ux) * fx;
@@ -783,7 +787,7 @@ void damp_slow_partners(World& world) {
       damping_y = -alpha * s * fy;
     }
     const double damping_moment =
-        -alpha * sign(rc.partner_torque[i] * u_omega) * rc.partner_torque[i];
+        -alpha * sign(rc.scratch.partner_torque[i] * u_omega) * rc.scratch.partner_torque[i];
     // In the leapfrog the step's velocity acts over the whole step: the position follows.
     const double dvx = damping_x * b.inv_mass[k] * dt, dvy = damping_y * b.inv_mass[k] * dt;
     const double domega = damping_moment * b.inv_inertia[k] * dt;
@@ -792,17 +796,17 @@ void damp_slow_partners(World& world) {
     b.angle[k] += domega * dt;
     if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
     // The body keeps its mean velocity (the correction moved it by dv dt), the swing of its end
-    // velocity waits for the next kick (RateClasses::swing_vx).
+    // velocity waits for the next kick (RateClasses::State::swing_vx).
     const double mean_vx = ux + dvx, mean_vy = uy + dvy, mean_omega = u_omega + domega;
-    rc.swing_vx[k] = (b.vx[k] + dvx) - mean_vx;
-    rc.swing_vy[k] = (b.vy[k] + dvy) - mean_vy;
-    rc.swing_omega[k] = (b.omega[k] + domega) - mean_omega;
+    rc.state.swing_vx[k] = (b.vx[k] + dvx) - mean_vx;
+    rc.state.swing_vy[k] = (b.vy[k] + dvy) - mean_vy;
+    rc.state.swing_omega[k] = (b.omega[k] + domega) - mean_omega;
     b.vx[k] = mean_vx;
     b.vy[k] = mean_vy;
     b.omega[k] = mean_omega;
   }
 #pragma omp single nowait
-  rc.swung_bodies.assign(rc.partner_bodies.begin(), rc.partner_bodies.end());
+  rc.state.swung_bodies.assign(rc.lists.partner_bodies.begin(), rc.lists.partner_bodies.end());
   team_barrier();
 }
 
@@ -822,9 +826,9 @@ inline __attribute__((always_inline)) void drift(Arrays& a, std::uint32_t k, dou
 inline __attribute__((always_inline)) void kick_partner(const BodyArrays& a, RateClasses& rc,
                                                         std::size_t i, std::uint32_t k,
                                                         double share, double h) {
-  rc.partner_fx[i] += share * a.fx[k];
-  rc.partner_fy[i] += share * a.fy[k];
-  rc.partner_torque[i] += share * a.torque[k];
+  rc.scratch.partner_fx[i] += share * a.fx[k];
+  rc.scratch.partner_fy[i] += share * a.fy[k];
+  rc.scratch.partner_torque[i] += share * a.torque[k];
   a.vx[k] += a.fx[k] * a.inv_mass[k] * h;
   a.vy[k] += a.fy[k] * a.inv_mass[k] * h;
   a.omega[k] += a.torque[k] * a.inv_inertia[k] * h;
@@ -879,8 +883,8 @@ inline bool beyond_halo(const Bodies& b, const Pebbles& p, std::uint32_t body) {
 void record_fast_set_overrun(World& world) {
 #pragma omp single nowait
   {
-    if (world.rates.fast_overrun_seen) ++world.conditions.skin_overruns;
-    world.rates.fast_overrun_seen = false;
+    if (world.rates.scratch.fast_overrun_seen) ++world.conditions.skin_overruns;
+    world.rates.scratch.fast_overrun_seen = false;
   }
 }
 
@@ -892,18 +896,19 @@ void count_fast_set_overrun(World& world) {
   RateClasses& rc = world.rates;
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
-  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
-  const auto count = fast + static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+  const auto fast = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
+  const auto count = fast + static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
   bool overrun = false;
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t i = 0; i < count; ++i) {
-    const std::uint32_t body = i < fast ? rc.fast_bodies[static_cast<std::size_t>(i)]
-                                        : rc.partner_bodies[static_cast<std::size_t>(i - fast)];
+    const std::uint32_t body = i < fast
+                                   ? rc.lists.fast_bodies[static_cast<std::size_t>(i)]
+                                   : rc.lists.partner_bodies[static_cast<std::size_t>(i - fast)];
     overrun |= beyond_halo(b, p, body);
   }
   if (overrun) {
 #pragma omp atomic write
-    rc.fast_overrun_seen = true;
+    rc.scratch.fast_overrun_seen = true;
   }
   team_barrier();
   record_fast_set_overrun(world);
@@ -920,22 +925,22 @@ void advance_fast_set(World& world, int substep) {
   const BodyArrays a(world);
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
-  const double h = world.settings.dt / rc.substeps;
-  const double share = 1.0 / rc.substeps;
+  const double h = world.settings.dt / rc.config.substeps;
+  const double share = 1.0 / rc.config.substeps;
   double fast_speed2 = 0.0, partner_speed2 = 0.0;
-  const auto fast = static_cast<std::ptrdiff_t>(rc.fast_bodies.size());
-  const auto partners = static_cast<std::ptrdiff_t>(rc.partner_bodies.size());
+  const auto fast = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
+  const auto partners = static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < fast; ++j) {
     const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.fast_bodies[i];
+    const std::uint32_t k = rc.lists.fast_bodies[i];
     fast_speed2 = std::max(fast_speed2, advance_body<Mode, DampGravity, Clumps>(a, k, h));
     place_body_pebbles<Clumps>(b, p, k);
   }
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < partners; ++j) {
     const auto i = static_cast<std::size_t>(j);
-    const std::uint32_t k = rc.partner_bodies[i];
+    const std::uint32_t k = rc.lists.partner_bodies[i];
     kick_partner(a, rc, i, k, share, h);
     drift<Clumps>(a, k, h);
     partner_speed2 = std::max(partner_speed2, a.vx[k] * a.vx[k] + a.vy[k] * a.vy[k]);
@@ -943,12 +948,12 @@ void advance_fast_set(World& world, int substep) {
   }
 #pragma omp critical(gf_fast_speeds)
   {
-    rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
-    rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
+    rc.stats.fast_max_speed = std::max(rc.stats.fast_max_speed, std::sqrt(fast_speed2));
+    rc.stats.partner_max_speed = std::max(rc.stats.partner_max_speed, std::sqrt(partner_speed2));
   }
   team_barrier();
   // The halo is checked at the step's end, where a pebble has usually come furthest.
-  if (substep + 1 < rc.substeps) return;
+  if (substep + 1 < rc.config.substeps) return;
   count_fast_set_overrun(world);
 }
 
@@ -969,7 +974,8 @@ struct CoarseMaxima {
 template <DampingMode Mode, bool DampGravity, bool Clumps>
 CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) {
   RateClasses& rc = world.rates;
-  RateClasses::CoarseMotion& m = rc.coarse_motion;
+  const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
+  RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
   Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
   // Not a structured binding: clang 14 refuses one inside an OpenMP loop. The share
@@ -977,20 +983,20 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   const std::pair<std::size_t, std::size_t> range = world.balance.share(m.size());
   const std::size_t begin = range.first, end = range.second;
   const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
-  double* const __restrict x = m.x.data();
-  double* const __restrict y = m.y.data();
-  double* const __restrict angle = m.angle.data();
-  double* const __restrict vx = m.vx.data();
-  double* const __restrict vy = m.vy.data();
-  double* const __restrict omega = m.omega.data();
-  double* const __restrict fx = m.fx.data();
-  double* const __restrict fy = m.fy.data();
-  double* const __restrict torque = m.torque.data();
-  double* const __restrict share_fx = m.share_fx.data();
-  double* const __restrict share_fy = m.share_fy.data();
-  double* const __restrict share_torque = m.share_torque.data();
-  double* const __restrict cos_angle = m.cos_angle.data();
-  double* const __restrict sin_angle = m.sin_angle.data();
+  double* const __restrict x = copy.x.data();
+  double* const __restrict y = copy.y.data();
+  double* const __restrict angle = copy.angle.data();
+  double* const __restrict vx = copy.vx.data();
+  double* const __restrict vy = copy.vy.data();
+  double* const __restrict omega = copy.omega.data();
+  double* const __restrict fx = copy.fx.data();
+  double* const __restrict fy = copy.fy.data();
+  double* const __restrict torque = copy.torque.data();
+  double* const __restrict share_fx = copy.share_fx.data();
+  double* const __restrict share_fy = copy.share_fy.data();
+  double* const __restrict share_torque = copy.share_torque.data();
+  double* const __restrict cos_angle = copy.cos_angle.data();
+  double* const __restrict sin_angle = copy.sin_angle.data();
   const double* const __restrict is_partner = m.is_partner.data();
   const double* const __restrict inv_mass = m.inv_mass.data();
   const double* const __restrict inv_inertia = m.inv_inertia.data();
@@ -998,9 +1004,9 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   const double* const __restrict alpha = m.alpha.data();
   // Each entry's coarse contacts, summed in the order of its list (as every gather sums).
   const PairList& pl = world.pairs;
-  const std::uint32_t* const start = rc.coarse_start.data() + rc.fine_partner_slots;
+  const std::uint32_t* const start = rc.lists.coarse_start.data() + rc.lists.fine_partner_slots;
   for (std::size_t i = begin; i < end; ++i) {
-    const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), start[i], start[i + 1]);
+    const ContactSum sum = sum_contacts(pl, rc.lists.coarse_entries.data(), start[i], start[i + 1]);
     fx[i] += sum.fx;
     fy[i] += sum.fy;
     torque[i] += sum.torque;
@@ -1044,8 +1050,8 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   }
   // The listed pebbles (a fast body's all): in the copy, where the next coarse contacts read
   // them (coarse_contacts_on_copy); after the step's last move, in the pebble arrays.
-  double* const pebble_x = last ? p.x.data() : m.pebble_x.data();
-  double* const pebble_y = last ? p.y.data() : m.pebble_y.data();
+  double* const pebble_x = last ? p.x.data() : copy.pebble_x.data();
+  double* const pebble_y = last ? p.y.data() : copy.pebble_y.data();
   for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
     const std::uint32_t i = m.pebble_entry[j];
     const std::size_t place = last ? m.pebble[j] : j;
@@ -1073,9 +1079,9 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
       b.sin_angle[k] = sin_angle[i];
       const std::uint32_t partner = m.partner[i];
       if (partner != RateClasses::kNotPartner) {
-        rc.partner_fx[partner] = share_fx[i];
-        rc.partner_fy[partner] = share_fy[i];
-        rc.partner_torque[partner] = share_torque[i];
+        rc.scratch.partner_fx[partner] = share_fx[i];
+        rc.scratch.partner_fy[partner] = share_fy[i];
+        rc.scratch.partner_torque[partner] = share_torque[i];
         place_body_pebbles<Clumps>(b, p, k);
       }
       overrun |= beyond_halo(b, p, k);
@@ -1084,7 +1090,7 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   return {fast_speed2, partner_speed2, travel, overrun};
 }
 
-// Nested sub-steps (RateClasses::inner_substeps > 1): coarse sub-step `substep`, after its
+// Nested sub-steps (RateClasses::Config::inner_substeps > 1): coarse sub-step `substep`, after its
 // contacts (compute_coarse_contact_forces). The fine partners first add their coarse contacts
 // to their next inner kick and the coarse fast bodies and partners kick and drift by h on their
 // compact copy (move_coarse_slots); then the inner sub-steps (the fine contacts, the fine bodies'
@@ -1099,26 +1105,28 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   const BodyArrays a(world);
   const Bodies& b = world.bodies;
   Pebbles& p = world.pebbles;
-  const int inner = rc.inner_substeps;
-  const double h = world.settings.dt / rc.substeps, h_inner = h / inner;
-  const double share = 1.0 / rc.substeps, inner_share = share / inner;
+  const int inner = rc.config.inner_substeps;
+  const double h = world.settings.dt / rc.config.substeps, h_inner = h / inner;
+  const double share = 1.0 / rc.config.substeps, inner_share = share / inner;
   double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;  // this thread's maxima
   const PairList& pl = world.pairs;
-  const bool last_coarse = substep + 1 == rc.substeps;
+  const bool last_coarse = substep + 1 == rc.config.substeps;
   // The fine partners sum their coarse contacts for their first inner kick; the coarse fast
   // bodies and partners sum theirs and move by h (this thread's share of each; the inner level
   // touches neither their bodies nor their pairs, so they move first, while their sums are in
   // cache). Both by world.balance's shares, timed for it.
   const double coarse_start = omp_get_wtime();
-  const std::pair<std::size_t, std::size_t> kick_run = world.balance.share(rc.fine_partner_slots);
+  const std::pair<std::size_t, std::size_t> kick_run =
+      world.balance.share(rc.lists.fine_partner_slots);
   // A fine partner's coarse kick joins its first inner kick (as its slow kick: start_partner_step),
   // so that the inner contacts read the velocity of its last drift: its coarse contacts times the
   // inner sub-steps of h, which that kick multiplies by h / inner_substeps.
   const double inner_moves = inner;
   for (std::size_t slot = kick_run.first; slot < kick_run.second; ++slot) {
-    const std::uint32_t k = rc.coarse_slot_body[slot];
-    const ContactSum sum = sum_contacts(pl, rc.coarse_entries.data(), rc.coarse_start[slot],
-                                        rc.coarse_start[slot + 1]);
+    const std::uint32_t k = rc.lists.coarse_slot_body[slot];
+    const ContactSum sum =
+        sum_contacts(pl, rc.lists.coarse_entries.data(), rc.lists.coarse_start[slot],
+                     rc.lists.coarse_start[slot + 1]);
     a.fx[k] += sum.fx * inner_moves;
     a.fy[k] += sum.fy * inner_moves;
     a.torque[k] += sum.torque * inner_moves;
@@ -1133,12 +1141,13 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   team_barrier();
   // One slot of the inner level by h_inner, after summing its contacts. Inlined: as a call it
   // reloads the column pointers on every slot (the same bits either way). A partner places only
-  // its listed pebbles (RateClasses::fine_pebbles) but on its last move of the step
+  // its listed pebbles (RateClasses::Lists::fine_pebbles) but on its last move of the step
   // (every_pebble), when it places them all.
   auto advance_slot = [&](std::size_t slot, bool every_pebble) __attribute__((always_inline)) {
-    const std::uint32_t k = rc.fine_slot_body[slot], partner = rc.fine_slot_partner[slot];
-    const ContactSum sum =
-        sum_contacts(pl, rc.fine_entries.data(), rc.fine_start[slot], rc.fine_start[slot + 1]);
+    const std::uint32_t k = rc.lists.fine_slot_body[slot],
+                        partner = rc.lists.fine_slot_partner[slot];
+    const ContactSum sum = sum_contacts(pl, rc.lists.fine_entries.data(), rc.lists.fine_start[slot],
+                                        rc.lists.fine_start[slot + 1]);
     a.fx[k] += sum.fx;
     a.fy[k] += sum.fy;
     a.torque[k] += sum.torque;
@@ -1155,12 +1164,13 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
     if (every_pebble)
       place_body_pebbles<Clumps>(b, p, k);
     else
-      place_listed_pebbles<Clumps>(b, p, k, rc.fine_pebbles.data(), rc.fine_pebble_start[slot],
-                                   rc.fine_pebble_start[slot + 1]);
+      place_listed_pebbles<Clumps>(b, p, k, rc.lists.fine_pebbles.data(),
+                                   rc.lists.fine_pebble_start[slot],
+                                   rc.lists.fine_pebble_start[slot + 1]);
   };
   // The inner level runs with the whole team: on one thread beside the coarse motion it is
   // slower and slows the coarse moves down too (bench/RESULTS.md, section 3).
-  const auto fine = static_cast<std::ptrdiff_t>(rc.fine_slot_body.size());
+  const auto fine = static_cast<std::ptrdiff_t>(rc.lists.fine_slot_body.size());
   for (int sub = 0; sub < inner; ++sub) {
     inner_contacts(world);
     const bool last_move = last_coarse && sub + 1 == inner;
@@ -1172,7 +1182,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
     if (last_move) {
 #pragma omp for schedule(static) nowait
       for (std::ptrdiff_t j = 0; j < fine; ++j)
-        overrun |= beyond_halo(b, p, rc.fine_slot_body[static_cast<std::size_t>(j)]);
+        overrun |= beyond_halo(b, p, rc.lists.fine_slot_body[static_cast<std::size_t>(j)]);
     }
     team_barrier();
   }
@@ -1180,10 +1190,10 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   if (!last_coarse) load_coarse_tail(world);
 #pragma omp critical(gf_fast_speeds)
   {
-    rc.fast_max_speed = std::max(rc.fast_max_speed, std::sqrt(fast_speed2));
-    rc.partner_max_speed = std::max(rc.partner_max_speed, std::sqrt(partner_speed2));
-    rc.fast_max_travel = std::max(rc.fast_max_travel, travel);
-    rc.fast_overrun_seen = rc.fast_overrun_seen || overrun;
+    rc.stats.fast_max_speed = std::max(rc.stats.fast_max_speed, std::sqrt(fast_speed2));
+    rc.stats.partner_max_speed = std::max(rc.stats.partner_max_speed, std::sqrt(partner_speed2));
+    rc.stats.fast_max_travel = std::max(rc.stats.fast_max_travel, travel);
+    rc.scratch.fast_overrun_seen = rc.scratch.fast_overrun_seen || overrun;
   }
   team_barrier();
   // At the step's end, as count_fast_set_overrun counts: the last moves checked every pebble of

@@ -45,7 +45,8 @@ void kick_slow_partners(World& world);
 
 // Multi-rate, after the sub-steps: PFC local damping of the partners' total force over the step
 // (slow, gravity, mean fast), against their mean velocity over the step; then leaves each partner
-// at that mean velocity, its end velocity's swing kept for its next kick (RateClasses::swing_vx).
+// at that mean velocity, its end velocity's swing kept for its next kick
+// (RateClasses::State::swing_vx).
 void damp_slow_partners(World& world);
 
 // Multi-rate: every partner's velocity back to its end-of-step value (restore_end_velocity), for
@@ -57,7 +58,7 @@ void restore_end_velocities(World& world);
 // force, undamped until damp_slow_partners), and places their pebbles for the next sub-step.
 void integrate_fast_bodies(World& world, int substep);
 
-// Nested sub-steps (RateClasses::inner_substeps > 1), coarse sub-step `substep`: the fine
+// Nested sub-steps (RateClasses::Config::inner_substeps > 1), coarse sub-step `substep`: the fine
 // partners' kick by their coarse contacts; the inner sub-steps of the fine level, each evaluating
 // its contacts with inner_contacts (the stepper passes the contact stage's
 // compute_fine_contact_forces_in_team) before its moves; the coarse fast bodies' and partners'

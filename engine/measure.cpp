@@ -58,7 +58,8 @@ double boundary_contribution(const Disk& circle, std::span<const Disk> others, c
 
 Energies kinetic_energy(const World& world) {
   // Between steps every body's velocity is its leapfrog velocity over the last step, the slow
-  // partners of the dust included (their end-of-step swing is kept apart: RateClasses::swing_vx).
+  // partners of the dust included (their end-of-step swing is kept apart:
+  // RateClasses::State::swing_vx).
   const Bodies& b = world.bodies;
   Energies e;
   for (std::size_t k = 0; k < b.size(); ++k) {

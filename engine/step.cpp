@@ -45,7 +45,7 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
     StageTimer timer(profile, Stage::forces);
     compute_contact_forces(world);  // multi-rate: the contacts among slow bodies
   }
-  if (world.rates.active) {
+  if (world.rates.config.active) {
     // The fast class's sub-steps; the slow bodies they touch move with them, after the kick of
     // their own slow contacts. One thread team for the whole loop, its stages orphaned loops:
     // 3 barriers a sub-step instead of 5 teams started. Each stage ends at a barrier, so the
@@ -56,8 +56,8 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
         StageTimer timer(mine, Stage::integrate, true);
         kick_slow_partners(world);
       }
-      const bool nested = rc.inner_substeps > 1;
-      for (int k = 0; k < rc.substeps; ++k) {
+      const bool nested = rc.config.inner_substeps > 1;
+      for (int k = 0; k < rc.config.substeps; ++k) {
         {
           StageTimer timer(mine, Stage::forces, true);
           nested ? compute_coarse_contact_forces(world) : compute_fast_contact_forces(world);
@@ -73,9 +73,10 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
     // Without a team (one thread, or a small fast set) the orphaned loops run on this thread
     // alone. A team of one would not do: libgomp ends every barrier with a futex wake, a system
     // call even with nobody waiting, and a one-thread run would spend much of its time on them.
-    const bool team = omp_get_max_threads() > 1 &&
-                      static_cast<std::ptrdiff_t>(rc.active_fast_pairs.size() +
-                                                  rc.fast_gather_bodies.size()) > kParallelMinimum;
+    const bool team =
+        omp_get_max_threads() > 1 &&
+        static_cast<std::ptrdiff_t>(rc.lists.active_fast_pairs.size() +
+                                    rc.lists.fast_gather_bodies.size()) > kParallelMinimum;
     if (team) {
       SpinBarrier barrier;  // the team's stages wait here, not at libgomp's barriers
 #pragma omp parallel
@@ -179,11 +180,12 @@ StepReport step(World& world, StepProfile* profile) {
   world.balance.rebalance();  // the threads' shares of the next steps, from this one's clocks
   const RateClasses& rc = world.rates;
   report.travel_per_radius =
-      rc.active
-          ? std::max(rc.slow_max_speed * world.settings.dt / rc.slow_min_radius,
-                     (rc.inner_substeps > 1 ? rc.fast_max_travel
-                                            : rc.fast_max_speed * world.settings.dt / rc.substeps) /
-                         rc.fast_min_radius)
+      rc.config.active
+          ? std::max(rc.stats.slow_max_speed * world.settings.dt / rc.config.slow_min_radius,
+                     (rc.config.inner_substeps > 1
+                          ? rc.stats.fast_max_travel
+                          : rc.stats.fast_max_speed * world.settings.dt / rc.config.substeps) /
+                         rc.config.fast_min_radius)
           : report.max_speed * world.settings.dt / world.min_pebble_radius;
   world.time += world.settings.dt;
   ++world.step_count;

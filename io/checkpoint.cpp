@@ -57,13 +57,10 @@ static_assert(sizeof(SiloResults) == 648, "SiloResults changed: update io/checkp
 static_assert(sizeof(SiloScenario) ==
                   1096,  // strays_ is scratch; the wall lists come from the layout
               "SiloScenario changed: update SiloScenario::visit_state and this size");
-// The nested sub-steps' configuration (inner_substeps ..
-// fine_wall_kind) comes from the case, their lists (coarse_pairs .. coarse_motion) from each list
-// build, fast_max_travel from each step: none is written. Of the travel margins' arrays,
-// body_margin is written; fast_vx0, fast_vy0 and speed_bound are scratch of a step, excess_margin
-// is set at each list build and step's end.
-// fine_by_speed (the inner level's members by speed at the last build) and the partners' pending
-// swings (swing_vx .. swung_bodies) are written; partner_x0 .. partner_torque are a step's.
+// Of the multi-rate classes (RateClasses), State is written; Config comes from the case (its
+// substeps are in the file and ignored on reading), Lists from each list build, Scratch from each
+// step or list build; of Stats, fast_max_speed is in the file's layout (each step sets it again
+// before it is read), the others are not written.
 // BroadphaseScratch::thread_fill, pebble_slot and placed_* are scratch of a list build;
 // settings.pair_kernel a choice of the benchmark's (a restored
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
@@ -75,8 +72,8 @@ static_assert(sizeof(SiloScenario) ==
 // restored world tries them afresh), near_refresh_count a statistic, settings.near_pairs the
 // benchmark's choice. fast_rebuild_count is a statistic; BroadphaseScratch::fast_pebbles ..
 // slow_reach are scratch of a fast pairs' rebuild, whose choice and block depend only on what is
-// written (broadphase/fast_pairs.h). World::uniform_disks is found again from the written bodies
-// on a restored world's first step (prepare_force_accumulation).
+// written (broadphase/fast_pairs.h). World::uniform_disks is found again from the written
+// bodies on a restored world's first step (prepare_force_accumulation).
 static_assert(sizeof(World) == 6064, "World changed: update io/checkpoint.cpp");
 #endif
 
@@ -412,19 +409,20 @@ void world_fields(A& ar, W& w) {
      pl.wall_color_begin, pl.color_count, pl.fast_pair_begin, pl.fast_wall_begin);
   // The sub-step counts are derived from the case by the binary (configure_fast_levels) and
   // are not state: a checkpoint of another count is read, and its count ignored.
-  int written_substeps = w.rates.substeps;
+  int written_substeps = w.rates.config.substeps;
   ar(written_substeps);
   if (ar.version >= 4) {
-    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed, w.rates.body_margin,
-       w.rates.fine_by_speed);
+    ar(w.rates.state.fast_margin, w.rates.state.fast_halo_excess, w.rates.stats.fast_max_speed,
+       w.rates.state.body_margin, w.rates.state.fine_by_speed);
     // Version 4 kept the partners' end velocities in the body arrays: read as a world without
     // pending swings, its next step's slow contacts read those, as version 4's engine did.
     if (ar.version >= 5)
-      ar(w.rates.swing_vx, w.rates.swing_vy, w.rates.swing_omega, w.rates.swung_bodies);
+      ar(w.rates.state.swing_vx, w.rates.state.swing_vy, w.rates.state.swing_omega,
+         w.rates.state.swung_bodies);
   } else if (ar.version == 3) {
-    ar(w.rates.fast_margin, w.rates.fast_halo_excess, w.rates.fast_max_speed);
+    ar(w.rates.state.fast_margin, w.rates.state.fast_halo_excess, w.rates.stats.fast_max_speed);
   } else {
-    ar(w.rates.fast_margin, w.rates.fast_max_speed);  // version 2's reach margin
+    ar(w.rates.state.fast_margin, w.rates.stats.fast_max_speed);  // version 2's reach margin
   }
   // The grid as the last build left it: its configuration decides whether the next build
   // reconfigures, and the body sort reads its cell size.
@@ -440,8 +438,8 @@ void world_fields(A& ar, W& w) {
     // file written by strips the same lists.
     if (g.nx > kStripColumns) g.walls_valid = false;
     // Version 3 had one margin for the whole fast class: every body gets it (wider than its own).
-    if (ar.version < 4 && w.rates.active) {
-      w.rates.body_margin.assign(w.bodies.size(), w.rates.fast_margin);
+    if (ar.version < 4 && w.rates.config.active) {
+      w.rates.state.body_margin.assign(w.bodies.size(), w.rates.state.fast_margin);
       mark_fast_movers(w);  // as version 3's reader did at every restore: the speeds now
     }
     if (ar.version < 3) {
@@ -449,7 +447,7 @@ void world_fields(A& ar, W& w) {
       // now, and checked every pebble against half the skin plus the reach margin.
       const double moved = w.max_halo_excess;
       w.max_halo_excess = moved - 0.5 * w.settings.skin;
-      w.rates.fast_halo_excess = moved + w.rates.fast_margin - 0.5 * w.settings.skin;
+      w.rates.state.fast_halo_excess = moved + w.rates.state.fast_margin - 0.5 * w.settings.skin;
     }
   }
 }
@@ -490,15 +488,15 @@ void check_world(const World& w, const std::string& where) {
         p.material.size(), p.slot.size(), p.x_at_build.size(), p.y_at_build.size(), p.halo.size()})
     if (n != np) fail("pebble columns of different lengths");
   // Bodies added after the last step have no travel margin yet; none may have one beyond them.
-  if (w.rates.body_margin.size() > nb) fail("more travel margins than bodies");
-  if (w.rates.fine_by_speed.size() > nb) fail("more fast-mover marks than bodies");
+  if (w.rates.state.body_margin.size() > nb) fail("more travel margins than bodies");
+  if (w.rates.state.fine_by_speed.size() > nb) fail("more fast-mover marks than bodies");
   const RateClasses& rc = w.rates;
-  if (rc.swing_vx.size() > nb || rc.swing_vy.size() != rc.swing_vx.size() ||
-      rc.swing_omega.size() != rc.swing_vx.size())
+  if (rc.state.swing_vx.size() > nb || rc.state.swing_vy.size() != rc.state.swing_vx.size() ||
+      rc.state.swing_omega.size() != rc.state.swing_vx.size())
     fail("partner swing columns of different lengths, or longer than the bodies'");
-  for (std::size_t i = 0; i < rc.swung_bodies.size(); ++i)
-    if (rc.swung_bodies[i] >= rc.swing_vx.size() ||
-        (i > 0 && rc.swung_bodies[i] <= rc.swung_bodies[i - 1]))
+  for (std::size_t i = 0; i < rc.state.swung_bodies.size(); ++i)
+    if (rc.state.swung_bodies[i] >= rc.state.swing_vx.size() ||
+        (i > 0 && rc.state.swung_bodies[i] <= rc.state.swung_bodies[i - 1]))
       fail("a pending swing's body out of range or out of order");
   std::size_t next = 0;
   for (std::size_t k = 0; k < nb; ++k) {

@@ -47,7 +47,8 @@ namespace gf {
 inline constexpr std::uint32_t kCheckpointFormatVersion = 5;
 // Version 2 lacks the per-pebble halos of the adaptive skin; it is read with uniform halos.
 // Version 3 lacks the per-body travel margins of the fast class; every body gets the class's.
-// Version 4 lacks the dust partners' pending swings (RateClasses::swing_vx); it is read without.
+// Version 4 lacks the dust partners' pending swings (RateClasses::State::swing_vx); it is read
+// without.
 inline constexpr std::uint32_t kOldestReadableFormatVersion = 2;
 
 struct CheckpointError : std::runtime_error {

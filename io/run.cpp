@@ -182,19 +182,19 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   j["time_step"] = world.settings.dt;
   j["critical_time_step"] = world.critical_dt;
   j["critical_time_step_limited_by"] = world.critical_dt_limit;
-  if (world.rates.active)
-    j["multi_rate"] = {
-        {"substeps", world.rates.substeps},
-        {"sub_step", world.settings.dt / world.rates.substeps},
-        {"inner_substeps", world.rates.inner_substeps},
-        {"inner_sub_step", world.settings.dt / (world.rates.substeps * world.rates.inner_substeps)},
-        {"coarse_critical_time_step", world.rates.inner_substeps > 1
-                                          ? world.rates.coarse_critical_dt
-                                          : world.rates.fast_critical_dt},
-        {"slow_critical_time_step", world.rates.slow_critical_dt},
-        {"slow_limited_by", world.rates.slow_limit},
-        {"fast_critical_time_step", world.rates.fast_critical_dt},
-        {"fast_limited_by", world.rates.fast_limit}};
+  if (world.rates.config.active)
+    j["multi_rate"] = {{"substeps", world.rates.config.substeps},
+                       {"sub_step", world.settings.dt / world.rates.config.substeps},
+                       {"inner_substeps", world.rates.config.inner_substeps},
+                       {"inner_sub_step", world.settings.dt / (world.rates.config.substeps *
+                                                               world.rates.config.inner_substeps)},
+                       {"coarse_critical_time_step", world.rates.config.inner_substeps > 1
+                                                         ? world.rates.config.coarse_critical_dt
+                                                         : world.rates.config.fast_critical_dt},
+                       {"slow_critical_time_step", world.rates.config.slow_critical_dt},
+                       {"slow_limited_by", world.rates.config.slow_limit},
+                       {"fast_critical_time_step", world.rates.config.fast_critical_dt},
+                       {"fast_limited_by", world.rates.config.fast_limit}};
   j["steps"] = world.step_count;
   j["simulated_time"] = world.time;
   j["wall_clock_seconds"] = wall_seconds;
@@ -477,16 +477,18 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       "grainflow: case {} | {} threads | dt = {:.3g} s (critical {:.3g} s, set by the {}){} | "
       "outlet {:.4g} m | output {}",
       def.name, threads, world.settings.dt,
-      world.rates.active ? world.rates.slow_critical_dt : world.critical_dt,
-      world.rates.active ? world.rates.slow_limit : world.critical_dt_limit,
-      world.rates.active
-          ? (world.rates.inner_substeps > 1
+      world.rates.config.active ? world.rates.config.slow_critical_dt : world.critical_dt,
+      world.rates.config.active ? world.rates.config.slow_limit : world.critical_dt_limit,
+      world.rates.config.active
+          ? (world.rates.config.inner_substeps > 1
                  ? fmt::format(", {} sub-steps of {:.3g} s for the {} ({} inner for the {})",
-                               world.rates.substeps, world.settings.dt / world.rates.substeps,
-                               world.rates.coarse_limit, world.rates.inner_substeps,
-                               world.rates.fast_limit)
-                 : fmt::format(", {} sub-steps of {:.3g} s for the {}", world.rates.substeps,
-                               world.settings.dt / world.rates.substeps, world.rates.fast_limit))
+                               world.rates.config.substeps,
+                               world.settings.dt / world.rates.config.substeps,
+                               world.rates.config.coarse_limit, world.rates.config.inner_substeps,
+                               world.rates.config.fast_limit)
+                 : fmt::format(", {} sub-steps of {:.3g} s for the {}", world.rates.config.substeps,
+                               world.settings.dt / world.rates.config.substeps,
+                               world.rates.config.fast_limit))
           : std::string(),
       def.silo->outlet_width, out.string()));
   SiloScenario scenario(world, def, layout);
@@ -907,31 +909,32 @@ int check_case(const std::string& case_path) {
                 e.critical, e.limiting.c_str());
   }
   const RateClasses& rc = world.rates;
-  if (rc.active) {
+  if (rc.config.active) {
     std::string fast_names;
     for (std::size_t t = 0; t < world.templates.size(); ++t)
-      if (rc.template_fast[t])
+      if (rc.config.template_fast[t])
         fast_names += (fast_names.empty() ? "" : ", ") + world.templates[t].name;
     std::printf("  critical %.4g s for one global step (set by the %s)\n", world.critical_dt,
                 world.critical_dt_limit.c_str());
     std::printf("  multi-rate: the slow class steps %.4g s = %.3g x its limit %.4g s (%s);\n",
-                world.settings.dt, world.settings.dt / rc.slow_critical_dt, rc.slow_critical_dt,
-                rc.slow_limit.c_str());
-    const double h = world.settings.dt / rc.substeps;
-    if (rc.inner_substeps > 1) {
+                world.settings.dt, world.settings.dt / rc.config.slow_critical_dt,
+                rc.config.slow_critical_dt, rc.config.slow_limit.c_str());
+    const double h = world.settings.dt / rc.config.substeps;
+    if (rc.config.inner_substeps > 1) {
       std::printf(
           "  the fast class (%s) takes %d sub-steps of %.4g s = %.3g x the limit %.4g s of its\n"
           "  coarse contacts (%s), each split into %d inner sub-steps of %.4g s = %.3g x the\n"
           "  limit %.4g s (%s) for the fast bodies whose contacts need it\n",
-          fast_names.c_str(), rc.substeps, h, h / rc.coarse_critical_dt, rc.coarse_critical_dt,
-          rc.coarse_limit.c_str(), rc.inner_substeps, h / rc.inner_substeps,
-          h / rc.inner_substeps / rc.fast_critical_dt, rc.fast_critical_dt, rc.fast_limit.c_str());
+          fast_names.c_str(), rc.config.substeps, h, h / rc.config.coarse_critical_dt,
+          rc.config.coarse_critical_dt, rc.config.coarse_limit.c_str(), rc.config.inner_substeps,
+          h / rc.config.inner_substeps, h / rc.config.inner_substeps / rc.config.fast_critical_dt,
+          rc.config.fast_critical_dt, rc.config.fast_limit.c_str());
     } else {
       std::printf(
           "  the fast class (%s) takes %d sub-steps of %.4g s = %.3g x its limit %.4g s "
           "(%s)\n",
-          fast_names.c_str(), rc.substeps, h, h / rc.fast_critical_dt, rc.fast_critical_dt,
-          rc.fast_limit.c_str());
+          fast_names.c_str(), rc.config.substeps, h, h / rc.config.fast_critical_dt,
+          rc.config.fast_critical_dt, rc.config.fast_limit.c_str());
     }
   } else {
     std::printf("  critical %.4g s (set by the %s), chosen %.4g s (%.3g x critical)\n",

@@ -593,8 +593,8 @@ TEST_CASE(
   {
     SiloLayout layout;
     const World probe = build_case_world(parse_case_text(c.dump(2), case_path.string()), &layout);
-    REQUIRE(probe.rates.active);
-    REQUIRE(probe.rates.inner_substeps > 1);
+    REQUIRE(probe.rates.config.active);
+    REQUIRE(probe.rates.config.inner_substeps > 1);
   }
   const BoundaryCounts counts = check_every_chunk_boundary(dir, case_path, 50);
   CHECK(counts.phases_seen == 3);

@@ -213,9 +213,9 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, mu
   // partners' damping correction must all be independent of the thread count.
   const World one = run(ForceStrategy::gather, 1, 300, true);
   const World two = run(ForceStrategy::gather, 2, 300, true);
-  REQUIRE(one.rates.active);
-  CHECK(one.rates.substeps > 1);
-  CHECK_FALSE(one.rates.partner_bodies.empty());
+  REQUIRE(one.rates.config.active);
+  CHECK(one.rates.config.substeps > 1);
+  CHECK_FALSE(one.rates.lists.partner_bodies.empty());
   compare(one, two);
 }
 

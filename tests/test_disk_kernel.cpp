@@ -248,7 +248,7 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
     for (int s = 0; s < 5; ++s)
       step(start);
     REQUIRE(start.has_clumps);
-    REQUIRE_FALSE(start.rates.active);
+    REQUIRE_FALSE(start.rates.config.active);
     // Every listed pair (the near pairs dropped), then the near pairs only (found again here:
     // broadphase/near_pairs.h), each with both kernels.
     start.pairs.near_valid = false;

@@ -102,10 +102,12 @@ void run_for(World& w, double seconds) {
 
 // The velocity a body's next step starts from: between steps a partner of the dust holds its
 // mean velocity over the last step and its end velocity's swing waits apart
-// (RateClasses::swing_vx); the swing is what the next kick adds back.
+// (RateClasses::State::swing_vx); the swing is what the next kick adds back.
 double end_velocity(const World& w, std::size_t b, int axis) {
   const RateClasses& rc = w.rates;
-  const double swing = b < rc.swing_vx.size() ? (axis == 0 ? rc.swing_vx[b] : rc.swing_vy[b]) : 0.0;
+  const double swing = b < rc.state.swing_vx.size()
+                           ? (axis == 0 ? rc.state.swing_vx[b] : rc.state.swing_vy[b])
+                           : 0.0;
   return (axis == 0 ? w.bodies.vx[b] : w.bodies.vy[b]) + swing;
 }
 
@@ -131,25 +133,27 @@ TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step cou
   const test::ScopedThreads threads(1);
   const World multi = grain_and_dust_box(true, 0.05, {}, 0, Scheme::one_level);
   const World single = grain_and_dust_box(false);
-  REQUIRE(multi.rates.active);
-  CHECK(multi.rates.inner_substeps == 1);
-  CHECK_FALSE(single.rates.active);
-  CHECK(multi.rates.template_fast == std::vector<std::uint8_t>{0, 1});
+  REQUIRE(multi.rates.config.active);
+  CHECK(multi.rates.config.inner_substeps == 1);
+  CHECK_FALSE(single.rates.config.active);
+  CHECK(multi.rates.config.template_fast == std::vector<std::uint8_t>{0, 1});
   // By hand (physics notes, section 2): dust m = 2000 pi (0.25e-3)^2 = 3.927e-4 kg/m, w = 3/m
   // (disk, tangential mode with rotation); dust-dust kn in series 1.6e6 -> dt = 2/sqrt(1.6e6 *
   // 2 * 3/m) = 1.279e-5 s. The grain-grain limit 2.52e-4 s (test_templates checks the clump's
   // mass and inertia; here only its ratio to the dust matters).
   CHECK(single.settings.dt == Approx(0.25 * 1.2792e-5).epsilon(2e-4));
-  CHECK(multi.rates.fast_critical_dt == Approx(1.2792e-5).epsilon(2e-4));
-  CHECK(multi.rates.fast_limit == "dust - dust contact");
-  CHECK(multi.rates.slow_limit == "grain - grain contact");
+  CHECK(multi.rates.config.fast_critical_dt == Approx(1.2792e-5).epsilon(2e-4));
+  CHECK(multi.rates.config.fast_limit == "dust - dust contact");
+  CHECK(multi.rates.config.slow_limit == "grain - grain contact");
   // The step: safety_factor (0.5) x the grains' limit; the sub-step: fast_safety_factor (0.25)
   // x the dust's limit, and so is the single-rate step.
-  CHECK(multi.settings.dt == Approx(0.5 * multi.rates.slow_critical_dt));
-  CHECK(multi.rates.substeps ==
-        static_cast<int>(std::ceil(multi.settings.dt / (0.25 * multi.rates.fast_critical_dt))));
-  CHECK(multi.rates.substeps == 40);
-  CHECK(multi.settings.dt / multi.rates.substeps <= 0.25 * multi.rates.fast_critical_dt);
+  CHECK(multi.settings.dt == Approx(0.5 * multi.rates.config.slow_critical_dt));
+  CHECK(multi.rates.config.substeps ==
+        static_cast<int>(
+            std::ceil(multi.settings.dt / (0.25 * multi.rates.config.fast_critical_dt))));
+  CHECK(multi.rates.config.substeps == 40);
+  CHECK(multi.settings.dt / multi.rates.config.substeps <=
+        0.25 * multi.rates.config.fast_critical_dt);
 
   // Nested (the default): the dust-grain contact's limit is 3.3 times the dust-dust one's.
   // By hand: the grain's worst inverse mass 1/m + rho^2/I = 1/0.0188681 + (3e-3)^2/6.25795e-8 =
@@ -157,16 +161,17 @@ TEST_CASE("multi-rate: the paper's dust is the fast class, with the sub-step cou
   // dt = 2 / sqrt(2.909e5 x 7836.4) = 4.189e-5 s. Coarse sub-steps: ceil(1.26e-4 / (0.25 x
   // 4.189e-5)) = 13 of 9.69e-6 s; inner: ceil(9.69e-6 / (0.25 x 1.2792e-5)) = 4 of 2.42e-6 s.
   const World nested = grain_and_dust_box(true);
-  CHECK(nested.rates.coarse_critical_dt == Approx(4.189e-5).epsilon(5e-4));
-  CHECK(nested.rates.coarse_limit == "dust - grain contact");
-  CHECK(nested.rates.substeps == 13);
-  CHECK(nested.rates.inner_substeps == 4);
-  CHECK(nested.settings.dt / nested.rates.substeps <= 0.25 * nested.rates.coarse_critical_dt);
-  CHECK(nested.settings.dt / (nested.rates.substeps * nested.rates.inner_substeps) <=
-        0.25 * nested.rates.fast_critical_dt);
+  CHECK(nested.rates.config.coarse_critical_dt == Approx(4.189e-5).epsilon(5e-4));
+  CHECK(nested.rates.config.coarse_limit == "dust - grain contact");
+  CHECK(nested.rates.config.substeps == 13);
+  CHECK(nested.rates.config.inner_substeps == 4);
+  CHECK(nested.settings.dt / nested.rates.config.substeps <=
+        0.25 * nested.rates.config.coarse_critical_dt);
+  CHECK(nested.settings.dt / (nested.rates.config.substeps * nested.rates.config.inner_substeps) <=
+        0.25 * nested.rates.config.fast_critical_dt);
   // The kinds on the inner level: dust-dust and dust-wall; dust-grain is coarse.
-  CHECK(nested.rates.fine_pair_kind == std::vector<std::uint8_t>{0, 0, 0, 1});
-  CHECK(nested.rates.fine_wall_kind == std::vector<std::uint8_t>{0, 1});
+  CHECK(nested.rates.config.fine_pair_kind == std::vector<std::uint8_t>{0, 0, 0, 1});
+  CHECK(nested.rates.config.fine_wall_kind == std::vector<std::uint8_t>{0, 1});
 }
 
 TEST_CASE("multi-rate: a forced sub-step count above the fast limit is refused, naming it",
@@ -213,7 +218,7 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
   def.domain_min = {-0.05, -0.1};
   def.domain_max = {0.05, 0.05};
   World w = build_world(def);
-  REQUIRE(w.rates.active);
+  REQUIRE(w.rates.config.active);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int i = 0; i < 16; ++i)
@@ -229,13 +234,14 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
     step(w);
     for (std::size_t b = 0; b < w.bodies.size(); ++b)
       kicked_momentum += w.bodies.mass[b] * std::hypot(w.bodies.vx[b], w.bodies.vy[b]) *
-                         (w.rates.template_fast[w.bodies.template_id[b]]
-                              ? w.rates.substeps * w.rates.inner_substeps  // at most
+                         (w.rates.config.template_fast[w.bodies.template_id[b]]
+                              ? w.rates.config.substeps * w.rates.config.inner_substeps  // at most
                               : 1);
     for (std::size_t c = w.pairs.fast_pair_begin; c < w.pairs.pair_count(); ++c)
-      touching_dust_grain += w.pairs.normal_force[c] > 0.0 &&
-                             (w.rates.template_fast[w.bodies.template_id[w.pairs.body_a[c]]] !=
-                              w.rates.template_fast[w.bodies.template_id[w.pairs.body_b[c]]]);
+      touching_dust_grain +=
+          w.pairs.normal_force[c] > 0.0 &&
+          (w.rates.config.template_fast[w.bodies.template_id[w.pairs.body_a[c]]] !=
+           w.rates.config.template_fast[w.bodies.template_id[w.pairs.body_b[c]]]);
   }
   REQUIRE(touching_dust_grain > 10);  // the test exercises cross-class contacts
   const double t = w.time;
@@ -246,11 +252,11 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
 
 TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach it, not the class",
           "[multirate]") {
-  // RateClasses::body_margin after one step, in free space (no gravity, no contact touching),
-  // worked out by hand: twice dt times the largest of the disk's own speed (every speed here is
-  // constant, so the last step's velocity change is 0), its fast neighbours' bounds up to two
-  // listed pairs away and twice a listed partner grain's speed. Pairs are listed within half the
-  // skin per side (adaptive skin off), so the 0.2 mm gaps are listed and a 0.9 mm one is not.
+  // RateClasses::State::body_margin after one step, in free space (no gravity, no contact
+  // touching), worked out by hand: twice dt times the largest of the disk's own speed (every speed
+  // here is constant, so the last step's velocity change is 0), its fast neighbours' bounds up to
+  // two listed pairs away and twice a listed partner grain's speed. Pairs are listed within half
+  // the skin per side (adaptive skin off), so the 0.2 mm gaps are listed and a 0.9 mm one is not.
   // A class-wide margin, set by the fastest disk (5 m/s here), would widen every disk's halo
   // and force frequent rebuilds. Tolerance: a few roundings of exact inputs.
   const test::ScopedThreads threads(1);
@@ -260,7 +266,7 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   def.domain_min = {-0.05, -0.05};
   def.domain_max = {0.05, 0.05};
   World w = build_world(def);
-  REQUIRE(w.rates.active);
+  REQUIRE(w.rates.config.active);
   const double gap = 0.2e-3, d = 2.0 * kDustRadius;  // m
   // A grain moving along its long axis' normal at 0.5 m/s, a disk at rest 0.2 mm off its end.
   const std::uint32_t grain = add_body(w, 0, 0.03, 0.0, 0.0, 0.0, 0.5);
@@ -274,7 +280,7 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   const std::uint32_t chain_mover = add_body(w, 1, 2.0 * (d + gap), 0.03, 0.0, 0.0, 1.0);
   step(w);
   const double dt = w.settings.dt;
-  const std::vector<double>& margin = w.rates.body_margin;
+  const std::vector<double>& margin = w.rates.state.body_margin;
   REQUIRE(margin.size() == w.bodies.size());
   CHECK(w.bodies.vy[grain] == 0.5);  // nothing touched
   CHECK(margin[alone] == 0.0);
@@ -283,8 +289,8 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   CHECK(margin[chain_mover] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
   CHECK(margin[chain_middle] == Approx(2.0 * dt * 1.0).epsilon(1e-12));
   CHECK(margin[chain_end] == Approx(2.0 * dt * 1.0).epsilon(1e-12));  // two pairs away
-  // The class-wide margin (RateClasses::fast_margin), set by the fastest fast body.
-  CHECK(w.rates.fast_margin == Approx(2.0 * dt * 5.0).epsilon(1e-12));
+  // The class-wide margin (RateClasses::State::fast_margin), set by the fastest fast body.
+  CHECK(w.rates.state.fast_margin == Approx(2.0 * dt * 5.0).epsilon(1e-12));
   // The next build gives the resting disk only half the skin as halo.
   w.rebuild_needed = true;
   step(w);
@@ -311,8 +317,8 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   def.domain_min = {-0.04, -0.04};
   def.domain_max = {0.04, 0.04};
   World w = build_world(def);
-  REQUIRE(w.rates.active);
-  CHECK((w.rates.inner_substeps > 1) == nested);
+  REQUIRE(w.rates.config.active);
+  CHECK((w.rates.config.inner_substeps > 1) == nested);
   INFO(scheme_name(scheme));
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -342,15 +348,16 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
       listed.clear();
       for (std::size_t c = 0; c < w.pairs.fast_pair_begin; ++c)
         listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
-      for (const std::uint32_t c : w.rates.active_fast_pairs)
+      for (const std::uint32_t c : w.rates.lists.active_fast_pairs)
         listed.emplace(w.pairs.pebble_a[c], w.pairs.pebble_b[c]);
       px = p.x;
       py = p.y;
       if (nested) {  // the coarse level's moving pebbles are placed in its compact copy
-        const RateClasses::CoarseMotion& m = w.rates.coarse_motion;
+        const RateClasses::CoarseMotion& m = w.rates.lists.coarse_motion;
+        const RateClasses::CoarseCopy& copy = w.rates.scratch.coarse_copy;
         for (std::size_t j = 0; j < m.pebble.size(); ++j) {
-          px[m.pebble[j]] = m.pebble_x[j];
-          py[m.pebble[j]] = m.pebble_y[j];
+          px[m.pebble[j]] = copy.pebble_x[j];
+          py[m.pebble[j]] = copy.pebble_y[j];
         }
       }
       for (std::uint32_t a = 0; a < p.size(); ++a)
@@ -363,7 +370,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
         }
     };
     kick_slow_partners(w);
-    for (int sub = 0; sub < w.rates.substeps; ++sub) {
+    for (int sub = 0; sub < w.rates.config.substeps; ++sub) {
       check_pairs();
       if (nested) {
         compute_coarse_contact_forces(w);
@@ -450,7 +457,7 @@ TEST_CASE("multi-rate: the fast pairs rebuilt alone are the pairs within reach, 
   const Pebbles& p = w.pebbles;
   const PairList& pl = w.pairs;
   auto is_fast = [&](std::uint32_t q) {
-    return w.rates.template_fast[w.bodies.template_id[p.body[q]]] != 0;
+    return w.rates.config.template_fast[w.bodies.template_id[p.body[q]]] != 0;
   };
   int checked = 0;
   std::size_t carried_in_all = 0;
@@ -557,11 +564,11 @@ TEST_CASE("multi-rate: dust squeezed out within a step meets a grain within that
     return w;
   };
   const World multi = run(true, 1, {});
-  REQUIRE(multi.rates.active);
-  INFO("sub-steps " << multi.rates.substeps << ", " << scheme_name(scheme));
+  REQUIRE(multi.rates.config.active);
+  INFO("sub-steps " << multi.rates.config.substeps << ", " << scheme_name(scheme));
   CHECK(multi.conditions.skin_overruns == 0);
-  const World single = run(false, static_cast<std::uint64_t>(multi.rates.substeps),
-                           multi.settings.dt / multi.rates.substeps);
+  const World single = run(false, static_cast<std::uint64_t>(multi.rates.config.substeps),
+                           multi.settings.dt / multi.rates.config.substeps);
   // The upper grain was pushed within the step. Its speed against the single-rate run's: the
   // grains touch nothing slow here, so their partner sub-steps are the single-rate steps and the
   // speeds agree to rounding; 5 % leaves room for the order of the sums, and fails by far if
@@ -602,7 +609,7 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   const test::ScopedThreads threads(1);
   World settled = grain_and_dust_box(false);
   run_for(settled, 0.4);
-  const double h = settled.settings.dt / settled.rates.substeps;
+  const double h = settled.settings.dt / settled.rates.config.substeps;
   auto from_settled = [&](World w) {
     w.bodies = settled.bodies;
     w.pebbles = settled.pebbles;
@@ -636,7 +643,7 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
     return r;
   };
   const Result reference = run(from_settled(grain_and_dust_box(false, 0.05, h)));
-  REQUIRE_FALSE(reference.world.rates.active);
+  REQUIRE_FALSE(reference.world.rates.config.active);
   auto grain_error = [&](const Result& r) {
     double worst = 0.0;
     for (std::size_t b = 0; b < r.world.bodies.size(); ++b)
@@ -650,7 +657,7 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
   for (const int substeps : substep_counts) {
     const Result r = run(
         from_settled(grain_and_dust_box(true, 0.05, substeps * h, substeps, Scheme::one_level)));
-    REQUIRE(r.world.rates.substeps == substeps);
+    REQUIRE(r.world.rates.config.substeps == substeps);
     errors.push_back(grain_error(r));
     INFO(substeps << " sub-steps: grain error " << errors.back() * 1e6 << " um, floor "
                   << r.floor_force << " (reference " << reference.floor_force << "), dust KE "
@@ -667,9 +674,9 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
     // dust on grains, 4 inner ones of 0.77 h for the dust against dust and walls. The same
     // tolerances as one level at 40 h.
     const Result r = run(from_settled(grain_and_dust_box(true, 0.05, 40 * h)));
-    REQUIRE(r.world.rates.inner_substeps > 1);
+    REQUIRE(r.world.rates.config.inner_substeps > 1);
     const double error = grain_error(r);
-    INFO("nested " << r.world.rates.substeps << " x " << r.world.rates.inner_substeps
+    INFO("nested " << r.world.rates.config.substeps << " x " << r.world.rates.config.inner_substeps
                    << ": grain error " << error * 1e6 << " um, floor " << r.floor_force
                    << " (reference " << reference.floor_force << "), dust KE " << r.dust_energy
                    << " (reference " << reference.dust_energy << ")");
@@ -763,13 +770,13 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
   WorldDef nested_def = paper_materials_def(0.05, true);
   nested_def.fast_safety_factor = fast_factor;
   const World nested_world = build_world(nested_def);
-  REQUIRE(nested_world.rates.inner_substeps > 1);
-  const double coarse_step = nested_world.settings.dt / nested_world.rates.substeps;
-  const double inner_step = coarse_step / nested_world.rates.inner_substeps;
+  REQUIRE(nested_world.rates.config.inner_substeps > 1);
+  const double coarse_step = nested_world.settings.dt / nested_world.rates.config.substeps;
+  const double inner_step = coarse_step / nested_world.rates.config.inner_substeps;
   for (const bool on_grain : {false, true}) {
     // The reference: single rate at 0.25 of the dust's limit, the finest the cases ran at.
     const double e_single =
-        bounce(false, on_grain, Scheme::nested, 0.25 * nested_world.rates.fast_critical_dt);
+        bounce(false, on_grain, Scheme::nested, 0.25 * nested_world.rates.config.fast_critical_dt);
     const double e_one_level = bounce(true, on_grain, Scheme::one_level);
     const double e_nested = bounce(true, on_grain, Scheme::nested);
     // A single-rate run at the coarse sub-step, where it is below the global limit.
@@ -780,8 +787,8 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
     INFO((on_grain ? "on a grain" : "on the wall")
          << ": e single " << e_single << ", one level " << e_one_level << ", nested " << e_nested
          << ", single at the coarse sub-step " << e_single_coarse << ", at the inner one "
-         << e_single_inner << "; " << nested_world.rates.substeps << " x "
-         << nested_world.rates.inner_substeps);
+         << e_single_inner << "; " << nested_world.rates.config.substeps << " x "
+         << nested_world.rates.config.inner_substeps);
     CHECK(e_single > 0.5);
     CHECK(e_one_level == Approx(e_single).epsilon(fast_factor > 0.25 ? 0.01 : 0.005));
     if (on_grain) {
@@ -820,7 +827,7 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
     World w = build_world(def);
     if (step_scale != 1.0) {  // the same dust sub-step, a smaller grain step
       w.settings.dt *= step_scale;
-      w.rates.substeps = static_cast<int>(std::lround(w.rates.substeps * step_scale));
+      w.rates.config.substeps = static_cast<int>(std::lround(w.rates.config.substeps * step_scale));
     }
     add_body(w, 0, 0.0, 2 * kDustRadius + 1.72e-3, 0.0);  // side pebbles on the dust
     add_body(w, 1, -1.28e-3, kDustRadius, 0.0);
@@ -829,8 +836,8 @@ TEST_CASE("multi-rate: a grain resting on dust comes to rest, though its kick sw
     return w;
   };
   const World w = settle(1.0);
-  REQUIRE(w.rates.active);
-  REQUIRE(w.rates.partner_bodies.size() == 1);
+  REQUIRE(w.rates.config.active);
+  REQUIRE(w.rates.lists.partner_bodies.size() == 1);
   const double g_dt = 9.81 * w.settings.dt;
   const double end_speed = std::hypot(end_velocity(w, 0, 0), end_velocity(w, 0, 1));
   const double end_energy = 0.5 * w.bodies.mass[0] * end_speed * end_speed;
@@ -911,7 +918,8 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     advance(w, 150);
     Outcome out;
     out.fast_rebuilds = w.fast_rebuild_count;
-    out.team_work = w.rates.active_fast_pairs.size() + w.rates.fast_gather_bodies.size();
+    out.team_work =
+        w.rates.lists.active_fast_pairs.size() + w.rates.lists.fast_gather_bodies.size();
     // Every pebble beyond its halo before each of 30 steps: a step that does not rebuild the
     // list first (the one after an overrun does) counts one overrun at the fast set's check.
     const std::uint64_t before = w.conditions.skin_overruns;
@@ -949,7 +957,7 @@ TEST_CASE("multi-rate: nested sub-steps check every body of the fast set for a s
   World base = large_grain_and_dust_box(Scheme::nested);
   advance(base, 40);
   const RateClasses& rc = base.rates;
-  REQUIRE(rc.inner_substeps > 1);
+  REQUIRE(rc.config.inner_substeps > 1);
   const std::uint64_t quiet_before = base.conditions.skin_overruns;
   {
     World quiet = base;
@@ -958,7 +966,7 @@ TEST_CASE("multi-rate: nested sub-steps check every body of the fast set for a s
   }
   // One body of each kind: a coarse fast body, a coarse partner, an inner fast body, an inner
   // partner (the kick-only coarse slots are the inner partners).
-  const RateClasses::CoarseMotion& m = rc.coarse_motion;
+  const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
   std::vector<std::pair<const char*, std::uint32_t>> picks;
   auto pick_coarse = [&](bool partner, const char* what) {
     for (std::size_t i = 0; i < m.size(); ++i)
@@ -968,9 +976,9 @@ TEST_CASE("multi-rate: nested sub-steps check every body of the fast set for a s
       }
   };
   auto pick_fine = [&](bool partner, const char* what) {
-    for (std::size_t i = 0; i < rc.fine_slot_body.size(); ++i)
-      if ((rc.fine_slot_partner[i] != RateClasses::kNotPartner) == partner) {
-        picks.push_back({what, rc.fine_slot_body[i]});
+    for (std::size_t i = 0; i < rc.lists.fine_slot_body.size(); ++i)
+      if ((rc.lists.fine_slot_partner[i] != RateClasses::kNotPartner) == partner) {
+        picks.push_back({what, rc.lists.fine_slot_body[i]});
         return;
       }
   };
@@ -1005,7 +1013,7 @@ TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner l
   def.domain_min = {-0.02, -0.02};
   def.domain_max = {0.02, 0.02};
   World w = build_world(def);
-  REQUIRE(w.rates.inner_substeps > 1);
+  REQUIRE(w.rates.config.inner_substeps > 1);
   add_body(w, 0, 0.0, 0.0, 0.0);
   const std::uint32_t dust = add_body(w, 1, 3.0e-3 + kDustRadius + 0.1e-3, 0.0, 0.0);
   auto on_level = [&](const std::vector<std::uint32_t>& bodies) {
@@ -1013,11 +1021,11 @@ TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner l
   };
   for (int k = 0; k < 3; ++k)
     step(w);
-  REQUIRE(on_level(w.rates.coarse_fast_bodies));
-  REQUIRE_FALSE(on_level(w.rates.fine_bodies));
+  REQUIRE(on_level(w.rates.lists.coarse_fast_bodies));
+  REQUIRE_FALSE(on_level(w.rates.lists.fine_bodies));
   const double threshold =
-      0.125 * w.rates.fast_min_radius / (w.settings.dt / w.rates.substeps);  // m/s
-  w.bodies.vx[dust] = 1.5 * threshold;                                       // away from the grain
+      0.125 * w.rates.config.fast_min_radius / (w.settings.dt / w.rates.config.substeps);  // m/s
+  w.bodies.vx[dust] = 1.5 * threshold;  // away from the grain
   const std::uint64_t builds = w.rebuild_count, fast_builds = w.fast_rebuild_count;
   step(w);
   INFO("threshold " << threshold << " m/s, list builds " << builds << " -> " << w.rebuild_count
@@ -1026,15 +1034,15 @@ TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner l
   // No build of either kind on the way (each marks the fast movers): the re-levelling did it.
   CHECK(w.rebuild_count == builds);
   CHECK(w.fast_rebuild_count == fast_builds);
-  CHECK(w.rates.fine_by_speed[dust] == 1);
-  CHECK(on_level(w.rates.fine_bodies));
-  CHECK_FALSE(on_level(w.rates.coarse_fast_bodies));
+  CHECK(w.rates.state.fine_by_speed[dust] == 1);
+  CHECK(on_level(w.rates.lists.fine_bodies));
+  CHECK_FALSE(on_level(w.rates.lists.coarse_fast_bodies));
   // Below the threshold nothing is marked: a disk at rest beside it stays coarse.
   const std::uint32_t slow_dust = add_body(w, 1, -(3.0e-3 + kDustRadius + 0.1e-3), 0.0, 0.0);
   for (int k = 0; k < 3; ++k)
     step(w);
-  CHECK(std::find(w.rates.coarse_fast_bodies.begin(), w.rates.coarse_fast_bodies.end(),
-                  slow_dust) != w.rates.coarse_fast_bodies.end());
+  CHECK(std::find(w.rates.lists.coarse_fast_bodies.begin(), w.rates.lists.coarse_fast_bodies.end(),
+                  slow_dust) != w.rates.lists.coarse_fast_bodies.end());
 }
 
 TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels", "[multirate]") {
@@ -1051,14 +1059,14 @@ TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels
   def.domain_min = {-0.02, -0.02};
   def.domain_max = {0.02, 0.02};
   World w = build_world(def);
-  REQUIRE(w.rates.active);
-  REQUIRE(w.rates.inner_substeps > 1);
+  REQUIRE(w.rates.config.active);
+  REQUIRE(w.rates.config.inner_substeps > 1);
   const std::size_t kinds = w.templates.size();
-  REQUIRE(w.rates.template_fast[1] != 0);
-  REQUIRE(w.rates.template_fast[2] != 0);
-  REQUIRE(w.rates.fine_pair_kind[1 * kinds + 1] == 1);
-  REQUIRE(w.rates.fine_pair_kind[1 * kinds + 2] == 1);
-  REQUIRE(w.rates.fine_pair_kind[2 * kinds + 2] == 0);
+  REQUIRE(w.rates.config.template_fast[1] != 0);
+  REQUIRE(w.rates.config.template_fast[2] != 0);
+  REQUIRE(w.rates.config.fine_pair_kind[1 * kinds + 1] == 1);
+  REQUIRE(w.rates.config.fine_pair_kind[1 * kinds + 2] == 1);
+  REQUIRE(w.rates.config.fine_pair_kind[2 * kinds + 2] == 0);
   add_body(w, 0, 0.01, 0.01, 0.0);                  // id 0: a grain far away
   add_body(w, 2, 0.0, 0.0, 0.0, 0.05, 0.0);         // id 1: B1
   add_body(w, 2, 0.00099, 0.0, 0.0, -0.05, 0.01);   // id 2: B2, 10 um into B1
@@ -1068,15 +1076,15 @@ TEST_CASE("multi-rate: a coarse-kind pair of two fast bodies on different levels
     step(w);
     const RateClasses& rc = w.rates;
     std::vector<std::uint8_t> fine_slot(w.bodies.size(), 0), coarse_slot(w.bodies.size(), 0);
-    for (const std::uint32_t b : rc.fine_slot_body)
+    for (const std::uint32_t b : rc.lists.fine_slot_body)
       fine_slot[b] = 1;
-    for (const std::uint32_t b : rc.coarse_slot_body)
+    for (const std::uint32_t b : rc.lists.coarse_slot_body)
       coarse_slot[b] = 1;
-    for (const std::uint32_t c : rc.fine_pairs) {
+    for (const std::uint32_t c : rc.lists.fine_pairs) {
       CHECK(fine_slot[w.pairs.body_a[c]] == 1);
       CHECK(fine_slot[w.pairs.body_b[c]] == 1);
     }
-    for (const std::uint32_t c : rc.coarse_pairs) {
+    for (const std::uint32_t c : rc.lists.coarse_pairs) {
       CHECK(coarse_slot[w.pairs.body_a[c]] == 1);
       CHECK(coarse_slot[w.pairs.body_b[c]] == 1);
     }
@@ -1102,7 +1110,7 @@ TEST_CASE("multi-rate: each nested level places a partner's listed pebbles and a
   World w = grain_and_dust_box(true);
   run_for(w, 0.01);
   const RateClasses& rc = w.rates;
-  REQUIRE(rc.inner_substeps > 1);
+  REQUIRE(rc.config.inner_substeps > 1);
   const PairList& pl = w.pairs;
   std::vector<std::uint8_t> listed(w.pebbles.size(), 0);
   for (std::size_t k = pl.fast_pair_begin; k < pl.pair_count(); ++k)
@@ -1132,9 +1140,10 @@ TEST_CASE("multi-rate: each nested level places a partner's listed pebbles and a
       }
     }
   };
-  check_level(rc.coarse_slot_body, rc.coarse_slot_partner, rc.coarse_pebble_start,
-              rc.coarse_pebbles);
-  check_level(rc.fine_slot_body, rc.fine_slot_partner, rc.fine_pebble_start, rc.fine_pebbles);
+  check_level(rc.lists.coarse_slot_body, rc.lists.coarse_slot_partner, rc.lists.coarse_pebble_start,
+              rc.lists.coarse_pebbles);
+  check_level(rc.lists.fine_slot_body, rc.lists.fine_slot_partner, rc.lists.fine_pebble_start,
+              rc.lists.fine_pebbles);
   // The saving the lists are for: grains touching dust list fewer than their three pebbles.
   CHECK(partner_pebbles > 0);
   CHECK(placed_partner_pebbles < partner_pebbles);
