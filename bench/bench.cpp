@@ -192,20 +192,20 @@ World settled_silo(const std::string& case_path, double flow_seconds, const fs::
   while (scenario.phase() == Phase::fill || scenario.phase() == Phase::settle)
     scenario.advance(1000);
   if (flow_seconds > 0) {
-    const double stop = world.time + flow_seconds;
-    while (world.time < stop && scenario.phase() == Phase::discharge)
+    const double stop = world.progress.time + flow_seconds;
+    while (world.progress.time < stop && scenario.phase() == Phase::discharge)
       scenario.advance(100);
   } else {
     // Close the outlet again: the benchmark times a pack at rest.
     world.walls.active[layout.outlet_plate] = 1;
     update_wall_caps(world.walls);
     world.grid.walls_valid = false;
-    world.rebuild_needed = true;
+    world.list_state.rebuild_needed = true;
   }
   std::fprintf(stderr, "bench: %s: ready after %.0f s (t = %.2f s simulated, %zu bodies)\n",
                label.c_str(),
                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
-               world.time, world.bodies.size());
+               world.progress.time, world.bodies.size());
   fs::create_directories(packs);
   save_world_state(cache, world, case_path);
   return world;
@@ -341,12 +341,12 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   }
   tally.substeps = world.rates.config.substeps;
   tally.inner_substeps = world.rates.config.inner_substeps;
-  world.accumulation_ready = false;  // the fast lists follow the setting
-  world.rebuild_needed = true;
+  world.list_state.accumulation_ready = false;  // the fast lists follow the setting
+  world.list_state.rebuild_needed = true;
   step(world);  // the first rebuild with this strategy, not timed
   const PairKernelChoice untimed = world.kernel_choice;
-  const std::uint64_t untimed_near_refreshes = world.near_refresh_count;
-  const std::uint64_t untimed_fast_rebuilds = world.fast_rebuild_count;
+  const std::uint64_t untimed_near_refreshes = world.stats.near_refresh_count;
+  const std::uint64_t untimed_fast_rebuilds = world.stats.fast_rebuild_count;
   StepProfile profile;
   const auto t0 = std::chrono::steady_clock::now();
   advance(world, steps, &profile);
@@ -367,8 +367,8 @@ void run_once(const World& start, const Config& config, std::uint64_t steps, Tal
   tally.pairs = static_cast<double>(world.pairs.pair_count() + world.pairs.wall_pair_count()) /
                 static_cast<double>(world.pebbles.size());
   tally.bytes = world_bytes(world);
-  tally.near_refreshes += world.near_refresh_count - untimed_near_refreshes;
-  tally.fast_rebuilds += world.fast_rebuild_count - untimed_fast_rebuilds;
+  tally.near_refreshes += world.stats.near_refresh_count - untimed_near_refreshes;
+  tally.fast_rebuilds += world.stats.fast_rebuild_count - untimed_fast_rebuilds;
   const auto pebbles = static_cast<double>(world.pebbles.size());
   tally.near_pairs =
       world.pairs.near_valid ? static_cast<double>(world.pairs.near_pair.size()) / pebbles : 0.0;
@@ -642,7 +642,7 @@ int bench_main(const std::vector<std::string>& args) {
                     start.rates.config.template_fast[start.bodies.template_id[k]];
         remove_bodies(start, dust);
         start.rates.config.active = false;  // no fast class left: the single-rate step
-        start.rebuild_needed = true;
+        start.list_state.rebuild_needed = true;
       } else if (name == "small") {
         start = settled_silo((cases / "small_ball.json").string(), 0.0, packs, "small");
       } else if (scale_counts.count(name)) {
@@ -666,8 +666,8 @@ int bench_main(const std::vector<std::string>& args) {
           World copy = start;
           copy.rates.config.requested_substeps = scheme.substeps;
           configure_fast_levels(copy, scheme.inner_substeps);
-          copy.rebuild_needed = true;
-          copy.accumulation_ready = false;
+          copy.list_state.rebuild_needed = true;
+          copy.list_state.accumulation_ready = false;
           variants.emplace_back(fmt::format("{} {}x{}", name, copy.rates.config.substeps,
                                             copy.rates.config.inner_substeps),
                                 std::move(copy));

@@ -64,8 +64,8 @@ WindowResult run_window(World world, double window, bool single_rate, double h,
     world.rates.config.requested_substeps = scheme.substeps;
     configure_fast_levels(world, scheme.inner_substeps);
   }
-  world.rebuild_needed = true;
-  world.accumulation_ready = false;
+  world.list_state.rebuild_needed = true;
+  world.list_state.accumulation_ready = false;
   const double outlet_y = world.walls.y0[find_wall(world, "outlet_plate")];
   const std::size_t walls = world.walls.size();
   std::vector<double> normal_impulse(walls, 0.0);  // N s/m

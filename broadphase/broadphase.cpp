@@ -25,7 +25,7 @@ constexpr std::size_t kMaxCells = std::size_t{1} << 24;
 void configure_grid(World& world) {
   CellGrid& g = world.grid;
   const WorldSettings& s = world.settings;
-  double h = 2.0 * world.max_pebble_radius + s.skin;
+  double h = 2.0 * world.scene.max_pebble_radius + s.skin;
   const double width = s.domain_max.x() - s.domain_min.x();
   const double height = s.domain_max.y() - s.domain_min.y();
   // A huge domain with tiny pebbles would need too many cells: coarser cells stay correct.
@@ -83,7 +83,7 @@ void bin_pebbles(World& world) {
 void rasterize_walls(World& world) {
   CellGrid& g = world.grid;
   const Walls& w = world.walls;
-  const double reach = world.max_pebble_radius + world.settings.skin;
+  const double reach = world.scene.max_pebble_radius + world.settings.skin;
   const double half_diagonal = 0.5 * std::sqrt(2.0) * g.cell_size;
   const double limit = reach + half_diagonal;
   // Two passes over the same cells: count, then fill.
@@ -505,7 +505,7 @@ void color_and_store(World& world) {
       rates.config.active ? pl.pair_color_begin[1] : static_cast<std::uint32_t>(pair_count);
   pl.fast_wall_begin =
       rates.config.active ? pl.wall_color_begin[1] : static_cast<std::uint32_t>(wall_count);
-  world.accumulation_ready = false;
+  world.list_state.accumulation_ready = false;
 }
 
 }  // namespace
@@ -531,18 +531,18 @@ void refresh_pair_list(World& world) {
   s.canonical_wall = pl.wall_index;
   s.canonical_wall_shear = pl.wall_shear;
   color_and_store(world);
-  world.pairs_refresh_needed = false;
+  world.list_state.pairs_refresh_needed = false;
 }
 
 bool pair_list_stale(const World& world) {
-  return world.rebuild_needed || world.max_halo_excess > 0.0 ||
+  return world.list_state.rebuild_needed || world.list_state.max_halo_excess > 0.0 ||
          (world.rates.config.active && world.rates.state.fast_halo_excess > 0.0) ||
-         world.max_wall_displacement > 0.5 * world.settings.skin;
+         world.list_state.max_wall_displacement > 0.5 * world.settings.skin;
 }
 
 void rebuild_pair_list(World& world) {
   CellGrid& g = world.grid;
-  const double needed_cell = 2.0 * world.max_pebble_radius + world.settings.skin;
+  const double needed_cell = 2.0 * world.scene.max_pebble_radius + world.settings.skin;
   if (g.cell_size < needed_cell || g.cell_start.size() != g.cell_count() + 1) configure_grid(world);
   bin_pebbles(world);
   if (!g.walls_valid || world.walls.any_moving()) rasterize_walls(world);
@@ -613,11 +613,12 @@ void rebuild_pair_list(World& world) {
   w.y0_at_build = w.y0;
   w.x1_at_build = w.x1;
   w.y1_at_build = w.y1;
-  world.max_halo_excess = -0.5 * world.settings.skin;  // nothing moved: every excess is -halo
-  world.max_wall_displacement = 0.0;
-  world.rebuild_needed = false;
-  world.pairs_refresh_needed = false;
-  ++world.rebuild_count;
+  world.list_state.max_halo_excess =
+      -0.5 * world.settings.skin;  // nothing moved: every excess is -halo
+  world.list_state.max_wall_displacement = 0.0;
+  world.list_state.rebuild_needed = false;
+  world.list_state.pairs_refresh_needed = false;
+  ++world.progress.rebuild_count;
 }
 
 void brute_force_pairs(const World& world,

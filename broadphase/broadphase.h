@@ -15,8 +15,8 @@ bool pair_list_stale(const World& world);
 // over from the previous list, and colours the contacts by owner body.
 void rebuild_pair_list(World& world);
 
-// After bodies were removed or reordered (world.pairs_refresh_needed): the list still holds
-// every pair that can touch, under the new indices; this rebuilds only its colours.
+// After bodies were removed or reordered (world.list_state.pairs_refresh_needed): the list still
+// holds every pair that can touch, under the new indices; this rebuilds only its colours.
 void refresh_pair_list(World& world);
 
 // O(N^2) reference search (tests) with the halos of the last build: every pebble pair of

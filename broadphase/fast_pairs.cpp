@@ -42,7 +42,7 @@ double slow_reach(World& world, const HaloRule& rule) {
 // The largest (distance moved since the build - halo, m) over the slow pebbles: only needed when
 // the step's largest over every pebble is positive (a fast pebble may have set it).
 double slow_excess(const World& world, const HaloRule& rule) {
-  if (!(world.max_halo_excess > 0.0)) return world.max_halo_excess;
+  if (!(world.list_state.max_halo_excess > 0.0)) return world.list_state.max_halo_excess;
   const Pebbles& p = world.pebbles;
   const auto n = static_cast<std::ptrdiff_t>(p.size());
   double excess = -std::numeric_limits<double>::infinity();
@@ -69,8 +69,8 @@ bool state_allows(World& world, const HaloRule& rule) {
   const Bodies& b = world.bodies;
   const Walls& w = world.walls;
   if (!rc.config.active) return false;
-  if (world.rebuild_needed || world.pairs_refresh_needed) return false;
-  if (world.max_wall_displacement > 0.5 * world.settings.skin) return false;
+  if (world.list_state.rebuild_needed || world.list_state.pairs_refresh_needed) return false;
+  if (world.list_state.max_wall_displacement > 0.5 * world.settings.skin) return false;
   if (w.any_moving()) return false;
   if (!g.walls_valid || g.cell_count() == 0 || g.cell_start.size() != g.cell_count() + 1 ||
       g.cell_start.back() != p.size() || g.cell_pebbles.size() != p.size())
@@ -344,7 +344,7 @@ void store_fast_block(World& world, const HaloRule& rule, double slow_max_excess
                               static_cast<std::uint32_t>(wall_pairs),
                               static_cast<std::uint32_t>(wall_pairs)});
   // Nothing fast has moved since this build; the fast set's check starts again at the step's end.
-  world.max_halo_excess = std::max(slow_max_excess, -smallest_halo);
+  world.list_state.max_halo_excess = std::max(slow_max_excess, -smallest_halo);
   world.rates.state.fast_halo_excess = -std::numeric_limits<double>::infinity();
 }
 
@@ -360,7 +360,7 @@ bool rebuild_fast_pairs_if_enough(World& world, std::size_t& old_pair_count) {
   old_pair_count = world.pairs.pair_count();
   store_fast_block(world, rule, excess);
   mark_fast_movers(world);  // at the speeds of this build, as a full build does
-  ++world.fast_rebuild_count;
+  ++world.stats.fast_rebuild_count;
   return true;
 }
 

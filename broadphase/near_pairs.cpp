@@ -37,33 +37,37 @@ constexpr double kNearIntervalWeight = 0.25;
 
 void update_near_pairs(World& world) {
   const bool automatic = world.settings.near_pairs == NearPairs::automatic;
-  if (automatic && world.step_count < world.near_resume_step) return;  // resting: the full list
+  if (automatic && world.progress.step_count < world.near_choice.resume_step)
+    return;  // resting: the full list
   if (!near_pairs_stale(world)) return;
-  if (automatic && world.near_refresh_count > 0 && world.step_count >= world.near_refresh_step) {
-    const auto interval = static_cast<double>(world.step_count - world.near_refresh_step);
-    world.near_mean_interval += kNearIntervalWeight * (interval - world.near_mean_interval);
-    if (world.near_mean_interval < kNearMinInterval) {
+  if (automatic && world.stats.near_refresh_count > 0 &&
+      world.progress.step_count >= world.near_choice.refresh_step) {
+    const auto interval =
+        static_cast<double>(world.progress.step_count - world.near_choice.refresh_step);
+    world.near_choice.mean_interval +=
+        kNearIntervalWeight * (interval - world.near_choice.mean_interval);
+    if (world.near_choice.mean_interval < kNearMinInterval) {
       world.pairs.near_valid = false;
-      world.near_resume_step = world.step_count + kNearRestSteps;
+      world.near_choice.resume_step = world.progress.step_count + kNearRestSteps;
       // Tried afresh after the rest, its intervals counted from there.
-      world.near_refresh_step = world.near_resume_step;
-      world.near_mean_interval = 2.0 * kNearMinInterval;
+      world.near_choice.refresh_step = world.near_choice.resume_step;
+      world.near_choice.mean_interval = 2.0 * kNearMinInterval;
       return;
     }
   } else {
-    world.near_mean_interval = 2.0 * kNearMinInterval;
+    world.near_choice.mean_interval = 2.0 * kNearMinInterval;
   }
   refresh_near_pairs(world);
-  world.near_refresh_step = world.step_count;
+  world.near_choice.refresh_step = world.progress.step_count;
 }
 
 bool uses_near_pairs(const World& world) {
-  return world.settings.near_pairs != NearPairs::off && world.has_clumps &&
+  return world.settings.near_pairs != NearPairs::off && world.scene.has_clumps &&
          world.settings.force_strategy == ForceStrategy::gather;
 }
 
 bool near_pairs_stale(const World& world) {
-  return !world.pairs.near_valid || world.max_near_excess > 0.0;
+  return !world.pairs.near_valid || world.list_state.max_near_excess > 0.0;
 }
 
 void refresh_near_pairs(World& world) {
@@ -211,8 +215,8 @@ void refresh_near_pairs(World& world) {
     }
   }
   pl.near_valid = true;
-  world.max_near_excess = -std::numeric_limits<double>::infinity();
-  ++world.near_refresh_count;
+  world.list_state.max_near_excess = -std::numeric_limits<double>::infinity();
+  ++world.stats.near_refresh_count;
 }
 
 }  // namespace gf

@@ -406,7 +406,7 @@ void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel
 // (PairKernel::automatic stands for it below); a scene with clumps takes the vector or the scalar
 // pebble kernel, timed against each other on the probe steps (PairKernelChoice).
 bool chooses_pair_kernel_by_time(const World& world) {
-  return world.settings.pair_kernel == PairKernel::automatic && world.has_clumps;
+  return world.settings.pair_kernel == PairKernel::automatic && world.scene.has_clumps;
 }
 
 PairKernel slow_pair_kernel(const World& world, bool& timed) {
@@ -464,7 +464,7 @@ void gathered_forces(World& world) {
   bool timed = false;
   const PairKernel kernel = slow_pair_kernel(world, timed);
   const double start = timed ? omp_get_wtime() : 0.0;
-  if (world.has_clumps) {
+  if (world.scene.has_clumps) {
 #pragma omp parallel
     slow_contacts_in_team<Viscous, SideSign::table>(world, view, kernel, true);
   } else {
@@ -970,8 +970,8 @@ void build_own_body_lists(World& world) {
 }  // namespace
 
 void prepare_force_accumulation(World& world) {
-  world.accumulation_ready = true;
-  world.uniform_disks = find_uniform_disks(world);
+  world.list_state.accumulation_ready = true;
+  world.scene.uniform_disks = find_uniform_disks(world);
   world.pairs.near_valid = false;  // found again from the new lists (broadphase/near_pairs.h)
   const ForceStrategy strategy = world.settings.force_strategy;
   if (strategy != ForceStrategy::gather) return;
@@ -981,7 +981,7 @@ void prepare_force_accumulation(World& world) {
 }
 
 void remake_nested_lists(World& world) {
-  if (world.accumulation_ready) prepare_rate_lists(world);
+  if (world.list_state.accumulation_ready) prepare_rate_lists(world);
 }
 
 void prepare_after_fast_rebuild(World& world, std::size_t old_pair_count) {
@@ -1007,14 +1007,14 @@ void prepare_after_fast_rebuild(World& world, std::size_t old_pair_count) {
   pl.wall_contact_torque.resize(pl.wall_pair_count());
   std::fill(pl.wall_contact_torque.begin() + pl.fast_wall_begin, pl.wall_contact_torque.end(), 0.0);
   prepare_rate_lists(world);
-  world.accumulation_ready = true;
+  world.list_state.accumulation_ready = true;
 }
 
 void compute_contact_forces(World& world) {
   const bool viscous = world.settings.viscous;
   // A pair list rebuilt outside step() (tests, tools) or restored from a checkpoint has no
   // per-body lists yet.
-  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  if (!world.list_state.accumulation_ready) prepare_force_accumulation(world);
   if (world.rates.config.active && world.settings.force_strategy != ForceStrategy::gather)
     throw std::logic_error(
         "multi-rate integration needs the gather strategy (build_world refuses "
@@ -1032,7 +1032,7 @@ void compute_contact_forces(World& world) {
 }
 
 bool gathers_disks_in_step_team(const World& world) {
-  return !world.has_clumps && !world.rates.config.active &&
+  return !world.scene.has_clumps && !world.rates.config.active &&
          world.settings.force_strategy == ForceStrategy::gather &&
          world.settings.pair_kernel == PairKernel::automatic;
 }
@@ -1060,7 +1060,7 @@ void sum_wall_forces(World& world) {
 }
 
 void compute_coarse_contact_forces(World& world) {
-  if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
+  if (!world.list_state.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   const RateClasses& rc = world.rates;
   const double h = world.settings.dt / rc.config.substeps;
   (world.settings.viscous ? coarse_contacts_on_copy<true>
@@ -1084,7 +1084,7 @@ void compute_fine_contact_forces_in_team(World& world) {
 
 void compute_fast_contact_forces(World& world) {
   // step() prepared the lists with the slow contacts; a caller outside a team may not have.
-  if (!world.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
+  if (!world.list_state.accumulation_ready && !omp_in_parallel()) prepare_force_accumulation(world);
   world.settings.viscous ? fast_gathered_forces<true>(world) : fast_gathered_forces<false>(world);
   // The gather ended with a barrier; the next writes of these wall forces come after the
   // integration's barrier.

@@ -64,7 +64,7 @@ inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColum
 
 // One pair k of a scene of disks (pebble index = body index). OneMaterial: every pair has the
 // parameters first (one material in the scene), read once instead of per pair. Uniform: every
-// disk is `disk` (World::uniform_disks), its radius and inverse mass read once.
+// disk is `disk` (SceneInfo::uniform_disks), its radius and inverse mass read once.
 template <bool Viscous, bool OneMaterial, bool Uniform>
 inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& c,
                                                              const PairParams& first,
@@ -346,7 +346,7 @@ void dispatch_columns(const World& world, const PairColumns& columns, double dt,
                       const double* in_set = nullptr) {
   with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
     evaluate_pairs<S, decltype(viscous)::value, decltype(one_material)::value, InSet>(
-        columns, common, world.uniform_disks, dt, begin, end, balance, in_set);
+        columns, common, world.scene.uniform_disks, dt, begin, end, balance, in_set);
   });
 }
 

@@ -4,7 +4,7 @@
 // vectorize (bench/RESULTS.md, section 3).
 //
 // - The disk kernel, for a scene of disks only (every body one pebble at its centroid, so pebble
-//   k is body k: World::has_clumps false). The lever of each side lies along the normal, so
+//   k is body k: SceneInfo::has_clumps false). The lever of each side lies along the normal, so
 //     dv_n = (v_a - v_b) . n,   dv_t = (v_a - v_b) . t + omega_a l_a + omega_b l_b,
 //     torque on a = l_a F_s,    torque on b = l_b F_s,
 //   with l_a = r_a - overlap / 2, l_b = r_b - overlap / 2 (contact point in the middle of the

@@ -94,10 +94,10 @@ void remap_history(World& world, std::span<const std::uint32_t> pebble_old_to_ne
   pl.color_count = 0;
   pl.body_start.clear();
   pl.body_entries.clear();
-  world.accumulation_ready = false;
+  world.list_state.accumulation_ready = false;
   // Removing or reordering bodies moves no pebble: every pair that can touch before the skin
   // runs out is still in the list, so only the colours need redoing, not the search.
-  world.pairs_refresh_needed = true;
+  world.list_state.pairs_refresh_needed = true;
 }
 
 }  // namespace
@@ -263,23 +263,25 @@ World build_world(const WorldDef& def, std::span<const double> template_min_scal
   s.adaptive_skin_steps = def.adaptive_skin_steps;
   s.force_strategy = def.force_strategy;
 
-  world.max_pebble_radius = 0.0;
-  world.min_pebble_radius = std::numeric_limits<double>::infinity();
+  world.scene.max_pebble_radius = 0.0;
+  world.scene.min_pebble_radius = std::numeric_limits<double>::infinity();
   bool clump_templates = false;
   for (std::size_t t = 0; t < world.templates.size(); ++t) {
     const double lo = t < template_min_scale.size() ? template_min_scale[t] : 1.0;
-    world.min_pebble_radius = std::min(world.min_pebble_radius, world.templates[t].min_radius * lo);
-    world.max_pebble_radius = std::max(world.max_pebble_radius, world.templates[t].max_radius);
+    world.scene.min_pebble_radius =
+        std::min(world.scene.min_pebble_radius, world.templates[t].min_radius * lo);
+    world.scene.max_pebble_radius =
+        std::max(world.scene.max_pebble_radius, world.templates[t].max_radius);
     clump_templates = clump_templates || world.templates[t].pebble_count() > 1;
   }
   const double skin_per_radius =
       clump_templates ? kDefaultClumpSkinPerRadius : kDefaultSkinPerRadius;
-  s.skin = def.skin > 0.0 ? def.skin : skin_per_radius * world.max_pebble_radius;
+  s.skin = def.skin > 0.0 ? def.skin : skin_per_radius * world.scene.max_pebble_radius;
 
   const TimeStepEstimate estimate = estimate_critical_time_step(world.materials, world.templates,
                                                                 wall_materials, template_min_scale);
-  world.critical_dt = estimate.critical;
-  world.critical_dt_limit = estimate.limiting;
+  world.scene.critical_dt = estimate.critical;
+  world.scene.critical_dt_limit = estimate.limiting;
   const RateEstimate rates =
       estimate_rate_classes(world.materials, world.templates, wall_materials, template_min_scale);
   RateClasses& rc = world.rates;
@@ -372,10 +374,10 @@ std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double
   b.pebble_count.push_back(static_cast<std::uint16_t>(t.pebble_count()));
   b.template_id.push_back(template_id);
   b.scale.push_back(static_cast<float>(scale));
-  b.id.push_back(world.next_body_id++);
+  b.id.push_back(world.progress.next_body_id++);
 
   const double c = b.cos_angle.back(), s = b.sin_angle.back();
-  if (t.pebble_count() > 1) world.has_clumps = true;
+  if (t.pebble_count() > 1) world.scene.has_clumps = true;
   for (std::size_t k = 0; k < t.pebble_count(); ++k) {
     const double ox = t.offset_x[k] * scale, oy = t.offset_y[k] * scale;
     p.offset_x.push_back(ox);
@@ -389,10 +391,10 @@ std::uint32_t add_body(World& world, std::uint16_t template_id, double x, double
     p.x_at_build.push_back(p.x.back());
     p.y_at_build.push_back(p.y.back());
     p.halo.push_back(0.5 * world.settings.skin);
-    world.max_pebble_radius = std::max(world.max_pebble_radius, t.radius[k] * scale);
-    world.min_pebble_radius = std::min(world.min_pebble_radius, t.radius[k] * scale);
+    world.scene.max_pebble_radius = std::max(world.scene.max_pebble_radius, t.radius[k] * scale);
+    world.scene.min_pebble_radius = std::min(world.scene.min_pebble_radius, t.radius[k] * scale);
   }
-  world.rebuild_needed = true;
+  world.list_state.rebuild_needed = true;
   return index;
 }
 
@@ -412,7 +414,7 @@ void update_pebble_positions(World& world) {
 UniformDisks find_uniform_disks(const World& world) {
   const Bodies& b = world.bodies;
   const Pebbles& p = world.pebbles;
-  if (world.has_clumps || b.size() == 0 || p.size() != b.size()) return {};
+  if (world.scene.has_clumps || b.size() == 0 || p.size() != b.size()) return {};
   const UniformDisks first{true,          p.radius[0],      b.mass[0],
                            b.inv_mass[0], b.inv_inertia[0], b.local_damping[0]};
   // Exact comparisons: the kernels must compute with the very values of every body.
@@ -543,7 +545,7 @@ void sort_bodies_spatially(World& world) {
   if (n == 0) return;
   // Cells of the pair-list size, numbered as the grid numbers them (in strips, CellGrid); a
   // stable counting sort keeps ties in index order.
-  const double h = std::max(world.grid.cell_size, 2.0 * world.max_pebble_radius);
+  const double h = std::max(world.grid.cell_size, 2.0 * world.scene.max_pebble_radius);
   const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
   const int nx = std::max(1, static_cast<int>(std::ceil((hi.x() - lo.x()) / h)));
   const int ny = std::max(1, static_cast<int>(std::ceil((hi.y() - lo.y()) / h)));
@@ -595,7 +597,7 @@ void deactivate_wall(World& world, std::size_t wall) {
   world.walls.force_x[wall] = world.walls.force_y[wall] = world.walls.moment[wall] = 0.0;
   update_wall_caps(world.walls);
   world.grid.walls_valid = false;
-  world.rebuild_needed = true;
+  world.list_state.rebuild_needed = true;
 }
 
 void set_particle_friction(World& world, double friction) {

@@ -13,6 +13,13 @@
 // Stable body ids survive re-sorting and deletion; dense indices do not. Structural changes
 // (insertion, deletion, re-sorting) happen between steps in one serial place (world.cpp), which
 // keeps results identical at any thread count.
+//
+// The rest of the world is grouped by lifetime: settings (WorldSettings, fixed when the world is
+// built), scene (SceneInfo: derived from the definition and the body set), progress
+// (WorldProgress: the clock and the counters later steps read), list_state (ListState: whether
+// the pair list still holds), rates (RateClasses: the multi-rate classes, grouped the same way),
+// kernel_choice, near_choice and balance (speed choices that change no number), stats (WorldStats)
+// and scratch (BroadphaseScratch: a list build's).
 #pragma once
 
 #include <Eigen/Core>
@@ -408,6 +415,66 @@ struct PairKernelChoice {
   std::uint64_t steps_with[2] = {0, 0};   // steps evaluated by the scalar and the vector kernel
 };
 
+// Whether the pair list and what is derived from it still hold: set by list builds and
+// refreshes, by changes of the body set (core/world.cpp) and at each step's end by integration
+// (the excesses, the walls' displacement); read where the next step starts (find_pairs).
+struct ListState {
+  bool rebuild_needed = true;  // the pair list must be rebuilt before the next force evaluation
+  // Bodies were removed or reordered: the pair list is still complete, only its colours and
+  // per-body lists must be redone.
+  bool pairs_refresh_needed = false;
+  // The per-body contact lists of the force accumulation match the pair list (set by
+  // prepare_force_accumulation, cleared by every rebuild or refresh and by a restart).
+  bool accumulation_ready = false;
+  // m: the largest (distance moved since the last build - halo) over the pebbles, set by
+  // integration; the list is complete while it is negative.
+  double max_halo_excess = 0.0;
+  // m: the largest (distance moved since the last build - near_allow) over the pebbles, set by
+  // integration while the near pairs are valid; they stay complete while it is negative.
+  double max_near_excess = 0.0;
+  double max_wall_displacement = 0.0;  // m, since the last build
+};
+
+// The run's clock and the counters later steps read: advanced by the steps and list builds,
+// written in checkpoints.
+struct WorldProgress {
+  double time = 0.0;  // s
+  std::uint64_t step_count = 0;
+  std::uint32_t next_body_id = 0;
+  // Full list builds; the spatial sort runs every settings.sort_interval of them (engine/step.cpp).
+  std::uint64_t rebuild_count = 0;
+};
+
+// Whether the near pairs pay (broadphase/near_pairs.h: update_near_pairs): the step of the last
+// refresh, the mean number of steps between refreshes, and the step before which they rest
+// (the full list is evaluated). A speed choice: changes no number; not written in checkpoints
+// (a restored world tries afresh).
+struct NearPairChoice {
+  std::uint64_t refresh_step = 0;
+  double mean_interval = 0.0;
+  std::uint64_t resume_step = 0;
+};
+
+// Statistics: counts since the world was made or restored, not written in checkpoints; nothing
+// that changes a number reads them.
+struct WorldStats {
+  // Near refreshes since the world was made (update_near_pairs reads whether there was one).
+  std::uint64_t near_refresh_count = 0;
+  // Rebuilds of the fast pairs alone since the world was made or restored (a statistic).
+  std::uint64_t fast_rebuild_count = 0;
+};
+
+// Properties of the scene: derived from its definition when the world is built (build_world)
+// and from its body set as bodies are added (add_body); uniform_disks again by
+// prepare_force_accumulation after every change of the body set. No step changes them.
+struct SceneInfo {
+  UniformDisks uniform_disks;  // valid: every body is one disk (UniformDisks)
+  double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
+  bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation
+  double critical_dt = 0.0;       // s, the stable limit estimated when the world was built
+  std::string critical_dt_limit;  // which contact sets it
+};
+
 struct World {
   WorldSettings settings;
   MaterialTable materials;
@@ -424,38 +491,11 @@ struct World {
   // The threads' shares of the balanced loops (the slow contacts and the integration), moved
   // between steps towards each core's measured speed; changes no number.
   TeamBalance balance;
-  double time = 0.0;  // s
-  std::uint64_t step_count = 0;
-  std::uint32_t next_body_id = 0;
-  bool rebuild_needed = true;  // the pair list must be rebuilt before the next force evaluation
-  // Bodies were removed or reordered: the pair list is still complete, only its colours and
-  // per-body lists must be redone.
-  bool pairs_refresh_needed = false;
-  // The per-body contact lists of the force accumulation match the pair list (set by
-  // prepare_force_accumulation, cleared by every rebuild or refresh and by a restart).
-  bool accumulation_ready = false;
-  // m: the largest (distance moved since the last build - halo) over the pebbles, set by
-  // integration; the list is complete while it is negative.
-  double max_halo_excess = 0.0;
-  // m: the largest (distance moved since the last build - near_allow) over the pebbles, set by
-  // integration while the near pairs are valid; they stay complete while it is negative.
-  double max_near_excess = 0.0;
-  // Whether the near pairs pay (broadphase/near_pairs.h: update_near_pairs): the step of the last
-  // refresh, the mean number of steps between refreshes, and the step before which they rest
-  // (the full list is evaluated). A speed choice: changes no number.
-  std::uint64_t near_refresh_step = 0;
-  double near_mean_interval = 0.0;
-  std::uint64_t near_resume_step = 0;
-  std::uint64_t near_refresh_count = 0;  // near refreshes since the world was made (statistic)
-  double max_wall_displacement = 0.0;    // m, since the last build
-  std::uint64_t rebuild_count = 0;       // full list builds
-  // Rebuilds of the fast pairs alone since the world was made or restored (a statistic).
-  std::uint64_t fast_rebuild_count = 0;
-  double max_pebble_radius = 0.0, min_pebble_radius = 0.0;  // m
-  bool has_clumps = false;        // any body with more than one pebble: pebbles need the rotation
-  UniformDisks uniform_disks;     // valid: every body is one disk (UniformDisks)
-  double critical_dt = 0.0;       // s, the stable limit estimated when the world was built
-  std::string critical_dt_limit;  // which contact sets it
+  WorldProgress progress;
+  ListState list_state;
+  NearPairChoice near_choice;
+  WorldStats stats;
+  SceneInfo scene;
 };
 
 // Whether every body of the world is the same disk (UniformDisks), with its values; never valid

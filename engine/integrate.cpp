@@ -271,7 +271,7 @@ void advance_walls(World& world) {
     max_move2 = std::max({max_move2, moved2(w.x0[k], w.y0[k], w.x0_at_build[k], w.y0_at_build[k]),
                           moved2(w.x1[k], w.y1[k], w.x1_at_build[k], w.y1_at_build[k])});
   }
-  world.max_wall_displacement = std::sqrt(max_move2);
+  world.list_state.max_wall_displacement = std::sqrt(max_move2);
 }
 
 // The largest halo excesses (m) at a step's end: over every pebble (distance moved since the
@@ -326,7 +326,7 @@ PebblePass select_pebble_pass(const World& world) {
        {refresh_pebbles<true, true, false>, refresh_pebbles<true, true, true>}}};
   const bool near =
       world.pairs.near_valid && world.pebbles.near_allow.size() == world.pebbles.size();
-  return passes[world.has_clumps ? 1 : 0][world.rates.config.active ? 1 : 0][near ? 1 : 0];
+  return passes[world.scene.has_clumps ? 1 : 0][world.rates.config.active ? 1 : 0][near ? 1 : 0];
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
@@ -345,12 +345,12 @@ PebblePass select_pebble_pass(const World& world) {
 // bits as the unfused passes, whose `+0 + sum` is the sum itself (a sum that starts at +0 is never
 // -0).
 //
-// Uniform (World::uniform_disks): every body is the one disk, whose mass, damping and inverses
+// Uniform (SceneInfo::uniform_disks): every body is the one disk, whose mass, damping and inverses
 // are read once instead of from four columns.
 template <DampingMode Mode, bool DampGravity, bool Gathers, bool Uniform>
 void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const BodyArrays arrays(world);
-  const UniformDisks& disk = world.uniform_disks;
+  const UniformDisks& disk = world.scene.uniform_disks;
   const BodyProperties one_disk{disk.mass, disk.local_damping, disk.inv_mass, disk.inv_inertia};
   Pebbles& p = world.pebbles;
   const PairList& pl = world.pairs;
@@ -424,8 +424,8 @@ DiskRun select_damped_disk_run(const WorldSettings& s) {
 
 template <bool Gathers = false>
 DiskRun select_disk_run(const World& world) {
-  return world.uniform_disks.valid ? select_damped_disk_run<Gathers, true>(world.settings)
-                                   : select_damped_disk_run<Gathers, false>(world.settings);
+  return world.scene.uniform_disks.valid ? select_damped_disk_run<Gathers, true>(world.settings)
+                                         : select_damped_disk_run<Gathers, false>(world.settings);
 }
 
 // The disk pass with a team of its own (integrate()); short lists on one thread.
@@ -463,7 +463,7 @@ Kernel select_kernel(const World& world) {
        {advance_bodies<DampingMode::vector, true, false, Listed>,
         advance_bodies<DampingMode::vector, true, true, Listed>}}};
   const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
-  return kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0];
+  return kernels[mode][s.damp_gravity ? 1 : 0][world.scene.has_clumps ? 1 : 0];
 }
 
 // |(x, y)| for the margins: sqrt of the sum of squares, not std::hypot, whose guard against
@@ -570,7 +570,7 @@ double integrate(World& world) {
                                 static_cast<std::ptrdiff_t>(rc.lists.idle_partner_bodies.size())));
     rc.stats.slow_max_speed = std::max(max_speed, rc.stats.partner_max_speed);
     max_speed = std::max(rc.stats.slow_max_speed, rc.stats.fast_max_speed);
-  } else if (!world.has_clumps) {
+  } else if (!world.scene.has_clumps) {
     return finish_disk_step(world, advance_disks(world));
   } else {
     max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
@@ -584,8 +584,8 @@ double integrate(World& world) {
     update_travel_margins(world);
   }
   const HaloExcess excess = select_pebble_pass(world)(world);
-  world.max_halo_excess = excess.all;
-  world.max_near_excess = excess.near;
+  world.list_state.max_halo_excess = excess.all;
+  world.list_state.max_near_excess = excess.near;
   if (rc.config.active) rc.state.fast_halo_excess = excess.fast_set;
   return max_speed;
 }
@@ -794,7 +794,7 @@ void damp_slow_partners(World& world) {
     b.x[k] += dvx * dt;
     b.y[k] += dvy * dt;
     b.angle[k] += domega * dt;
-    if (world.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
+    if (world.scene.has_clumps) turn(b.cos_angle[k], b.sin_angle[k], domega * dt);
     // The body keeps its mean velocity (the correction moved it by dv dt), the swing of its end
     // velocity waits for the next kick (RateClasses::State::swing_vx).
     const double mean_vx = ux + dvx, mean_vy = uy + dvy, mean_omega = u_omega + domega;
@@ -1226,7 +1226,8 @@ void run_sub_step(World& world, int substep, InnerContacts inner_contacts) {
         sub_step<Nested, DampingMode::vector, true, true>}}};
   const WorldSettings& s = world.settings;
   const int mode = s.damping_mode == DampingMode::per_component ? 0 : 1;
-  kernels[mode][s.damp_gravity ? 1 : 0][world.has_clumps ? 1 : 0](world, substep, inner_contacts);
+  kernels[mode][s.damp_gravity ? 1 : 0][world.scene.has_clumps ? 1 : 0](world, substep,
+                                                                        inner_contacts);
 }
 
 }  // namespace
@@ -1237,7 +1238,7 @@ void gather_and_advance_disks_in_team(World& world, DiskMaxima& maxima) {
 
 double finish_disk_step(World& world, const DiskMaxima& maxima) {
   advance_walls(world);
-  world.max_halo_excess = maxima.halo_excess;
+  world.list_state.max_halo_excess = maxima.halo_excess;
   return std::sqrt(maxima.speed2);
 }
 

@@ -64,10 +64,10 @@ SiloScenario::SiloScenario(World& world, const CaseDef& def, SiloLayout layout)
   const std::size_t sections = layout_.left_sections.size();
   pressure_sum_left_.assign(sections, 0.0);
   pressure_sum_right_.assign(sections, 0.0);
-  pressure_window_end_ = world_.time + def_.output.pressure_interval;
+  pressure_window_end_ = world_.progress.time + def_.output.pressure_interval;
   set_particle_friction(world_, def_.fill.friction);
-  phase_start_ = world_.time;
-  next_wall_load_sample_ = world_.time;
+  phase_start_ = world_.progress.time;
+  next_wall_load_sample_ = world_.progress.time;
   cylinder_walls_ = layout_.left_sections;
   cylinder_walls_.insert(cylinder_walls_.end(), layout_.right_sections.begin(),
                          layout_.right_sections.end());
@@ -96,9 +96,9 @@ double SiloScenario::phase_target_time() const {
     case Phase::discharge:
       return phase_start_ + def_.discharge.max_time;
     case Phase::done:
-      return world_.time;
+      return world_.progress.time;
   }
-  return world_.time;
+  return world_.progress.time;
 }
 
 std::uint64_t SiloScenario::bodies_in_silo(double* mass) const {
@@ -123,14 +123,14 @@ WallLoad SiloScenario::wall_load() const {
 }
 
 void SiloScenario::sample_wall_load() {
-  if (world_.time + 1e-12 < next_wall_load_sample_) return;
+  if (world_.progress.time + 1e-12 < next_wall_load_sample_) return;
   next_wall_load_sample_ += def_.output.discharge_interval;
-  results_.wall_load.push_back({world_.time, wall_load()});
+  results_.wall_load.push_back({world_.progress.time, wall_load()});
 }
 
 void SiloScenario::begin_phase(Phase phase) {
   phase_ = phase;
-  phase_start_ = world_.time;
+  phase_start_ = world_.progress.time;
   steps_in_phase_ = 0;
 }
 
@@ -141,9 +141,9 @@ void SiloScenario::sample_pressure() {
     pressure_sum_right_[s] += wall_normal_pressure(world_, layout_.right_sections[s]);
   }
   ++pressure_samples_;
-  if (world_.time + 1e-12 < pressure_window_end_) return;
+  if (world_.progress.time + 1e-12 < pressure_window_end_) return;
   PressureRow row;
-  row.time = world_.time;
+  row.time = world_.progress.time;
   row.left.resize(sections);
   row.right.resize(sections);
   for (std::size_t s = 0; s < sections; ++s) {
@@ -167,7 +167,8 @@ void SiloScenario::remove_escaped() {
     throw std::runtime_error(fmt::format(
         "{} pebble positions became non-finite at t = {:.6g} s: the run is unstable (time step "
         "{:.3g} s against a stable limit of {:.3g} s)",
-        world_.conditions.non_finite, world_.time, world_.settings.dt, world_.critical_dt));
+        world_.conditions.non_finite, world_.progress.time, world_.settings.dt,
+        world_.scene.critical_dt));
   if (world_.conditions.escaped_bodies == 0) return;
   const Bodies& b = world_.bodies;
   const Vec2 lo = world_.settings.domain_min, hi = world_.settings.domain_max;
@@ -199,9 +200,9 @@ void SiloScenario::count_discharged(std::size_t body) {
 }
 
 void SiloScenario::after_discharges() {
-  results_.last_exit_time = world_.time;
+  results_.last_exit_time = world_.progress.time;
   if (results_.time_to_95_percent < 0.0 && results_.discharged_mass >= 0.95 * initial_mass_)
-    results_.time_to_95_percent = world_.time - results_.discharge_start_time;
+    results_.time_to_95_percent = world_.progress.time - results_.discharge_start_time;
 }
 
 void SiloScenario::fill_step_hook() {
@@ -227,7 +228,7 @@ void SiloScenario::fill_step_hook() {
   const bool all_in = inserted_ == total_to_fill_;
   if (all_in) {
     if (rest_measure().rms_speed < def_.fill.settle_speed) {
-      results_.fill_end_time = world_.time;
+      results_.fill_end_time = world_.progress.time;
       restore_friction(world_);
       begin_phase(Phase::settle);
     }
@@ -262,7 +263,7 @@ void SiloScenario::fill_step_hook() {
   const double jitter = 0.5 * (spacing - 2.0 * max_bounding_radius_);
   std::uint64_t budget = total_to_fill_ - inserted_;
   if (def_.fill.insertion_rate > 0.0) {
-    const double allowed = def_.fill.insertion_rate * (world_.time - phase_start_ + 1e-9);
+    const double allowed = def_.fill.insertion_rate * (world_.progress.time - phase_start_ + 1e-9);
     const double room = std::max(0.0, allowed - static_cast<double>(inserted_));
     budget = std::min<std::uint64_t>(budget, static_cast<std::uint64_t>(room) + 1);
   }
@@ -299,23 +300,23 @@ void SiloScenario::fill_step_hook() {
 }
 
 void SiloScenario::settle_check() {
-  const double elapsed = world_.time - phase_start_;
+  const double elapsed = world_.progress.time - phase_start_;
   const RestMeasure rest = rest_measure();
   const bool at_rest = rest.kinetic_energy_per_body < def_.settle.kinetic_energy_per_body &&
                        rest.rms_speed < def_.settle.rms_speed;
   if (elapsed < def_.settle.min_time) return;
   if (!at_rest && elapsed < def_.settle.max_time) return;
   results_.settle_converged = at_rest;
-  results_.settle_end_time = world_.time;
+  results_.settle_end_time = world_.progress.time;
   record_static_state();
   // Open the outlet.
   deactivate_wall(world_, layout_.outlet_plate);
-  results_.discharge_start_time = world_.time;
+  results_.discharge_start_time = world_.progress.time;
   bodies_in_silo(&initial_mass_);
   results_.peak_left.assign(layout_.left_sections.size(), 0.0);
   results_.peak_right.assign(layout_.right_sections.size(), 0.0);
-  next_discharge_sample_ = world_.time;
-  last_discharge_sample_time_ = world_.time;
+  next_discharge_sample_ = world_.progress.time;
+  last_discharge_sample_time_ = world_.progress.time;
   last_discharge_sample_mass_ = 0.0;
   begin_phase(Phase::discharge);
   sample_discharge(true);
@@ -323,7 +324,7 @@ void SiloScenario::settle_check() {
 
 void SiloScenario::record_static_state() {
   StaticState& s = results_.static_state;
-  s.time = world_.time;
+  s.time = world_.progress.time;
   s.storage_height = surface_height(world_, -layout_.half_width, layout_.half_width, 20);
   const std::vector<std::uint32_t> numbers = body_contact_numbers(world_);
   s.circles.clear();
@@ -367,14 +368,14 @@ void SiloScenario::record_static_state() {
 }
 
 void SiloScenario::sample_discharge(bool force) {
-  if (!force && world_.time + 1e-12 < next_discharge_sample_) return;
+  if (!force && world_.progress.time + 1e-12 < next_discharge_sample_) return;
   DischargeRow row;
-  row.time = world_.time;
+  row.time = world_.progress.time;
   row.bodies_in_silo = bodies_in_silo(&row.mass_in_silo);
   row.discharged_mass = results_.discharged_mass;
-  const double dt = world_.time - last_discharge_sample_time_;
+  const double dt = world_.progress.time - last_discharge_sample_time_;
   row.mass_flow_rate = dt > 0.0 ? (row.discharged_mass - last_discharge_sample_mass_) / dt : 0.0;
-  last_discharge_sample_time_ = world_.time;
+  last_discharge_sample_time_ = world_.progress.time;
   last_discharge_sample_mass_ = row.discharged_mass;
   next_discharge_sample_ += def_.output.discharge_interval;
   results_.discharge.push_back(row);
@@ -413,7 +414,7 @@ Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
     switch (phase_) {
       case Phase::fill:
         if (steps_in_phase_ % kFillCheckInterval == 0) fill_step_hook();
-        if (phase_ == Phase::fill && world_.time - phase_start_ > def_.fill.max_time)
+        if (phase_ == Phase::fill && world_.progress.time - phase_start_ > def_.fill.max_time)
           throw std::runtime_error(fmt::format(
               "the fill did not finish within stages.fill.max_time = {} s ({} of {} bodies in, "
               "max speed {:.3g} m/s)",
@@ -425,23 +426,23 @@ Event SiloScenario::advance(std::uint64_t max_steps, StepProfile* profile) {
       case Phase::discharge: {
         if (steps_in_phase_ % kDeleteCheckInterval == 0) discharge_step_hook();
         sample_discharge(false);
-        const double since_open = world_.time - results_.discharge_start_time;
+        const double since_open = world_.progress.time - results_.discharge_start_time;
         if (!results_.force_chain_recorded && since_open >= def_.output.force_chain_time) {
           results_.force_chain_recorded = true;
-          results_.force_chain_time = world_.time;
+          results_.force_chain_time = world_.progress.time;
           results_.contacts_at_force_chain_time = count_contacts(world_);
           results_.bodies_at_force_chain_time = world_.bodies.size();
           return Event::force_chain_time;
         }
         const bool empty = bodies_in_silo(nullptr) == 0 && world_.bodies.size() == 0;
-        const bool idle =
-            world_.time - std::max(results_.last_exit_time, results_.discharge_start_time) >
-            def_.discharge.stop_after_idle;
+        const bool idle = world_.progress.time -
+                              std::max(results_.last_exit_time, results_.discharge_start_time) >
+                          def_.discharge.stop_after_idle;
         const bool too_long = since_open > def_.discharge.max_time;
         if (empty || idle || too_long) {
           results_.discharge_end_reason =
               empty ? "silo empty" : (idle ? "flow stopped" : "stages.discharge.max_time reached");
-          results_.discharge_end_time = world_.time;
+          results_.discharge_end_time = world_.progress.time;
           sample_discharge(true);
           double mass = 0.0;
           results_.residual_count = bodies_in_silo(&mass);

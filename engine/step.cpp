@@ -100,7 +100,7 @@ void step_in_stages(World& world, StepProfile* profile, StepReport& report) {
 // section 3). Each body sums its contacts in the pass that moves it. The first thread's
 // clock times the stages.
 void step_disks_in_one_team(World& world, StepProfile* profile, StepReport& report) {
-  if (!world.accumulation_ready) prepare_force_accumulation(world);
+  if (!world.list_state.accumulation_ready) prepare_force_accumulation(world);
   const DiskMaxima none;
   double max_speed2 = none.speed2, max_excess = none.halo_excess;
   SpinBarrier barrier;
@@ -135,7 +135,7 @@ bool rebuild_fast_pairs_and_lists(World& world) {
   std::size_t old_pairs = 0;
   if (!rebuild_fast_pairs_if_enough(world, old_pairs)) return false;
   // A restored world has no per-body lists yet: all of them, as after a full build.
-  if (world.accumulation_ready)
+  if (world.list_state.accumulation_ready)
     prepare_after_fast_rebuild(world, old_pairs);
   else
     prepare_force_accumulation(world);
@@ -144,14 +144,15 @@ bool rebuild_fast_pairs_and_lists(World& world) {
 
 bool find_pairs(World& world) {
   bool rebuilt = false;
-  if (!pair_list_stale(world) && world.pairs_refresh_needed) {
+  if (!pair_list_stale(world) && world.list_state.pairs_refresh_needed) {
     refresh_pair_list(world);
     prepare_force_accumulation(world);
   }
   // The fast pairs alone when nothing else needs a new list (multi-rate); else a full build.
   if (pair_list_stale(world) && !rebuild_fast_pairs_and_lists(world)) {
-    if (world.settings.sort_interval > 0 && world.rebuild_count > 0 &&
-        world.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) == 0)
+    if (world.settings.sort_interval > 0 && world.progress.rebuild_count > 0 &&
+        world.progress.rebuild_count % static_cast<std::uint64_t>(world.settings.sort_interval) ==
+            0)
       sort_bodies_spatially(world);  // keeps memory traffic local; history follows
     rebuild_pair_list(world);
     prepare_force_accumulation(world);
@@ -160,7 +161,7 @@ bool find_pairs(World& world) {
   // A dust disk squeezed out of a pore since the last build takes the inner level now.
   if (mark_new_fast_movers(world)) remake_nested_lists(world);
   if (uses_near_pairs(world)) {
-    if (!world.accumulation_ready) prepare_force_accumulation(world);
+    if (!world.list_state.accumulation_ready) prepare_force_accumulation(world);
     update_near_pairs(world);
   }
   return rebuilt;
@@ -186,9 +187,9 @@ StepReport step(World& world, StepProfile* profile) {
                           ? rc.stats.fast_max_travel
                           : rc.stats.fast_max_speed * world.settings.dt / rc.config.substeps) /
                          rc.config.fast_min_radius)
-          : report.max_speed * world.settings.dt / world.min_pebble_radius;
-  world.time += world.settings.dt;
-  ++world.step_count;
+          : report.max_speed * world.settings.dt / world.scene.min_pebble_radius;
+  world.progress.time += world.settings.dt;
+  ++world.progress.step_count;
   if (profile) ++profile->steps;
   return report;
 }

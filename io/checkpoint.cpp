@@ -66,13 +66,12 @@ static_assert(sizeof(SiloScenario) ==
 // world takes the automatic choice, the default); kernel_choice a timing that changes no number (a
 // restored world probes again from its start), balance the threads' shares, which change no number
 // either (a restored world starts equal). The near pairs (PairList::near_valid ..
-// near_body_entries, Pebbles::near_allow, World::max_near_excess) are found again on a restored
+// near_body_entries, Pebbles::near_allow, ListState::max_near_excess) are found again on a restored
 // world's first step, and the far pairs hold the apart state the kernel gives them, so they change
-// no number either; near_refresh_step, near_mean_interval and near_resume_step a speed choice (a
-// restored world tries them afresh), near_refresh_count a statistic, settings.near_pairs the
-// benchmark's choice. fast_rebuild_count is a statistic; BroadphaseScratch::fast_pebbles ..
+// no number either; NearPairChoice a speed choice (a restored world tries it afresh), WorldStats
+// statistics, settings.near_pairs the benchmark's choice. BroadphaseScratch::fast_pebbles ..
 // slow_reach are scratch of a fast pairs' rebuild, whose choice and block depend only on what is
-// written (broadphase/fast_pairs.h). World::uniform_disks is found again from the written
+// written (broadphase/fast_pairs.h). SceneInfo::uniform_disks is found again from the written
 // bodies on a restored world's first step (prepare_force_accumulation).
 static_assert(sizeof(World) == 6064, "World changed: update io/checkpoint.cpp");
 #endif
@@ -349,7 +348,7 @@ void world_fields(A& ar, W& w) {
   ar.same("time step", w.settings.dt);
   ar.same("Verlet skin", w.settings.skin);
   if (ar.version >= 3) ar.same("adaptive skin steps", w.settings.adaptive_skin_steps);
-  ar.same("critical time step", w.critical_dt);
+  ar.same("critical time step", w.scene.critical_dt);
   // Friction in force (the fill sets the particle value; pair counts follow the material count).
   for (auto& p : w.materials.pairs)
     ar(p.friction);
@@ -429,9 +428,10 @@ void world_fields(A& ar, W& w) {
   auto& g = w.grid;
   ar(g.origin_x, g.origin_y, g.cell_size, g.nx, g.ny, g.cell_start, g.cell_pebbles, g.pebble_cell,
      g.wall_start, g.cell_walls, g.walls_valid);
-  ar(w.conditions, w.time, w.step_count, w.next_body_id, w.rebuild_needed, w.pairs_refresh_needed,
-     w.max_halo_excess, w.max_wall_displacement, w.rebuild_count, w.max_pebble_radius,
-     w.min_pebble_radius, w.has_clumps);
+  ar(w.conditions, w.progress.time, w.progress.step_count, w.progress.next_body_id,
+     w.list_state.rebuild_needed, w.list_state.pairs_refresh_needed, w.list_state.max_halo_excess,
+     w.list_state.max_wall_displacement, w.progress.rebuild_count, w.scene.max_pebble_radius,
+     w.scene.min_pebble_radius, w.scene.has_clumps);
   if constexpr (!std::is_const_v<W>) {
     // A grid wider than one strip may come from a file that numbered it by rows (cell_grid.h
     // numbers it by strips): its wall lists are made again at the next build, which gives a
@@ -445,8 +445,8 @@ void world_fields(A& ar, W& w) {
     if (ar.version < 3) {
       // Version 2 stored the largest displacement since the build where the halo excess is
       // now, and checked every pebble against half the skin plus the reach margin.
-      const double moved = w.max_halo_excess;
-      w.max_halo_excess = moved - 0.5 * w.settings.skin;
+      const double moved = w.list_state.max_halo_excess;
+      w.list_state.max_halo_excess = moved - 0.5 * w.settings.skin;
       w.rates.state.fast_halo_excess = moved + w.rates.state.fast_margin - 0.5 * w.settings.skin;
     }
   }
@@ -611,8 +611,8 @@ void write_file_atomically(const std::string& path, std::span<const unsigned cha
 std::vector<unsigned char> meta_section(const std::string& kind, const CaseIdentity& case_id,
                                         const World& world, const std::string& phase) {
   Writer m;
-  m(kind, fs::absolute(case_id.path).lexically_normal().string(), case_id.hash, world.step_count,
-    world.time, phase);
+  m(kind, fs::absolute(case_id.path).lexically_normal().string(), case_id.hash,
+    world.progress.step_count, world.progress.time, phase);
   return std::move(m.bytes);
 }
 

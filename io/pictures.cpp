@@ -345,7 +345,7 @@ void draw_info(cairo_t* cr, const World& world, const Layout& L, double y) {
   set_color(cr, darker(kTextColor, 1.0));
   const double x = L.legend_x + 0.8 * L.font;
   const double size = 0.8 * L.font;
-  text(cr, x, y, size, fmt::format("t = {:.4g} s", world.time));
+  text(cr, x, y, size, fmt::format("t = {:.4g} s", world.progress.time));
   text(cr, x, y + 1.3 * size, size, fmt::format("{} bodies", world.bodies.size()));
   text(cr, x, y + 2.6 * size, size, fmt::format("{} pebbles", world.pebbles.size()));
 }
@@ -396,7 +396,7 @@ void draw_pack(const World& world, const std::string& path, const PictureOptions
 
   // Pass 1: every pebble slightly enlarged in a darker shade; pass 2: the fills. A clump then
   // shows the outline of its union only, not the arcs inside it.
-  const double edge = std::clamp(0.06 * world.min_pebble_radius * L.scale, 0.0, 1.2);
+  const double edge = std::clamp(0.06 * world.scene.min_pebble_radius * L.scale, 0.0, 1.2);
   if (edge > 0.15) {
     for (std::size_t k = 0; k < p.size(); ++k) {
       set_color(cr, edge_of(fill_of(p.body[k])));
@@ -528,7 +528,7 @@ void draw_force_chains(const World& world, const std::string& path, const Pictur
   double min_radius = std::numeric_limits<double>::infinity();
   for (double r : p.radius)
     min_radius = std::min(min_radius, r);
-  if (!std::isfinite(min_radius)) min_radius = world.min_pebble_radius;
+  if (!std::isfinite(min_radius)) min_radius = world.scene.min_pebble_radius;
 
   PictureOptions titled = options;
   titled.title = options.title.empty()

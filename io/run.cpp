@@ -180,8 +180,8 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
   j["case"] = def.name;
   j["threads"] = threads;
   j["time_step"] = world.settings.dt;
-  j["critical_time_step"] = world.critical_dt;
-  j["critical_time_step_limited_by"] = world.critical_dt_limit;
+  j["critical_time_step"] = world.scene.critical_dt;
+  j["critical_time_step_limited_by"] = world.scene.critical_dt_limit;
   if (world.rates.config.active)
     j["multi_rate"] = {{"substeps", world.rates.config.substeps},
                        {"sub_step", world.settings.dt / world.rates.config.substeps},
@@ -195,15 +195,15 @@ json make_summary(const CaseDef& def, const World& world, const SiloScenario& sc
                        {"slow_limited_by", world.rates.config.slow_limit},
                        {"fast_critical_time_step", world.rates.config.fast_critical_dt},
                        {"fast_limited_by", world.rates.config.fast_limit}};
-  j["steps"] = world.step_count;
-  j["simulated_time"] = world.time;
+  j["steps"] = world.progress.step_count;
+  j["simulated_time"] = world.progress.time;
   j["wall_clock_seconds"] = wall_seconds;
   j["steps_per_second"] =
-      wall_seconds > 0 ? static_cast<double>(world.step_count) / wall_seconds : 0.0;
+      wall_seconds > 0 ? static_cast<double>(world.progress.step_count) / wall_seconds : 0.0;
   j["pair_list_rebuilds"] = profile.rebuilds;
   // Multi-rate: rebuilds of the fast pairs alone (broadphase/fast_pairs.h), counted since this
   // process started (a resumed run counts from the resume).
-  j["fast_pair_rebuilds"] = world.fast_rebuild_count;
+  j["fast_pair_rebuilds"] = world.stats.fast_rebuild_count;
   json stages;
   for (int s = 0; s < static_cast<int>(Stage::count); ++s)
     stages[stage_name(static_cast<Stage>(s))] = profile.seconds[static_cast<std::size_t>(s)];
@@ -421,11 +421,11 @@ class Outputs {
     for (std::size_t w = 0; w < world.walls.size(); ++w)
       if (world.walls.active[w]) pressure[w] = wall_normal_pressure(world, w);
     write_walls_vtp(world, (out_ / "vtk" / ("walls_" + stem + ".vtp")).string(), binary, pressure);
-    pvd_.add(world.time, "particles_" + stem + ".vtp", 0);
-    pvd_.add(world.time, "contacts_" + stem + ".vtp", 1);
-    pvd_.add(world.time, "walls_" + stem + ".vtp", 2);
+    pvd_.add(world.progress.time, "particles_" + stem + ".vtp", 0);
+    pvd_.add(world.progress.time, "contacts_" + stem + ".vtp", 1);
+    pvd_.add(world.progress.time, "walls_" + stem + ".vtp", 2);
     pvd_.write();
-    snapshot_times_.push_back(world.time);
+    snapshot_times_.push_back(world.progress.time);
   }
 
   // Checkpoints: the snapshots written so far, and taking them up again on a resume.
@@ -477,8 +477,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       "grainflow: case {} | {} threads | dt = {:.3g} s (critical {:.3g} s, set by the {}){} | "
       "outlet {:.4g} m | output {}",
       def.name, threads, world.settings.dt,
-      world.rates.config.active ? world.rates.config.slow_critical_dt : world.critical_dt,
-      world.rates.config.active ? world.rates.config.slow_limit : world.critical_dt_limit,
+      world.rates.config.active ? world.rates.config.slow_critical_dt : world.scene.critical_dt,
+      world.rates.config.active ? world.rates.config.slow_limit : world.scene.critical_dt_limit,
       world.rates.config.active
           ? (world.rates.config.inner_substeps > 1
                  ? fmt::format(", {} sub-steps of {:.3g} s for the {} ({} inner for the {})",
@@ -519,10 +519,11 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     profile = driver.profile;
     wall_before = driver.wall_seconds;
     outputs.resume(driver.snapshot_times);
-    last_steps = world.step_count;
+    last_steps = world.progress.step_count;
     last_wall = elapsed();
     progress.message(fmt::format("  resumed from {} at t = {:.4f} s, step {} ({})", checkpoint_path,
-                                 world.time, world.step_count, phase_name(scenario.phase())));
+                                 world.progress.time, world.progress.step_count,
+                                 phase_name(scenario.phase())));
   } else if (fs::exists(checkpoint_path)) {
     // An earlier run's, never resumed: kept aside rather than overwritten by this run's.
     fs::rename(checkpoint_path, checkpoint_path + ".earlier");
@@ -554,8 +555,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     json summary = make_summary(def, world, scenario, elapsed(), threads, profile);
     summary["complete"] = complete;
     if (!complete)
-      summary["stopped_at"] = {{"time", world.time},
-                               {"step", world.step_count},
+      summary["stopped_at"] = {{"time", world.progress.time},
+                               {"step", world.progress.step_count},
                                {"phase", phase_name(scenario.phase())}};
     write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
     return summary;
@@ -566,17 +567,18 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     const Event event = scenario.advance(kChunk, &profile);
     const double now = elapsed();
     if (now - last_wall > 0.5) {
-      rate = static_cast<double>(world.step_count - last_steps) / (now - last_wall);
-      last_steps = world.step_count;
+      rate = static_cast<double>(world.progress.step_count - last_steps) / (now - last_wall);
+      last_steps = world.progress.step_count;
       last_wall = now;
     }
     ProgressState ps;
     ps.stage = phase_name(scenario.phase());
-    ps.time = world.time;
+    ps.time = world.progress.time;
     ps.stage_target = scenario.phase_target_time();
     ps.bodies = world.bodies.size();
     ps.steps_per_second = rate;
-    if (rate > 0) ps.eta_seconds = (ps.stage_target - world.time) / world.settings.dt / rate;
+    if (rate > 0)
+      ps.eta_seconds = (ps.stage_target - world.progress.time) / world.settings.dt / rate;
     if (scenario.phase() == Phase::fill) {
       ps.detail = fmt::format("{}/{} in", scenario.bodies_inserted(), scenario.bodies_to_fill());
     } else if (scenario.phase() == Phase::settle && progress.due()) {
@@ -589,13 +591,13 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     }
     progress.update(ps);
 
-    if (world.time >= next_snapshot) {
+    if (world.progress.time >= next_snapshot) {
       outputs.snapshot(world);
       next_snapshot += def.output.snapshot_interval;
     }
     const SiloResults& r = scenario.results();
     if (scenario.phase() == Phase::discharge && next_speed_picture < speed_pictures.size() &&
-        world.time - r.discharge_start_time >= speed_pictures[next_speed_picture]) {
+        world.progress.time - r.discharge_start_time >= speed_pictures[next_speed_picture]) {
       outputs.picture(world, fmt::format("discharge_{:02.0f}s", speed_pictures[next_speed_picture]),
                       fmt::format("{}: t = {:.1f} s after opening, coloured by speed", def.name,
                                   speed_pictures[next_speed_picture]),
@@ -607,8 +609,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       progress.message(fmt::format(
           "  {} began at t = {:.3f} s ({} bodies, {:.0f} s wall-clock; so far {} kinematic "
           "warnings, {} skin overruns)",
-          phase_name(scenario.phase()), world.time, world.bodies.size(), now, r.kinematic_warnings,
-          world.conditions.skin_overruns));
+          phase_name(scenario.phase()), world.progress.time, world.bodies.size(), now,
+          r.kinematic_warnings, world.conditions.skin_overruns));
       if (scenario.phase() == Phase::discharge) {
         const StaticState& st = r.static_state;
         progress.message(fmt::format(
@@ -642,7 +644,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
     }
 
     const int signal = SignalCatcher::pending();
-    const bool stop = options.stop_after_steps > 0 && world.step_count >= options.stop_after_steps;
+    const bool stop =
+        options.stop_after_steps > 0 && world.progress.step_count >= options.stop_after_steps;
     if (signal != 0 || stop) {
       progress.finish();
       try {
@@ -659,7 +662,7 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
                    signal == SIGINT    ? "interrupted (SIGINT)"
                    : signal == SIGTERM ? "terminated (SIGTERM)"
                                        : "stopped (--stop-after-steps)",
-                   world.time, static_cast<unsigned long long>(world.step_count),
+                   world.progress.time, static_cast<unsigned long long>(world.progress.step_count),
                    phase_name(scenario.phase()), checkpoint_path.c_str(), out.string().c_str());
       return signal != 0 ? 128 + signal : kExitStopped;
     }
@@ -683,8 +686,8 @@ int run_silo(const RunOptions& options, const CaseDef& def, const CaseIdentity& 
       fmt::format("  done: discharge time {:.2f} s ({}), residual {} bodies, {} steps in {:.1f} s "
                   "({:.0f} steps/s)",
                   summary["discharge"]["discharge_time"].get<double>(), r.discharge_end_reason,
-                  r.residual_count, world.step_count, wall_seconds,
-                  static_cast<double>(world.step_count) / wall_seconds));
+                  r.residual_count, world.progress.step_count, wall_seconds,
+                  static_cast<double>(world.progress.step_count) / wall_seconds));
   if (options.plots && options.pictures) plot_run(out.string(), options.picture_format);
   return 0;
 }
@@ -701,13 +704,13 @@ int run_plain(const RunOptions& options, const CaseDef& def, World& world, const
     const std::uint64_t chunk = std::min<std::uint64_t>(200, steps - done);
     advance(world, chunk, &profile);
     done += chunk;
-    if (def.output.snapshot_interval > 0 && world.time >= next_snapshot) {
+    if (def.output.snapshot_interval > 0 && world.progress.time >= next_snapshot) {
       outputs.snapshot(world);
       next_snapshot += def.output.snapshot_interval;
     }
     ProgressState ps;
     ps.stage = "run";
-    ps.time = world.time;
+    ps.time = world.progress.time;
     ps.stage_target = def.plain_run->duration;
     ps.bodies = world.bodies.size();
     progress.update(ps);
@@ -720,9 +723,9 @@ int run_plain(const RunOptions& options, const CaseDef& def, World& world, const
   const Energies e = kinetic_energy(world);
   json j = {{"case", def.name},
             {"time_step", world.settings.dt},
-            {"critical_time_step", world.critical_dt},
-            {"steps", world.step_count},
-            {"simulated_time", world.time},
+            {"critical_time_step", world.scene.critical_dt},
+            {"steps", world.progress.step_count},
+            {"simulated_time", world.progress.time},
             {"wall_clock_seconds", wall},
             {"bodies", world.bodies.size()},
             {"kinetic_energy", e.total()},
@@ -914,8 +917,8 @@ int check_case(const std::string& case_path) {
     for (std::size_t t = 0; t < world.templates.size(); ++t)
       if (rc.config.template_fast[t])
         fast_names += (fast_names.empty() ? "" : ", ") + world.templates[t].name;
-    std::printf("  critical %.4g s for one global step (set by the %s)\n", world.critical_dt,
-                world.critical_dt_limit.c_str());
+    std::printf("  critical %.4g s for one global step (set by the %s)\n", world.scene.critical_dt,
+                world.scene.critical_dt_limit.c_str());
     std::printf("  multi-rate: the slow class steps %.4g s = %.3g x its limit %.4g s (%s);\n",
                 world.settings.dt, world.settings.dt / rc.config.slow_critical_dt,
                 rc.config.slow_critical_dt, rc.config.slow_limit.c_str());
@@ -938,8 +941,8 @@ int check_case(const std::string& case_path) {
     }
   } else {
     std::printf("  critical %.4g s (set by the %s), chosen %.4g s (%.3g x critical)\n",
-                world.critical_dt, world.critical_dt_limit.c_str(), world.settings.dt,
-                world.settings.dt / world.critical_dt);
+                world.scene.critical_dt, world.scene.critical_dt_limit.c_str(), world.settings.dt,
+                world.settings.dt / world.scene.critical_dt);
   }
   std::printf("  skin %.4g mm, walls %zu\n", world.settings.skin * 1e3, world.walls.size());
   if (def.silo)

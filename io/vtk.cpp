@@ -239,7 +239,7 @@ void write_particles_vtp(const World& world, const std::string& path, bool binar
     if (pl.wall_normal_force[k] > 0.0) ++contact_count[pl.wall_pebble[k]];
 
   VtpWriter w(binary);
-  w.field_time(world.time);
+  w.field_time(world.progress.time);
   w.open("Piece", piece_attributes(n, n, 0));
   w.open("PointData", "Scalars=\"radius\" Vectors=\"velocity\"");
   w.array("radius", 1, p.radius);
@@ -281,7 +281,7 @@ void write_contacts_vtp(const World& world, const std::string& path, bool binary
   const std::size_t lines = normal_force.size();
 
   VtpWriter w(binary);
-  w.field_time(world.time);
+  w.field_time(world.progress.time);
   w.open("Piece", piece_attributes(2 * lines, 0, lines));
   w.open("CellData", "Scalars=\"normal_force\"");
   w.array("normal_force", 1, normal_force);
@@ -311,7 +311,7 @@ void write_walls_vtp(const World& world, const std::string& path, bool binary,
   const std::size_t lines = pressure.size();
 
   VtpWriter w(binary);
-  w.field_time(world.time);
+  w.field_time(world.progress.time);
   w.open("Piece", piece_attributes(2 * lines, 0, lines));
   w.open("CellData", "Scalars=\"normal_pressure\" Vectors=\"force\"");
   w.array("normal_pressure", 1, pressure);

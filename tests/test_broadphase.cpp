@@ -337,7 +337,7 @@ TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the 
   const Pebbles& p = w.pebbles;
   const Walls& walls = w.walls;
   std::size_t missing = 0, touching = 0;
-  const std::uint64_t rebuilds_before = w.rebuild_count;
+  const std::uint64_t rebuilds_before = w.progress.rebuild_count;
   for (int k = 0; k < 300; ++k) {
     step(w);
     if (pair_list_stale(w)) rebuild_pair_list(w);  // as the next step() would
@@ -365,11 +365,12 @@ TEST_CASE("broadphase: adaptive skin: no touching pair is ever missing from the 
       }
     }
   }
-  INFO(touching << " touching pair-steps, " << w.rebuild_count - rebuilds_before << " rebuilds");
+  INFO(touching << " touching pair-steps, " << w.progress.rebuild_count - rebuilds_before
+                << " rebuilds");
   CHECK(touching > 1000);
   CHECK(missing == 0);
   // The fast start makes rebuilds frequent, but not every step: the halos carry the fast bodies.
-  CHECK(w.rebuild_count - rebuilds_before < 150);
+  CHECK(w.progress.rebuild_count - rebuilds_before < 150);
 }
 
 TEST_CASE("broadphase: the default skin is 0.8 radii for disks, 0.25 for a scene with clumps",
@@ -530,11 +531,11 @@ TEST_CASE("broadphase: contact history persists across a rebuild", "[broadphase]
   World a = history_scene(), b = history_scene();
   for (int k = 0; k < 50; ++k) {
     step(a);
-    b.rebuild_needed = true;
+    b.list_state.rebuild_needed = true;
     step(b);
   }
-  CHECK(b.rebuild_count >= 50);
-  CHECK(a.rebuild_count < b.rebuild_count);
+  CHECK(b.progress.rebuild_count >= 50);
+  CHECK(a.progress.rebuild_count < b.progress.rebuild_count);
   CHECK(shears_by_id(a) == shears_by_id(b));
   for (std::size_t i = 0; i < a.bodies.size(); ++i) {
     CHECK(a.bodies.x[i] == b.bodies.x[i]);
@@ -561,8 +562,8 @@ TEST_CASE("broadphase: contact history follows the bodies through reorder and sp
       CHECK(w.bodies.id[k] == old_ids[order[k]]);
     // Nothing moved: the list stays complete under the new indices and needs only its colours
     // and per-body lists redone, not a new search.
-    CHECK(w.pairs_refresh_needed);
-    CHECK_FALSE(w.rebuild_needed);
+    CHECK(w.list_state.pairs_refresh_needed);
+    CHECK_FALSE(w.list_state.rebuild_needed);
     CHECK(shears_by_id(w) == before);
     refresh_pair_list(w);
     prepare_force_accumulation(w);
@@ -625,7 +626,7 @@ TEST_CASE("broadphase: history is dropped once a pair separates", "[broadphase]"
   REQUIRE(k >= 0);  // still a candidate (within the skin)
   CHECK(w.pairs.shear[static_cast<std::size_t>(k)] == 0.0);
   CHECK(w.pairs.normal_force[static_cast<std::size_t>(k)] == 0.0);
-  w.rebuild_needed = true;
+  w.list_state.rebuild_needed = true;
   step(w);
   k = test::find_pair(w, 0, 1);
   REQUIRE(k >= 0);

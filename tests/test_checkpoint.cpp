@@ -469,13 +469,13 @@ TEST_CASE("checkpoint: a world state saved and loaded steps on bit for bit", "[c
   SiloLayout layout;
   World world = build_case_world(def, &layout);
   SiloScenario scenario(world, def, layout);
-  while (world.step_count < 6000)
+  while (world.progress.step_count < 6000)
     scenario.advance(1000);
   REQUIRE(world.bodies.size() > 20);
   const fs::path state = dir / "world.state";
   save_world_state(state.string(), world, case_path.string());
   World loaded = load_world_state(state.string(), case_path.string());
-  CHECK(loaded.step_count == world.step_count);
+  CHECK(loaded.progress.step_count == world.progress.step_count);
   CHECK(loaded.bodies.x == world.bodies.x);
   CHECK(loaded.pairs.shear == world.pairs.shear);
   CHECK(loaded.materials.pairs[0].friction == world.materials.pairs[0].friction);
@@ -483,7 +483,7 @@ TEST_CASE("checkpoint: a world state saved and loaded steps on bit for bit", "[c
     advance(world, 300);
     advance(loaded, 300);
   }
-  CHECK(loaded.rebuild_count == world.rebuild_count);
+  CHECK(loaded.progress.rebuild_count == world.progress.rebuild_count);
   CHECK(loaded.bodies.x == world.bodies.x);  // exact: vector equality compares the doubles
   CHECK(loaded.bodies.y == world.bodies.y);
   CHECK(loaded.bodies.omega == world.bodies.omega);
@@ -529,12 +529,12 @@ BoundaryCounts check_every_chunk_boundary(const fs::path& dir, const fs::path& c
     RunDriverState copy_driver;
     restore_run_checkpoint(read_checkpoint(a), copy, copy_scenario, copy_driver);
     ++counts.boundaries;
-    if (world.pairs_refresh_needed) ++counts.just_removed;
-    INFO("boundary " << counts.boundaries << ", step " << world.step_count << ", "
+    if (world.list_state.pairs_refresh_needed) ++counts.just_removed;
+    INFO("boundary " << counts.boundaries << ", step " << world.progress.step_count << ", "
                      << phase_name(scenario.phase()));
     const Event e = scenario.advance(chunk_steps);
     REQUIRE(copy_scenario.advance(chunk_steps) == e);
-    if (copy.fast_rebuild_count > 0) ++counts.fast_rebuilds_after_restore;
+    if (copy.stats.fast_rebuild_count > 0) ++counts.fast_rebuilds_after_restore;
     write_run_checkpoint(a, id, world, scenario, driver);
     write_run_checkpoint(b, id, copy, copy_scenario, copy_driver);
     const bool same_state = read_file(a) == read_file(b);

@@ -262,15 +262,15 @@ TEST_CASE("critical time step of a disk pair and a disk-wall pair", "[contact_la
   const double m = gf::test::disk_mass(1000, 0.01);
   {
     const gf::World w = gf::build_world(def);
-    CHECK(w.critical_dt == near(2.0 / std::sqrt(1e5 * 6.0 / m)));
-    CHECK(w.critical_dt == near(1.4472025091165353e-3));
-    CHECK(w.critical_dt_limit.find("disk - disk") != std::string::npos);
+    CHECK(w.scene.critical_dt == near(2.0 / std::sqrt(1e5 * 6.0 / m)));
+    CHECK(w.scene.critical_dt == near(1.4472025091165353e-3));
+    CHECK(w.scene.critical_dt_limit.find("disk - disk") != std::string::npos);
     // Default: dt = 0.25 x critical.
     CHECK(w.settings.dt == near(0.25 * 1.4472025091165353e-3));
   }
   // Shear stiffer than normal: k = ks = 2e5 sets it: 2 / sqrt(1.2e6 / m).
   def.materials[0].shear_stiffness = 2e5;
-  CHECK(gf::build_world(def).critical_dt == near(2.0 / std::sqrt(2e5 * 6.0 / m)));
+  CHECK(gf::build_world(def).scene.critical_dt == near(2.0 / std::sqrt(2e5 * 6.0 / m)));
   def.materials[0].shear_stiffness = 5e4;
   // A wall of a stiffer material: disk-wall k = 1e6 (explicit pair), w = 3/m (the wall is
   // immovable): dt = 2 / sqrt(3e6 / m) = 6.47208638e-4 s < the pair's 1.447e-3 s.
@@ -283,9 +283,9 @@ TEST_CASE("critical time step of a disk pair and a disk-wall pair", "[contact_la
   def.pairs = {pd};
   def.walls = {gf::test::wall("floor", "steel", -0.5, 0.0, 0.5, 0.0)};
   const gf::World w = gf::build_world(def);
-  CHECK(w.critical_dt == near(2.0 / std::sqrt(1e6 * 3.0 / m)));
-  CHECK(w.critical_dt == near(6.472086375185665e-4));
-  CHECK(w.critical_dt_limit.find("wall") != std::string::npos);
+  CHECK(w.scene.critical_dt == near(2.0 / std::sqrt(1e6 * 3.0 / m)));
+  CHECK(w.scene.critical_dt == near(6.472086375185665e-4));
+  CHECK(w.scene.critical_dt_limit.find("wall") != std::string::npos);
 }
 
 TEST_CASE("local damping law: F (1 - alpha sign(F v))", "[contact_law]") {

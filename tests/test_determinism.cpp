@@ -109,7 +109,7 @@ const World& settled_start(bool multi_rate = false) {
   auto make = [](bool multi) {
     test::ScopedThreads scoped(1);
     World w = settling_pack(ForceStrategy::gather, multi);
-    while (w.time < 0.25)
+    while (w.progress.time < 0.25)
       step(w);
     return w;
   };
@@ -125,7 +125,7 @@ World run(ForceStrategy strategy, int threads, int steps, bool multi_rate = fals
   World w = settled_start(multi_rate);  // a copy: same bits for every run
   if (!shares.empty()) w.balance.set_shares(shares);
   w.settings.force_strategy = strategy;
-  w.rebuild_needed = true;  // rebuild (and prepare the strategy) before the first step
+  w.list_state.rebuild_needed = true;  // rebuild (and prepare the strategy) before the first step
   advance(w, static_cast<std::uint64_t>(steps));
   return w;
 }
@@ -140,8 +140,8 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
 }
 
 void compare(const World& a, const World& b) {
-  CHECK(a.step_count == b.step_count);
-  CHECK(a.rebuild_count == b.rebuild_count);
+  CHECK(a.progress.step_count == b.progress.step_count);
+  CHECK(a.progress.rebuild_count == b.progress.rebuild_count);
   CHECK(body_hash(a) == body_hash(b));
   const PairList &pa = a.pairs, &pb = b.pairs;
   CHECK(same_bits(pa.pebble_a, pb.pebble_a));
@@ -193,10 +193,10 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (gather strategy, de
   const World two = run(ForceStrategy::gather, 2, 2000);
   REQUIRE(one.bodies.size() == 500);
   const std::size_t touching = touching_pairs(one);
-  INFO("rebuilds " << one.rebuild_count << ", pairs " << one.pairs.pair_count() << ", wall pairs "
-                   << one.pairs.wall_pair_count());
+  INFO("rebuilds " << one.progress.rebuild_count << ", pairs " << one.pairs.pair_count()
+                   << ", wall pairs " << one.pairs.wall_pair_count());
   // The run is not trivial: contacts exist and the list was rebuilt and re-sorted many times.
-  CHECK(one.rebuild_count - settled_start().rebuild_count > 20);
+  CHECK(one.progress.rebuild_count - settled_start().progress.rebuild_count > 20);
   CHECK(touching > 500);
   compare(one, two);
 }
@@ -245,7 +245,7 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
                20.0 * (unit(rng) - 0.5), 0.8 + 0.4 * unit(rng));
   {
     test::ScopedThreads scoped(1);
-    while (start.time < 0.1)
+    while (start.progress.time < 0.1)
       step(start);
   }
   auto run_disks = [&](int threads, const std::vector<double>& shares = {}) {
@@ -256,11 +256,11 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
   // The disk kernel's vector loop and the integrator's split wherever the shares put the cut.
   const World uneven = run_disks(2, {0.137, 0.863});
   const World reversed = run_disks(2, {0.791, 0.209});
-  REQUIRE_FALSE(one.has_clumps);
+  REQUIRE_FALSE(one.scene.has_clumps);
   REQUIRE(one.bodies.size() == 1600);
   const std::size_t touching = touching_pairs(one);
   CHECK(touching > 1600);
-  CHECK(one.rebuild_count - start.rebuild_count > 5);
+  CHECK(one.progress.rebuild_count - start.progress.rebuild_count > 5);
   REQUIRE(gathers_disks_in_step_team(start));  // each body sums its contacts as it moves
   compare(one, two);
   compare(one, uneven);
@@ -270,7 +270,7 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits (a scene of disks on
 TEST_CASE("determinism: a scene of identical disks reads them once, at any thread count",
           "[determinism]") {
   // A scene of one disk (the literal ball model, the scaling packs) reads its radius, mass,
-  // inertia and damping once (World::uniform_disks) instead of per body: 1600 identical disks
+  // inertia and damping once (SceneInfo::uniform_disks) instead of per body: 1600 identical disks
   // dropped into a box and let fall, with and without viscous dashpots (whose effective mass
   // reads the inverse masses), give the same bits at 1 and 2 threads and with uneven shares;
   // one body of another size makes the scene mixed at the next list build.
@@ -293,15 +293,15 @@ TEST_CASE("determinism: a scene of identical disks reads them once, at any threa
                  0.2 * (unit(rng) - 0.5), 20.0 * (unit(rng) - 0.5));
     {
       test::ScopedThreads scoped(1);
-      while (start.time < 0.05)
+      while (start.progress.time < 0.05)
         step(start);
     }
     INFO("viscous " << viscous);
     REQUIRE(start.settings.viscous == viscous);
-    REQUIRE(start.uniform_disks.valid);
-    CHECK(start.uniform_disks.radius == 0.002);
+    REQUIRE(start.scene.uniform_disks.valid);
+    CHECK(start.scene.uniform_disks.radius == 0.002);
     const World uniform = advance_copy(start, 1, 600);
-    CHECK(uniform.uniform_disks.valid);
+    CHECK(uniform.scene.uniform_disks.valid);
     CHECK(touching_pairs(uniform) > 1600);
     compare(uniform, advance_copy(start, 2, 600));
     compare(uniform, advance_copy(start, 2, 600, {0.3, 0.7}));
@@ -316,10 +316,10 @@ TEST_CASE("determinism: a scene of identical disks reads them once, at any threa
   add_body(w, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
   add_body(w, 0, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0);
   step(w);
-  CHECK(w.uniform_disks.valid);
+  CHECK(w.scene.uniform_disks.valid);
   add_body(w, 0, 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.9);
   step(w);
-  CHECK_FALSE(w.uniform_disks.valid);
+  CHECK_FALSE(w.scene.uniform_disks.valid);
 }
 
 TEST_CASE("determinism: 1 and 2 threads give identical bits on a domain several strips wide",
@@ -352,9 +352,9 @@ TEST_CASE("determinism: 1 and 2 threads give identical bits on a domain several 
   const World uneven = advance_copy(start, 2, 2000, {0.3, 0.7});
   REQUIRE(one.grid.nx > kStripColumns);
   const std::size_t touching = touching_pairs(one);
-  INFO(one.bodies.size() << " bodies, " << one.rebuild_count << " rebuilds, " << touching
+  INFO(one.bodies.size() << " bodies, " << one.progress.rebuild_count << " rebuilds, " << touching
                          << " touching pairs");
-  CHECK(one.rebuild_count > 10);
+  CHECK(one.progress.rebuild_count > 10);
   CHECK(touching > 500);
   compare(one, two);
   compare(one, uneven);
@@ -459,7 +459,7 @@ TEST_CASE("near pairs: the bits of every listed pair, at 1 and 2 threads", "[det
       test::ScopedThreads scoped(threads);
       World w = settled_start(multi_rate);
       w.settings.near_pairs = mode;
-      w.rebuild_needed = true;
+      w.list_state.rebuild_needed = true;
       advance(w, static_cast<std::uint64_t>(steps));
       return w;
     };
@@ -467,13 +467,14 @@ TEST_CASE("near pairs: the bits of every listed pair, at 1 and 2 threads", "[det
     const World near_one = run_near(NearPairs::always, 1);
     const World near_two = run_near(NearPairs::always, 2);
     const World automatic = run_near(NearPairs::automatic, 2);
-    const std::uint64_t rebuilds = near_one.rebuild_count - settled_start(multi_rate).rebuild_count;
+    const std::uint64_t rebuilds =
+        near_one.progress.rebuild_count - settled_start(multi_rate).progress.rebuild_count;
     const std::uint64_t refreshes =
-        near_one.near_refresh_count - settled_start(multi_rate).near_refresh_count;
+        near_one.stats.near_refresh_count - settled_start(multi_rate).stats.near_refresh_count;
     INFO(rebuilds << " rebuilds, " << refreshes << " near refreshes, "
                   << near_one.pairs.near_pair.size() << " near pairs of "
                   << near_one.pairs.fast_pair_begin << " slow pairs");
-    CHECK(all.near_refresh_count == settled_start(multi_rate).near_refresh_count);
+    CHECK(all.stats.near_refresh_count == settled_start(multi_rate).stats.near_refresh_count);
     REQUIRE(near_one.pairs.near_valid);
     CHECK(refreshes > rebuilds + 10);  // refreshed between list builds too
     CHECK(near_one.pairs.near_pair.size() < near_one.pairs.fast_pair_begin);

@@ -212,7 +212,7 @@ TEST_CASE("pebble kernels: a clump's off-centre pebble against a disk, worked by
     w.settings.pair_kernel = kernel;
     const std::uint32_t clump = add_body(w, 1, 0.0, 0.0, 0.0, 1.0, 0.5, 2.0);
     const std::uint32_t disk = add_body(w, 0, 0.0162, 0.0116, 0.0, -1.0, 1.0, 8.0);
-    REQUIRE(w.has_clumps);
+    REQUIRE(w.scene.has_clumps);
     REQUIRE(w.bodies.x[clump] == Approx(0.0).margin(1e-15));
     rebuild_pair_list(w);
     evaluate_forces(w);
@@ -247,7 +247,7 @@ TEST_CASE("pebble kernels: vector and scalar give the same bits on a random clum
                  3.2 * unit(rng), 0.3 * unit(rng), 0.3 * unit(rng), 50.0 * unit(rng));
     for (int s = 0; s < 5; ++s)
       step(start);
-    REQUIRE(start.has_clumps);
+    REQUIRE(start.scene.has_clumps);
     REQUIRE_FALSE(start.rates.config.active);
     // Every listed pair (the near pairs dropped), then the near pairs only (found again here:
     // broadphase/near_pairs.h), each with both kernels.
@@ -293,7 +293,7 @@ TEST_CASE("pebble kernels: the automatic choice, timed, changes no bit", "[kinem
       add_body(start, static_cast<std::uint16_t>((i + j) % 3 == 0 ? 1 : 0),
                0.008 + 0.0052 * i + 0.0003 * unit(rng), 0.008 + 0.0052 * j + 0.0003 * unit(rng),
                3.2 * unit(rng), 0.3 * unit(rng), 0.3 * unit(rng), 50.0 * unit(rng));
-  REQUIRE(start.has_clumps);
+  REQUIRE(start.scene.has_clumps);
   static_assert(PairKernelChoice::kProbeSteps < 40);
   std::vector<World> worlds;
   for (const PairKernel kernel : {PairKernel::automatic, PairKernel::pebble, PairKernel::scalar}) {

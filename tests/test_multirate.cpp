@@ -244,7 +244,7 @@ TEST_CASE("multi-rate: momentum changes only by gravity (no walls, no damping)",
            w.rates.config.template_fast[w.bodies.template_id[w.pairs.body_b[c]]]);
   }
   REQUIRE(touching_dust_grain > 10);  // the test exercises cross-class contacts
-  const double t = w.time;
+  const double t = w.progress.time;
   const double tolerance = 4.0 * std::numeric_limits<double>::epsilon() * kicked_momentum;
   CHECK(std::abs(total_momentum(w, 0) - px0) < tolerance);
   CHECK(std::abs(total_momentum(w, 1) - py0 - mass * -9.81 * t) < tolerance);
@@ -292,7 +292,7 @@ TEST_CASE("multi-rate: each dust disk's travel margin comes from what can reach 
   // The class-wide margin (RateClasses::State::fast_margin), set by the fastest fast body.
   CHECK(w.rates.state.fast_margin == Approx(2.0 * dt * 5.0).epsilon(1e-12));
   // The next build gives the resting disk only half the skin as halo.
-  w.rebuild_needed = true;
+  w.list_state.rebuild_needed = true;
   step(w);
   CHECK(w.pebbles.halo[w.bodies.first_pebble[alone]] == 0.5 * def.skin);
 }
@@ -337,7 +337,7 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
   for (int k = 0; k < steps; ++k) {
     // One step by hand, as step() does it, with the check after every sub-step.
     if (pair_list_stale(w) && !rebuild_fast_pairs_and_lists(w)) rebuild_pair_list(w);
-    if (!w.accumulation_ready) prepare_force_accumulation(w);
+    if (!w.list_state.accumulation_ready) prepare_force_accumulation(w);
     // The rest of step() (engine/step.cpp), with the check before every sub-step's contacts.
     compute_contact_forces(w);
     // What the sub-steps see: the slow pairs (evaluated at the step's start, their bodies move
@@ -396,20 +396,20 @@ TEST_CASE("multi-rate: no touching pair is missing from the list at any sub-step
       const double dx = p.x[q] - p.x_at_build[q], dy = p.y[q] - p.y_at_build[q];
       excess = std::max(excess, std::sqrt(dx * dx + dy * dy) - p.halo[q]);
     }
-    excess_mismatches += std::abs(excess - w.max_halo_excess) > 1e-14;
-    w.time += w.settings.dt;
-    ++w.step_count;
+    excess_mismatches += std::abs(excess - w.list_state.max_halo_excess) > 1e-14;
+    w.progress.time += w.settings.dt;
+    ++w.progress.step_count;
   }
   CHECK(misplaced == 0);
   CHECK(excess_mismatches == 0);
-  INFO(touching << " touching pair-sub-steps, " << w.rebuild_count << " rebuilds and "
-                << w.fast_rebuild_count << " of the fast pairs alone in " << steps
+  INFO(touching << " touching pair-sub-steps, " << w.progress.rebuild_count << " rebuilds and "
+                << w.stats.fast_rebuild_count << " of the fast pairs alone in " << steps
                 << " steps, skin overruns " << w.conditions.skin_overruns);
   CHECK(touching > (nested ? 4000u : 10000u));  // 13 checks a step nested, 40 on one level
   CHECK(missing == 0);
   // Nor did a body outrun its halo, or a pair left out of a step's sub-steps touch at its end.
   CHECK(w.conditions.skin_overruns == 0);
-  CHECK(w.fast_rebuild_count > 0);
+  CHECK(w.stats.fast_rebuild_count > 0);
 }
 
 TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait for a full build",
@@ -435,10 +435,10 @@ TEST_CASE("multi-rate: after bodies are removed or reordered the fast pairs wait
   }
   step(w);  // the list's colours and per-body lists redone for the new numbers
   CHECK_FALSE(rebuild_fast_pairs_and_lists(w));
-  const std::uint64_t builds = w.rebuild_count;
-  w.rebuild_needed = true;
+  const std::uint64_t builds = w.progress.rebuild_count;
+  w.list_state.rebuild_needed = true;
   step(w);  // a full build
-  CHECK(w.rebuild_count == builds + 1);
+  CHECK(w.progress.rebuild_count == builds + 1);
   CHECK(rebuild_fast_pairs_and_lists(w));
 }
 
@@ -614,8 +614,8 @@ TEST_CASE("multi-rate: a grain-and-dust pack converges to the single-rate run as
     w.bodies = settled.bodies;
     w.pebbles = settled.pebbles;
     w.pairs = settled.pairs;  // the rebuild carries the contact history over
-    w.time = settled.time;
-    w.rebuild_needed = true;
+    w.progress.time = settled.progress.time;
+    w.list_state.rebuild_needed = true;
     return w;
   };
   struct Result {
@@ -780,7 +780,7 @@ TEST_CASE("multi-rate: a dust disk bouncing on a wall and on a resting grain kee
     const double e_one_level = bounce(true, on_grain, Scheme::one_level);
     const double e_nested = bounce(true, on_grain, Scheme::nested);
     // A single-rate run at the coarse sub-step, where it is below the global limit.
-    const bool coarse_allowed = coarse_step < nested_world.critical_dt;
+    const bool coarse_allowed = coarse_step < nested_world.scene.critical_dt;
     const double e_single_coarse =
         coarse_allowed ? bounce(false, on_grain, Scheme::nested, coarse_step) : 0.0;
     const double e_single_inner = bounce(false, on_grain, Scheme::nested, inner_step);
@@ -917,7 +917,7 @@ TEST_CASE("multi-rate: the sub-steps' thread team gives the bits of one thread",
     if (!shares.empty()) w.balance.set_shares(shares);
     advance(w, 150);
     Outcome out;
-    out.fast_rebuilds = w.fast_rebuild_count;
+    out.fast_rebuilds = w.stats.fast_rebuild_count;
     out.team_work =
         w.rates.lists.active_fast_pairs.size() + w.rates.lists.fast_gather_bodies.size();
     // Every pebble beyond its halo before each of 30 steps: a step that does not rebuild the
@@ -1026,14 +1026,14 @@ TEST_CASE("multi-rate: dust that speeds up between list builds takes the inner l
   const double threshold =
       0.125 * w.rates.config.fast_min_radius / (w.settings.dt / w.rates.config.substeps);  // m/s
   w.bodies.vx[dust] = 1.5 * threshold;  // away from the grain
-  const std::uint64_t builds = w.rebuild_count, fast_builds = w.fast_rebuild_count;
+  const std::uint64_t builds = w.progress.rebuild_count, fast_builds = w.stats.fast_rebuild_count;
   step(w);
-  INFO("threshold " << threshold << " m/s, list builds " << builds << " -> " << w.rebuild_count
-                    << ", of the fast pairs alone " << fast_builds << " -> "
-                    << w.fast_rebuild_count);
+  INFO("threshold " << threshold << " m/s, list builds " << builds << " -> "
+                    << w.progress.rebuild_count << ", of the fast pairs alone " << fast_builds
+                    << " -> " << w.stats.fast_rebuild_count);
   // No build of either kind on the way (each marks the fast movers): the re-levelling did it.
-  CHECK(w.rebuild_count == builds);
-  CHECK(w.fast_rebuild_count == fast_builds);
+  CHECK(w.progress.rebuild_count == builds);
+  CHECK(w.stats.fast_rebuild_count == fast_builds);
   CHECK(w.rates.state.fine_by_speed[dust] == 1);
   CHECK(on_level(w.rates.lists.fine_bodies));
   CHECK_FALSE(on_level(w.rates.lists.coarse_fast_bodies));

@@ -310,7 +310,7 @@ TEST_CASE("silo: a body that leaves the domain below the open outlet is discharg
     scenario.advance(500);
   REQUIRE(scenario.phase() == gf::Phase::discharge);
   INFO("discharge began at t = " << scenario.results().discharge_start_time << " s, step "
-                                 << world.step_count);
+                                 << world.progress.step_count);
   const auto discharged = scenario.results().discharged_count;
   const auto lost = scenario.results().lost_count;
   const std::size_t bodies = world.bodies.size();

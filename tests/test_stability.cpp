@@ -65,7 +65,7 @@ TEST_CASE("stability: dense pack of grains, disks and stiff dust settling in a b
   def.domain_min = {-0.01, -0.01};
   def.domain_max = {box_w + 0.01, box_h + 0.01};
   World w = build_world(def);
-  REQUIRE(w.critical_dt_limit.find("dust - dust") != std::string::npos);
+  REQUIRE(w.scene.critical_dt_limit.find("dust - dust") != std::string::npos);
 
   std::mt19937_64 rng(2024);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -92,7 +92,7 @@ TEST_CASE("stability: dense pack of grains, disks and stiff dust settling in a b
   place(2, 400, 0.00025);
   REQUIRE(w.bodies.size() == 600);
 
-  while (w.time < 0.4)
+  while (w.progress.time < 0.4)
     step(w);
 
   std::size_t non_finite = 0, outside = 0;
@@ -184,9 +184,9 @@ TEST_CASE("stability: a time step above the critical one is refused, naming both
   // Tolerance: the estimate equals the hand value 2 / sqrt(9 k / m) to 1e-12 relative (a few
   // floating-point operations).
   const World probe = build_world(near_critical_def(std::nullopt));
-  CHECK(probe.critical_dt == Approx(critical_by_hand()).epsilon(1e-12));
-  CHECK(probe.critical_dt_limit.find("wall") != std::string::npos);
-  const double dt = 1.5 * probe.critical_dt;
+  CHECK(probe.scene.critical_dt == Approx(critical_by_hand()).epsilon(1e-12));
+  CHECK(probe.scene.critical_dt_limit.find("wall") != std::string::npos);
+  const double dt = 1.5 * probe.scene.critical_dt;
   try {
     (void)build_world(near_critical_def(dt));
     FAIL("build_world accepted 1.5 x the critical time step");
@@ -195,9 +195,9 @@ TEST_CASE("stability: a time step above the critical one is refused, naming both
     INFO(what);
     CHECK(e.path == "integration.time_step");
     CHECK(what.find(fmt::format("{:.4g}", dt)) != std::string::npos);
-    CHECK(what.find(fmt::format("{:.4g}", probe.critical_dt)) != std::string::npos);
+    CHECK(what.find(fmt::format("{:.4g}", probe.scene.critical_dt)) != std::string::npos);
   }
-  CHECK_NOTHROW(build_world(near_critical_def(0.99 * probe.critical_dt)));
+  CHECK_NOTHROW(build_world(near_critical_def(0.99 * probe.scene.critical_dt)));
 }
 
 TEST_CASE("stability: 0.99 x critical step, two-body impact and wall impact with spin",
@@ -213,7 +213,7 @@ TEST_CASE("stability: 0.99 x critical step, two-body impact and wall impact with
   // Measured: the two-disk impact gains 8.5 % kinetic energy and the wall impact 3.2 x (!); at
   // 0.9 x the limit both stay within 2.5 %. Being accepted by build_world is not being accurate.
   const World probe = build_world(near_critical_def(std::nullopt));
-  const double dt = 0.99 * probe.critical_dt;
+  const double dt = 0.99 * probe.scene.critical_dt;
   for (bool with_wall : {false, true}) {
     World w = build_world(near_critical_def(dt));
     if (with_wall) {
@@ -254,7 +254,7 @@ TEST_CASE(
     WorldDef def = near_critical_def(std::nullopt, 1e6);  // effectively never slips
     def.gravity = {0.0, -g};
     World w = build_world(def);
-    w.settings.dt = factor * w.critical_dt;
+    w.settings.dt = factor * w.scene.critical_dt;
     add_body(w, 0, 0.0, kR - delta, 0.0, 0.01, 0.0, 0.0);
     double worst = 0.0;
     for (int k = 0; k < 2000; ++k) {

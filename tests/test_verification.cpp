@@ -459,10 +459,10 @@ InclineResult incline(double theta_deg, double mu) {
   add_body(w, 0, (kRadius - delta) * s, (kRadius - delta) * c, 0.0);
   std::vector<double> t, pos, om;
   const double t_begin = 0.02, t_end = 0.3;
-  while (w.time < t_end) {
+  while (w.progress.time < t_end) {
     step(w);
-    if (w.time >= t_begin) {
-      t.push_back(w.time);
+    if (w.progress.time >= t_begin) {
+      t.push_back(w.progress.time);
       pos.push_back(w.bodies.x[0] * c - w.bodies.y[0] * s);
       om.push_back(w.bodies.omega[0]);
     }
@@ -637,7 +637,7 @@ TEST_CASE("H: resting column of 10 disks: floor force = total weight", "[verific
   World w = build_world(def);
   for (int k = 0; k < 10; ++k)
     add_body(w, 0, 0.0, kRadius + 2.0 * kRadius * k, 0.0);
-  while (w.time < 3.0)
+  while (w.progress.time < 3.0)
     step(w);
   const double m = disk_mass();
   const double weight = 10.0 * m * g;
@@ -726,7 +726,7 @@ TEST_CASE("I: undamped frictionless pack of 200 disks conserves energy", "[verif
     energy.push_back(leapfrog_energy(w, kn));
     advance(w, 199);
   }
-  REQUIRE(w.step_count == 100000);
+  REQUIRE(w.progress.step_count == 100000);
   double first = 0.0, last = 0.0;
   for (int k = 0; k < 50; ++k) {
     first += energy[static_cast<std::size_t>(k)] / 50.0;

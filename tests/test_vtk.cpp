@@ -187,7 +187,7 @@ std::vector<double> array_values(Diff& d, const json& data, const std::string& n
 
 void check_time(Diff& d, const json& r, const gf::World& world) {
   const std::vector<double> t = array_values(d, r["field_data"], "TimeValue", "Float64", 1, 1);
-  if (!t.empty()) d.value("TimeValue", t[0], world.time);
+  if (!t.empty()) d.value("TimeValue", t[0], world.progress.time);
 }
 
 Diff compare_particles(const json& r, const gf::World& world) {
@@ -477,9 +477,9 @@ TEST_CASE("the .pvd collection parses and lists its files", "[vtk]") {
     const std::string name = "particles_" + std::to_string(k) + ".vtp";
     gf::write_particles_vtp(world, dir / name, k % 2 == 0);
     gf::write_walls_vtp(world, dir / ("walls_" + std::to_string(k) + ".vtp"), true, {});
-    times.push_back(world.time);
-    pvd.add(world.time, name, 0);
-    pvd.add(world.time, "walls_" + std::to_string(k) + ".vtp", 1);
+    times.push_back(world.progress.time);
+    pvd.add(world.progress.time, name, 0);
+    pvd.add(world.progress.time, "walls_" + std::to_string(k) + ".vtp", 1);
     pvd.write();  // rewritten each time
     CHECK_FALSE(fs::exists(dir / "series.pvd.tmp"));
     gf::advance(world, 3);
