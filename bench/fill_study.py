@@ -181,6 +181,58 @@ def running_peak(times, values, open_time, width):
     return best
 
 
+def janssen(depth, unit_weight, half_width, mu, k):
+    return unit_weight * half_width / mu * (1 - math.exp(-mu * k * depth / half_width)) if depth > 0 else 0.0
+
+
+def fit_k(depths, pressures, unit_weight, half_width, mu):
+    """Janssen's K by least squares over the sections below the surface, as the engine fits it
+    (engine/measure.cpp, fit_janssen_ratio: golden-section search over 0.05-3)."""
+    def misfit(k):
+        return sum((janssen(d, unit_weight, half_width, mu, k) - p) ** 2 for d, p in zip(depths, pressures))
+    lo, hi, g = 0.05, 3.0, (math.sqrt(5) - 1) / 2
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = misfit(a), misfit(b)
+    for _ in range(100):
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = misfit(a)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = misfit(b)
+    return 0.5 * (lo + hi)
+
+
+def snapshot_surface(out, time, half_width, bins=20):
+    """The storage height from the VTK snapshot at the static state, by the engine's rule (the
+    mean over 20 columns of the highest top of a body touching something), or None without the
+    snapshot. Runs written by an engine that also counted bodies in flight (dust bouncing on the
+    clump pack's surface) are measured so alike with today's."""
+    series = os.path.join(out, "vtk", "series.pvd")
+    if not os.path.exists(series):
+        return None
+    sys.path.insert(0, HERE)
+    import numpy as np
+    import silo_stress
+    sets = silo_stress.snapshots(out)
+    near = min(sets, key=lambda t: abs(t - time))
+    if abs(near - time) > 1e-6:
+        return None
+    points, data, _ = silo_stress.read_vtp(os.path.join(out, "vtk", sets[near][0]))
+    body = data["body_id"].astype(np.int64)
+    touching = np.zeros(body.max() + 1, bool)
+    np.logical_or.at(touching, body, data["contact_count"] > 0)
+    x, top = points[:, 0], points[:, 1] + data["radius"]
+    keep = touching[body] & (x >= -half_width) & (x < half_width)
+    column = np.minimum(((x[keep] + half_width) / (2 * half_width / bins)).astype(int), bins - 1)
+    tops = np.full(bins, -np.inf)
+    np.maximum.at(tops, column, top[keep])
+    tops = tops[np.isfinite(tops)]
+    return float(tops.mean()) if len(tops) else None
+
+
 def metrics(out):
     with open(os.path.join(out, "summary.json")) as f:
         s = json.load(f)
@@ -209,6 +261,16 @@ def metrics(out):
         "wall_clock": s["wall_clock_seconds"],
         "complete": s.get("complete", False),
     }
+    # The storage height from the static snapshot, and K refitted to it where it moved.
+    height = snapshot_surface(out, st["time"], (sp.get("janssen") or {}).get("half_width", 0.25))
+    if height is not None and abs(height - m["storage_height"]) > 1e-9:
+        m["storage_height"] = height
+        centres, pressures = sp["section_centre_height"], sp["pressure"]
+        below = [(height - h, p) for h, p in zip(centres, pressures) if h <= height]
+        for key, fit in (("K", sp.get("janssen")), ("K_mobilised", sp.get("janssen_mobilised"))):
+            if fit:
+                m[key] = fit_k([d for d, _ in below], [p for _, p in below], fit["unit_weight"],
+                               fit["half_width"], fit["wall_friction"])
     static = {k: s["monitor_points"][str(k)]["static"] for k in POINTS}
     m["static"] = static
     m["max_static_over_p_inf"] = max(
@@ -219,7 +281,25 @@ def metrics(out):
             mean = [(r[col[f"left_{k}"]] + r[col[f"right_{k}"]]) / 2 for r in rows]
             peaks[k] = running_peak(times, mean, open_time, w)
         m[f"peak_{int(round(w * 1000))}ms"] = peaks
+    # The test silo is a cylinder (radius R), the model a slot (half-width R): Janssen's hydraulic
+    # radius is R / 2 against R. Per monitor point, the cylinder's static pressure over the slot's
+    # with the same unit weight, K (fitted with the nominal mu_w) and storage height; applied to the
+    # peaks it is an estimate that assumes the overpressure factor does not depend on the geometry.
+    fit = sp.get("janssen") or {}
+    m["cylinder_ratio"] = {}
+    if fit:
+        r, mu, k_fit = fit["half_width"], fit["wall_friction"], m["K"]
+        for k in POINTS:
+            depth = m["storage_height"] - sp["section_centre_height"][k - 1]
+            slot = r * (1 - math.exp(-mu * k_fit * depth / r))
+            cylinder = r / 2 * (1 - math.exp(-mu * k_fit * depth / (r / 2)))
+            m["cylinder_ratio"][k] = cylinder / slot
     paper = s.get("paper", {}).get("values") or {}
+    test = paper.get("peak_pressure_test")
+    if test and m["cylinder_ratio"]:
+        peaks = m["peak_10ms"]
+        m["eq34_test_cylinder_10ms"] = sum(
+            abs(peaks[k] * m["cylinder_ratio"][k] - test[str(k)]) / test[str(k)] for k in POINTS) / len(POINTS)
     for key, ref in (("test", paper.get("peak_pressure_test")),
                      ("paper", paper.get("peak_pressure"))):
         if not ref:
@@ -270,9 +350,10 @@ def collect(work):
 def table(groups, window_ms=10):
     lines = []
     head = ("| variant | runs | storage height m | porosity 2D | porosity 3D | coordination | "
-            "wall share | mobilised friction | K (mu_w) | K (mobilised) | "
+            "wall share | mobilised friction | K (mu_w) | K (mobilised) | max static / p_inf | "
             "static 1 / 3 / 5 / 7 Pa | peak 1 / 3 / 5 / 7 Pa | Eq. 34 vs test | "
-            "Eq. 34 vs paper | discharge time s | contacts 2.4 s |")
+            "Eq. 34 vs paper | Eq. 34 vs test, peaks x cylinder / slot (estimate) | "
+            "discharge time s | contacts 2.4 s |")
     lines.append(head)
     lines.append("|" + "---|" * (head.count("|") - 1))
     for group, runs in groups.items():
@@ -285,8 +366,10 @@ def table(groups, window_ms=10):
             f"| {group} | {len(ms)} | {fmt(g('storage_height'), 3)} | {fmt(g('porosity_2d'), 3)} | "
             f"{fmt(g('porosity_3d'), 3)} | {fmt(g('coordination'), 2)} | {fmt(g('wall_share'), 3)} | "
             f"{fmt(g('mobilised_friction'), 3)} | {fmt(g('K'), 2)} | {fmt(g('K_mobilised'), 2)} | "
+            f"{fmt(g('max_static_over_p_inf'), 2)} | "
             f"{static} | {peaks} | {fmt([m.get(f'eq34_test_{window_ms}ms', float('nan')) for m in ms], 2)} | "
             f"{fmt([m.get(f'eq34_paper_{window_ms}ms', float('nan')) for m in ms], 2)} | "
+            f"{fmt([m.get('eq34_test_cylinder_10ms', float('nan')) for m in ms], 2)} | "
             f"{fmt(g('discharge_time'), 2)} | {fmt(g('contacts_2_4s'), 0)} |")
     return "\n".join(lines)
 
@@ -326,8 +409,11 @@ def plot(groups, work, path):
                 with open(os.path.join(work, name, "summary.json")) as f:
                     s = json.load(f)
                 sp = s["static_pressure"]
-                profiles.append((sp["section_centre_height"], sp["pressure"],
-                                 sp.get("janssen_mobilised") or {}, s["static"]["storage_height"]))
+                m = metrics(os.path.join(work, name))  # the storage height and K as tabulated
+                fit = dict(sp.get("janssen_mobilised") or {})
+                if fit:
+                    fit["K"] = m["K_mobilised"]
+                profiles.append((sp["section_centre_height"], sp["pressure"], fit, m["storage_height"]))
             n = min(len(p[0]) for p in profiles)
             heights = profiles[0][0][:n]
             mean = [sum(p[1][i] for p in profiles) / len(profiles) for i in range(n)]

@@ -216,12 +216,23 @@ double porosity_3d_from_2d(double porosity_2d, double relative_compaction) {
   return 1.0 - xi * (1.0 - porosity_2d);
 }
 
-double surface_height(const World& world, double x_min, double x_max, int bins) {
+std::vector<std::uint8_t> bodies_touching(const World& world) {
+  const PairList& pl = world.pairs;
+  std::vector<std::uint8_t> touching(world.bodies.size(), 0);
+  for (std::size_t k = 0; k < pl.pair_count(); ++k)
+    if (pl.normal_force[k] > 0.0) touching[pl.body_a[k]] = touching[pl.body_b[k]] = 1;
+  for (std::size_t k = 0; k < pl.wall_pair_count(); ++k)
+    if (pl.wall_normal_force[k] > 0.0) touching[pl.wall_body[k]] = 1;
+  return touching;
+}
+
+double surface_height(const World& world, std::span<const std::uint8_t> touching, double x_min,
+                      double x_max, int bins) {
   std::vector<double> top(static_cast<std::size_t>(bins), -std::numeric_limits<double>::infinity());
   const Pebbles& p = world.pebbles;
   const double width = (x_max - x_min) / bins;
   for (std::size_t k = 0; k < p.size(); ++k) {
-    if (p.x[k] < x_min || p.x[k] >= x_max) continue;
+    if (p.x[k] < x_min || p.x[k] >= x_max || !touching[p.body[k]]) continue;
     const auto bin = std::min(static_cast<std::size_t>((p.x[k] - x_min) / width),
                               static_cast<std::size_t>(bins - 1));
     top[bin] = std::max(top[bin], p.y[k] + p.radius[k]);

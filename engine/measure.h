@@ -88,9 +88,15 @@ double union_area_inside_circle(std::span<const Disk> disks, const Disk& circle)
 // Eq. 36-37: 3D porosity from the 2D one with relative compaction D_r.
 double porosity_3d_from_2d(double porosity_2d, double relative_compaction);
 
+// Whether each body touches another body or a wall (a contact with a positive normal force).
+std::vector<std::uint8_t> bodies_touching(const World& world);
+
 // Height of the free surface: the mean over `bins` columns between x_min and x_max of the highest
-// pebble top in each column (m). Columns with no pebble are skipped.
-double surface_height(const World& world, double x_min, double x_max, int bins);
+// pebble top in each column (m), over the bodies that touch something (`touching`, from
+// bodies_touching), so that a body in flight above the pack (dust bouncing on the surface) does
+// not count. Columns with no such pebble are skipped.
+double surface_height(const World& world, std::span<const std::uint8_t> touching, double x_min,
+                      double x_max, int bins);
 
 // Janssen's wall pressure for a slot of half-width R (hydraulic radius R per unit thickness):
 // p(z) = (gamma R / mu_w) (1 - exp(-mu_w K z / R)), z the depth below the surface.

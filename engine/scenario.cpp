@@ -325,7 +325,8 @@ void SiloScenario::settle_check() {
 void SiloScenario::record_static_state() {
   StaticState& s = results_.static_state;
   s.time = world_.progress.time;
-  s.storage_height = surface_height(world_, -layout_.half_width, layout_.half_width, 20);
+  s.storage_height =
+      surface_height(world_, bodies_touching(world_), -layout_.half_width, layout_.half_width, 20);
   const std::vector<std::uint32_t> numbers = body_contact_numbers(world_);
   s.circles.clear();
   double porosity = 0.0, coordination = 0.0, coordination_kept = 0.0;

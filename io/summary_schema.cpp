@@ -54,7 +54,8 @@ constexpr SummaryKey kKeys[] = {
     // The static state, just before the opening.
     {"static.time", "s", "when the static state was measured (absolute)"},
     {"static.storage_height", "m",
-     "fill surface above the hopper transition (mean top of 20 columns)"},
+     "fill surface above the hopper transition: the mean over 20 columns of the highest top of "
+     "a body touching another body or a wall (bodies in flight excluded)"},
     {"static.bodies_total", "count", "bodies in the world"},
     {"static.bodies_in_silo", "count", "bodies inside the silo"},
     {"static.circles[].centre", "m", "measurement circle's centre [x, y]"},

@@ -19,8 +19,9 @@
 #include <random>
 #include <vector>
 
-#include "engine/step.h"
 #include "core/world.h"
+#include "engine/measure.h"
+#include "engine/step.h"
 #include "scene_helpers.h"
 
 namespace {
@@ -621,24 +622,36 @@ TEST_CASE("G: freely spinning and translating clump stays rigid; I omega is cons
 
 // ----- H. Resting column -------------------------------------------------------------------------
 
-TEST_CASE("H: resting column of 10 disks: floor force = total weight", "[verification]") {
-  gf::test::ScopedThreads threads(1);
-  // Ten disks stacked on a floor, gravity, local damping 0.7 to settle fast. After 3 s (over 100
-  // periods of the column's slowest mode, 2 pi / 267 rad/s, each damping it strongly) the column is
-  // static: the floor receives the total weight, force_y = -10 m g (1e-6 relative, as the task
-  // asks; the residual is the remaining m a of the settling, far below that), force_x = 0 (the
-  // column is exactly vertical: every normal is (0, 1) to rounding), and contact k (between disks
-  // k, k+1) carries the weight of the 9 - k disks above it.
-  const double g = 9.81, kn = 1e6;
+namespace {
+
+constexpr double kColumnGravity = 9.81;  // m/s^2
+
+// Ten disks stacked on a floor, gravity, local damping 0.7 to settle fast, stepped for 3 s (over
+// 100 periods of the column's slowest mode, 2 pi / 267 rad/s, each damping it strongly).
+World settled_column_of_ten() {
+  const double kn = 1e6;
   WorldDef def =
       test::one_material_def(test::material("m", kDensity, kn, 0.5 * kn, 0.5, 0.7), kRadius, 1.0);
-  def.gravity = {0.0, -g};
+  def.gravity = {0.0, -kColumnGravity};
   def.walls = {test::wall("floor", "m", -0.5, 0.0, 0.5, 0.0)};
   World w = build_world(def);
   for (int k = 0; k < 10; ++k)
     add_body(w, 0, 0.0, kRadius + 2.0 * kRadius * k, 0.0);
   while (w.progress.time < 3.0)
     step(w);
+  return w;
+}
+
+}  // namespace
+
+TEST_CASE("H: resting column of 10 disks: floor force = total weight", "[verification]") {
+  gf::test::ScopedThreads threads(1);
+  // The settled column is static: the floor receives the total weight, force_y = -10 m g (1e-6
+  // relative, as the task asks; the residual is the remaining m a of the settling, far below
+  // that), force_x = 0 (the column is exactly vertical: every normal is (0, 1) to rounding), and
+  // contact k (between disks k, k+1) carries the weight of the 9 - k disks above it.
+  const double g = kColumnGravity;
+  World w = settled_column_of_ten();
   const double m = disk_mass();
   const double weight = 10.0 * m * g;
   CHECK(w.walls.force_y[0] == Approx(-weight).epsilon(1e-6));
@@ -653,6 +666,29 @@ TEST_CASE("H: resting column of 10 disks: floor force = total weight", "[verific
     CHECK(w.pairs.normal_force[static_cast<std::size_t>(pair)] ==
           Approx((9.0 - k) * m * g).epsilon(1e-6));
   }
+}
+
+TEST_CASE("H: the surface height counts the bodies of the pack, not one in flight above it",
+          "[verification]") {
+  gf::test::ScopedThreads threads(1);
+  // The column of H at rest, then a disk released 0.5 m above it (as a dust disk bouncing on a
+  // pack's surface is, most of the time). The surface is the column's top pebble, y + r of disk 9
+  // (a few nm below 20 r from the springs' compression); counting every body would give the
+  // disk in flight instead.
+  World w = settled_column_of_ten();
+  const double column_top = w.pebbles.y[9] + kRadius;
+  add_body(w, 0, 0.5 * kRadius, column_top + 0.5, 0.0);
+  step(w);
+  const std::vector<std::uint8_t> touching = bodies_touching(w);
+  CHECK(touching[10] == 0);
+  CHECK(touching[0] == 1);
+  CHECK(touching[9] == 1);
+  // One column over the disks' width: its top is the column's, to the one step's settling (the
+  // column is at rest: < 1e-9 m).
+  CHECK(surface_height(w, touching, -2.0 * kRadius, 2.0 * kRadius, 1) ==
+        Approx(column_top).margin(1e-9));
+  const std::vector<std::uint8_t> everyone(w.bodies.size(), 1);
+  CHECK(surface_height(w, everyone, -2.0 * kRadius, 2.0 * kRadius, 1) > column_top + 0.49);
 }
 
 // ----- I. Energy conservation
