@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Multi-rate against single-rate on a reduced clump silo (issue: sub-step the dust).
+"""Multi-rate against single-rate on a reduced clump silo.
 
 Runs one case (default cases/small_clump.json: 1200 three-pebble grains + 120 dust disks) as
   - the single-rate reference: integration.multi_rate false, one global step h;

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Speed against error: sweep the time step and the Verlet skin of a silo case (issue 4).
+"""Speed against error: sweep the time step and the Verlet skin of a silo case.
 
 For a base case (default cases/small_ball.json) the script writes one variant case file per
 (safety factor, skin) pair into a work folder outside the repository, runs each variant with the
