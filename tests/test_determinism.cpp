@@ -498,11 +498,18 @@ TEST_CASE("determinism: the settling pack's state has its recorded hash", "[dete
   // thread, single rate and with the dust sub-stepped. Any change of the bits (a kernel's
   // arithmetic, a summation order, the integrator, the list's order) changes these hashes; a
   // change that is meant to change the results updates them here, in the same commit, with the
-  // reason in its message. The values are those of every build type (Release with
-  // -march=native, and the sanitizer build without it): the arithmetic does not depend on the
-  // vector width (no contraction into fused multiply-adds, IEEE semantics).
+  // reason in its message. The contact kernels (contact/vector_kernels.cpp, contact/forces.cpp)
+  // and the integrator are built without contraction into fused multiply-adds, so their bits do
+  // not depend on the vector width; the other files keep the compiler's default contraction, so
+  // a build for a CPU with FMA (Release, -march=native here) and one without (the sanitizer
+  // build) each have their own hash.
+#if defined(__FMA__)
   constexpr std::uint64_t kSingleRate = 0xe6506b569519b638ull;
   constexpr std::uint64_t kMultiRate = 0x8bfcc96a1ef4dc47ull;
+#else
+  constexpr std::uint64_t kSingleRate = 0xf11f635852748d4dull;
+  constexpr std::uint64_t kMultiRate = 0xd4c651f59908726bull;
+#endif
   const World single = run(ForceStrategy::gather, 1, 300, false);
   const World multi = run(ForceStrategy::gather, 1, 300, true);
   INFO("single rate 0x" << std::hex << body_hash(single) << ", multi-rate 0x" << body_hash(multi));
