@@ -1,4 +1,6 @@
-// Verification against analytic answers (reference/physics_notes.md, section 6, A-I).
+// Verification against analytic answers, A-I: impacts, restitution with dashpots and with local
+// damping, oblique impacts, rolling and sliding on an incline, free fall, rigid clumps, a resting
+// column, energy conservation (each test states its formula and tolerance).
 //
 // Every expected value is computed here from a closed form; the engine only supplies the
 // measured trajectory. Scenes are built programmatically (tests/scene_helpers.h), mostly with
