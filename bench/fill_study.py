@@ -213,7 +213,8 @@ def snapshot_surface(out, time, half_width, bins=20):
     series = os.path.join(out, "vtk", "series.pvd")
     if not os.path.exists(series):
         return None
-    sys.path.insert(0, HERE)
+    if HERE not in sys.path:
+        sys.path.insert(0, HERE)
     import numpy as np
     import silo_stress
     sets = silo_stress.snapshots(out)
@@ -291,9 +292,8 @@ def metrics(out):
         r, mu, k_fit = fit["half_width"], fit["wall_friction"], m["K"]
         for k in POINTS:
             depth = m["storage_height"] - sp["section_centre_height"][k - 1]
-            slot = r * (1 - math.exp(-mu * k_fit * depth / r))
-            cylinder = r / 2 * (1 - math.exp(-mu * k_fit * depth / (r / 2)))
-            m["cylinder_ratio"][k] = cylinder / slot
+            m["cylinder_ratio"][k] = (janssen(depth, 1.0, r / 2, mu, k_fit) /
+                                      janssen(depth, 1.0, r, mu, k_fit))
     paper = s.get("paper", {}).get("values") or {}
     test = paper.get("peak_pressure_test")
     if test and m["cylinder_ratio"]:
@@ -405,11 +405,10 @@ def plot(groups, work, path):
             if model_of(group) != model:
                 continue
             profiles = []
-            for name, _ in runs:
+            for name, m in runs:  # m: collect's metrics, the storage height and K as tabulated
                 with open(os.path.join(work, name, "summary.json")) as f:
                     s = json.load(f)
                 sp = s["static_pressure"]
-                m = metrics(os.path.join(work, name))  # the storage height and K as tabulated
                 fit = dict(sp.get("janssen_mobilised") or {})
                 if fit:
                     fit["K"] = m["K_mobilised"]
@@ -428,7 +427,7 @@ def plot(groups, work, path):
                 top = sum(p[3] for p in profiles) / len(profiles)
                 r = fits[0]["half_width"]
                 hs = [top * i / 50 for i in range(51)]
-                ps = [gamma * r / mu * (1 - math.exp(-mu * k * (top - h) / r)) for h in hs]
+                ps = [janssen(top - h, gamma, r, mu, k) for h in hs]
                 ax.plot(ps, hs, "--", color=line.get_color(), lw=1,
                         label=f"  Janssen: K = {k:.2f} fitted with the mobilised mu = {mu:.2f}")
         ax.set_xlabel("static wall pressure, mean of both walls (Pa)")
