@@ -8,6 +8,7 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "contact/contact_view.h"
 #include "contact/kinematics.h"
 #include "contact/linear.h"
 #include "contact/vector_kernels.h"
@@ -18,32 +19,22 @@ namespace gf {
 
 namespace {
 
-// Raw column pointers for the kernels: the loops below touch nothing else.
-struct ForceView {
-  const double *px, *py, *radius;
-  const double *bx, *by, *bvx, *bvy, *bomega, *inv_mass;
+// What the scalar kernels and the gathers of one stage call read and write: the pebble pairs (and
+// the pebble and body columns every contact reads: the wall pairs' too), the wall pairs, the
+// bodies' accumulators (N/m, N m/m) and the stored results the gathers sum.
+// The scene's options select the vector kernels' instantiation (PairKernelOptions).
+struct ContactView {
+  PebblePairView pairs;
+  WallPairView walls;
   double *fx, *fy, *torque;
-  const PairParams* pair_params;
-  const PairParams* wall_params;
-  double dt;
+  GatherView stored;
+  PairKernelOptions options;
+  double dt;  // s, for the shear increment
 };
 
-ForceView make_view(World& w) {
-  return {w.pebbles.x.data(),
-          w.pebbles.y.data(),
-          w.pebbles.radius.data(),
-          w.bodies.x.data(),
-          w.bodies.y.data(),
-          w.bodies.vx.data(),
-          w.bodies.vy.data(),
-          w.bodies.omega.data(),
-          w.bodies.inv_mass.data(),
-          w.bodies.fx.data(),
-          w.bodies.fy.data(),
-          w.bodies.torque.data(),
-          w.materials.pairs.data(),
-          w.materials.wall_pairs.data(),
-          w.settings.dt};
+ContactView contact_view(World& w, double dt) {
+  return {pebble_pair_view(w),    wall_pair_view(w),    w.bodies.fx.data(),     w.bodies.fy.data(),
+          w.bodies.torque.data(), gather_view(w.pairs), pair_kernel_options(w), dt};
 }
 
 // The force of one contact, on side a (N/m), and the torques on both bodies (N m/m).
@@ -60,13 +51,11 @@ struct PairHistory {
 
 // One pebble-pebble candidate k from the shear history `shear_before` (N/m): geometry,
 // kinematics, the linear law; its new history in `history` (apart: dropped, all zero).
-// With the pebbles a, b and bodies body_a, body_b as indices into the view's columns (the pair
-// list's own, or a compact copy's: RateClasses::CoarseMotion).
 template <bool Viscous>
-inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl, std::size_t k,
-                                         std::uint32_t a, std::uint32_t b, std::uint32_t body_a,
-                                         std::uint32_t body_b, double shear_before,
-                                         PairHistory& history) {
+inline ContactForce pebble_pair_force_from(const PebblePairView& v, std::size_t k, double dt,
+                                           double shear_before, PairHistory& history) {
+  const std::uint32_t a = v.pebble_a[k], b = v.pebble_b[k];
+  const std::uint32_t body_a = v.body_a[k], body_b = v.body_b[k];
   const double dx = v.px[b] - v.px[a], dy = v.py[b] - v.py[a];
   const double radius_sum = v.radius[a] + v.radius[b];
   const double distance2 = dx * dx + dy * dy;
@@ -85,13 +74,13 @@ inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl,
   const double lever_ax = cp.x - v.bx[body_a], lever_ay = cp.y - v.by[body_a];
   const double lever_bx = cp.x - v.bx[body_b], lever_by = cp.y - v.by[body_b];
   const contact::NormalTangential rv = contact::relative_normal_tangential(
-      v.bvx[body_a], v.bvy[body_a], v.bomega[body_a], lever_ax, lever_ay, v.bvx[body_b],
-      v.bvy[body_b], v.bomega[body_b], lever_bx, lever_by, nx, ny);
+      v.vx[body_a], v.vy[body_a], v.omega[body_a], lever_ax, lever_ay, v.vx[body_b], v.vy[body_b],
+      v.omega[body_b], lever_bx, lever_by, nx, ny);
   double effective_mass = 0.0;
   if constexpr (Viscous) effective_mass = 1.0 / (v.inv_mass[body_a] + v.inv_mass[body_b]);
   const contact::LinearContactForce f =
-      contact::linear_contact<Viscous>(v.pair_params[pl.params[k]], overlap, rv.normal,
-                                       rv.tangential, shear_before, v.dt, effective_mass);
+      contact::linear_contact<Viscous>(v.pair_params[v.params[k]], overlap, rv.normal,
+                                       rv.tangential, shear_before, dt, effective_mass);
   history = {f.shear_spring, f.normal, f.sliding};
   // Force on a: pushed back along -n, shear along t = (-ny, nx); b gets the opposite.
   ContactForce out;
@@ -103,47 +92,40 @@ inline ContactForce pebble_pair_force_at(const ForceView& v, const PairList& pl,
   return out;
 }
 
+// One pebble-pebble candidate k, its history stored at k.
 template <bool Viscous>
-inline ContactForce pebble_pair_force_from(const ForceView& v, const PairList& pl, std::size_t k,
-                                           double shear_before, PairHistory& history) {
-  return pebble_pair_force_at<Viscous>(v, pl, k, pl.pebble_a[k], pl.pebble_b[k], pl.body_a[k],
-                                       pl.body_b[k], shear_before, history);
-}
-
-// One pebble-pebble candidate k, its history updated in the pair list.
-template <bool Viscous>
-inline ContactForce pebble_pair_force(const ForceView& v, PairList& pl, std::size_t k) {
+inline ContactForce pebble_pair_force(const PebblePairView& v, std::size_t k, double dt) {
   PairHistory history;
-  const ContactForce f = pebble_pair_force_from<Viscous>(v, pl, k, pl.shear[k], history);
-  pl.shear[k] = history.shear;
-  pl.normal_force[k] = history.normal;
-  pl.sliding[k] = history.sliding;
+  const ContactForce f = pebble_pair_force_from<Viscous>(v, k, dt, v.shear[k], history);
+  v.shear[k] = history.shear;
+  v.normal_force[k] = history.normal;
+  v.sliding[k] = history.sliding;
   return f;
 }
 
 // One pebble-wall candidate k. The wall is side b; its point velocity is v_w + omega_w x r_w.
-// Stores the force the wall receives and the contact point for the per-wall sums.
-// With pebble a and its body as indices into the view's columns (as pebble_pair_force_at).
+// Stores the force the wall receives and the contact point for the per-wall sums. With pebble a
+// and its body as indices into the pebble and body columns of `bodies` (the pair list's own, or a
+// compact copy's: coarse_copy_pair_view).
 template <bool Viscous>
-inline ContactForce wall_pair_force_at(const ForceView& v, const Walls& walls, PairList& pl,
-                                       std::size_t k, std::uint32_t a, std::uint32_t body) {
-  const std::uint16_t wall = pl.wall_index[k];
-  const double ex = walls.x1[wall] - walls.x0[wall], ey = walls.y1[wall] - walls.y0[wall];
-  const double px = v.px[a], py = v.py[a], radius = v.radius[a];
-  const double t_raw =
-      ((px - walls.x0[wall]) * ex + (py - walls.y0[wall]) * ey) / (ex * ex + ey * ey);
+inline ContactForce wall_pair_force_at(const PebblePairView& bodies, const WallPairView& w,
+                                       std::size_t k, std::uint32_t a, std::uint32_t body,
+                                       double dt) {
+  const std::uint16_t wall = w.wall[k];
+  const double ex = w.x1[wall] - w.x0[wall], ey = w.y1[wall] - w.y0[wall];
+  const double px = bodies.px[a], py = bodies.py[a], radius = bodies.radius[a];
+  const double t_raw = ((px - w.x0[wall]) * ex + (py - w.y0[wall]) * ey) / (ex * ex + ey * ey);
   // Beyond an end point the pebble touches the corner only if that end point is free.
-  const bool outside =
-      (t_raw < 0.0 && !walls.cap_start[wall]) || (t_raw > 1.0 && !walls.cap_end[wall]);
+  const bool outside = (t_raw < 0.0 && !w.cap_start[wall]) || (t_raw > 1.0 && !w.cap_end[wall]);
   const double t = std::clamp(t_raw, 0.0, 1.0);
-  const double dx = walls.x0[wall] + t * ex - px, dy = walls.y0[wall] + t * ey - py;
+  const double dx = w.x0[wall] + t * ex - px, dy = w.y0[wall] + t * ey - py;
   const double distance2 = dx * dx + dy * dy;
   if (outside || distance2 >= radius * radius) {
-    pl.wall_shear[k] = 0.0;
-    pl.wall_normal_force[k] = 0.0;
-    pl.wall_sliding[k] = 0;
-    pl.wall_force_x[k] = 0.0;
-    pl.wall_force_y[k] = 0.0;
+    w.shear[k] = 0.0;
+    w.normal_force[k] = 0.0;
+    w.sliding[k] = 0;
+    w.force_x[k] = 0.0;
+    w.force_y[k] = 0.0;
     return {};
   }
   const double distance = std::sqrt(distance2);
@@ -159,39 +141,38 @@ inline ContactForce wall_pair_force_at(const ForceView& v, const Walls& walls, P
   const double overlap = radius - distance;
   const contact::ContactPoint cp = contact::contact_point(px, py, nx, ny, radius, overlap);
   const double cx = cp.x, cy = cp.y;
-  const double lever_ax = cx - v.bx[body], lever_ay = cy - v.by[body];
+  const double lever_ax = cx - bodies.bx[body], lever_ay = cy - bodies.by[body];
   const contact::NormalTangential rv = contact::relative_normal_tangential(
-      v.bvx[body], v.bvy[body], v.bomega[body], lever_ax, lever_ay, walls.vx[wall], walls.vy[wall],
-      walls.omega[wall], cx - walls.pivot_x[wall], cy - walls.pivot_y[wall], nx, ny);
+      bodies.vx[body], bodies.vy[body], bodies.omega[body], lever_ax, lever_ay, w.wall_vx[wall],
+      w.wall_vy[wall], w.wall_omega[wall], cx - w.pivot_x[wall], cy - w.pivot_y[wall], nx, ny);
   double effective_mass = 0.0;
-  if constexpr (Viscous) effective_mass = 1.0 / v.inv_mass[body];
+  if constexpr (Viscous) effective_mass = 1.0 / bodies.inv_mass[body];
   const contact::LinearContactForce f =
-      contact::linear_contact<Viscous>(v.wall_params[pl.wall_params[k]], overlap, rv.normal,
-                                       rv.tangential, pl.wall_shear[k], v.dt, effective_mass);
-  pl.wall_shear[k] = f.shear_spring;
-  pl.wall_normal_force[k] = f.normal;
-  pl.wall_sliding[k] = f.sliding;
+      contact::linear_contact<Viscous>(w.wall_params[w.params[k]], overlap, rv.normal,
+                                       rv.tangential, w.shear[k], dt, effective_mass);
+  w.shear[k] = f.shear_spring;
+  w.normal_force[k] = f.normal;
+  w.sliding[k] = f.sliding;
   ContactForce out;
   out.fx = -f.normal * nx - f.shear * ny;
   out.fy = -f.normal * ny + f.shear * nx;
   out.torque_a = lever_ax * out.fy - lever_ay * out.fx;
   out.touching = true;
-  pl.wall_force_x[k] = -out.fx;
-  pl.wall_force_y[k] = -out.fy;
-  pl.wall_point_x[k] = cx;
-  pl.wall_point_y[k] = cy;
+  w.force_x[k] = -out.fx;
+  w.force_y[k] = -out.fy;
+  w.point_x[k] = cx;
+  w.point_y[k] = cy;
   return out;
 }
 
 template <bool Viscous>
-inline ContactForce wall_pair_force(const ForceView& v, const Walls& walls, PairList& pl,
-                                    std::size_t k) {
-  return wall_pair_force_at<Viscous>(v, walls, pl, k, pl.wall_pebble[k], pl.wall_body[k]);
+inline ContactForce wall_pair_force(const ContactView& v, std::size_t k) {
+  return wall_pair_force_at<Viscous>(v.pairs, v.walls, k, v.walls.pebble[k], v.walls.body[k], v.dt);
 }
 
-inline void add_pair(const ForceView& v, const PairList& pl, std::size_t k, const ContactForce& f) {
+inline void add_pair(const ContactView& v, std::size_t k, const ContactForce& f) {
   if (!f.touching) return;
-  const std::uint32_t a = pl.body_a[k], b = pl.body_b[k];
+  const std::uint32_t a = v.pairs.body_a[k], b = v.pairs.body_b[k];
   v.fx[a] += f.fx;
   v.fy[a] += f.fy;
   v.torque[a] += f.torque_a;
@@ -200,9 +181,9 @@ inline void add_pair(const ForceView& v, const PairList& pl, std::size_t k, cons
   v.torque[b] += f.torque_b;
 }
 
-inline void add_wall(const ForceView& v, const PairList& pl, std::size_t k, const ContactForce& f) {
+inline void add_wall(const ContactView& v, std::size_t k, const ContactForce& f) {
   if (!f.touching) return;
-  const std::uint32_t a = pl.wall_body[k];
+  const std::uint32_t a = v.walls.body[k];
   v.fx[a] += f.fx;
   v.fy[a] += f.fy;
   v.torque[a] += f.torque_a;
@@ -210,41 +191,39 @@ inline void add_wall(const ForceView& v, const PairList& pl, std::size_t k, cons
 
 // Colour by colour; within a colour no body appears twice, so the adds need no atomics. The
 // order of the adds into one body is fixed by the colours: bitwise the same at any thread count.
+// colors: pair_colors[c] .. pair_colors[c + 1] and wall_colors likewise for c < color_count, the
+// last one the serial overflow colour.
 template <bool Viscous>
-void colored_forces(World& world) {
-  const ForceView view = make_view(world);
-  PairList& pl = world.pairs;
-  const Walls& walls = world.walls;
-  const int regular_colors = pl.color_count - 1;
+void colored_forces(const ContactView& view, const std::uint32_t* pair_colors,
+                    const std::uint32_t* wall_colors, int color_count) {
+  const int regular_colors = color_count - 1;
 #pragma omp parallel
   {
     for (int c = 0; c < regular_colors; ++c) {
-      const auto pair_begin = static_cast<std::ptrdiff_t>(pl.pair_color_begin[c]);
-      const auto pair_end = static_cast<std::ptrdiff_t>(pl.pair_color_begin[c + 1]);
-      const auto wall_begin = static_cast<std::ptrdiff_t>(pl.wall_color_begin[c]);
-      const auto wall_end = static_cast<std::ptrdiff_t>(pl.wall_color_begin[c + 1]);
+      const auto pair_begin = static_cast<std::ptrdiff_t>(pair_colors[c]);
+      const auto pair_end = static_cast<std::ptrdiff_t>(pair_colors[c + 1]);
+      const auto wall_begin = static_cast<std::ptrdiff_t>(wall_colors[c]);
+      const auto wall_end = static_cast<std::ptrdiff_t>(wall_colors[c + 1]);
       // Pebble and wall contacts of one colour share the body marks, so both loops may run
       // at once; the barrier after the second ends the colour.
 #pragma omp for schedule(static) nowait
       for (std::ptrdiff_t k = pair_begin; k < pair_end; ++k) {
         const auto kk = static_cast<std::size_t>(k);
-        add_pair(view, pl, kk, pebble_pair_force<Viscous>(view, pl, kk));
+        add_pair(view, kk, pebble_pair_force<Viscous>(view.pairs, kk, view.dt));
       }
 #pragma omp for schedule(static)
       for (std::ptrdiff_t k = wall_begin; k < wall_end; ++k) {
         const auto kk = static_cast<std::size_t>(k);
-        add_wall(view, pl, kk, wall_pair_force<Viscous>(view, walls, pl, kk));
+        add_wall(view, kk, wall_pair_force<Viscous>(view, kk));
       }
     }
 #pragma omp single
     {
-      const int overflow = pl.color_count - 1;
-      for (std::size_t k = pl.pair_color_begin[overflow]; k < pl.pair_color_begin[overflow + 1];
-           ++k)
-        add_pair(view, pl, k, pebble_pair_force<Viscous>(view, pl, k));
-      for (std::size_t k = pl.wall_color_begin[overflow]; k < pl.wall_color_begin[overflow + 1];
-           ++k)
-        add_wall(view, pl, k, wall_pair_force<Viscous>(view, walls, pl, k));
+      const int overflow = color_count - 1;
+      for (std::size_t k = pair_colors[overflow]; k < pair_colors[overflow + 1]; ++k)
+        add_pair(view, k, pebble_pair_force<Viscous>(view.pairs, k, view.dt));
+      for (std::size_t k = wall_colors[overflow]; k < wall_colors[overflow + 1]; ++k)
+        add_wall(view, k, wall_pair_force<Viscous>(view, k));
     }
   }
 }
@@ -267,78 +246,71 @@ inline std::pair<std::ptrdiff_t, std::ptrdiff_t> run_of(const TeamBalance* balan
 // Given result_at_place (the near pairs' results: PairList::near_pair), the i-th pair's result goes
 // to its place i there instead.
 template <bool Viscous>
-void evaluate_scalar_pairs(const ForceView& view, PairList& pl, std::ptrdiff_t begin,
+void evaluate_scalar_pairs(const PebblePairView& pairs, double dt, std::ptrdiff_t begin,
                            std::ptrdiff_t end, const std::uint32_t* pair_index,
                            const TeamBalance* balance, ContactResult* result_at_place = nullptr) {
-  ContactResult* const result = pl.contact_result.data();
   const auto [first, last] = run_of(balance, begin, end);
   for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::size_t k = pair_index ? pair_index[i] : static_cast<std::size_t>(i);
-    const ContactForce f = pebble_pair_force<Viscous>(view, pl, k);
+    const ContactForce f = pebble_pair_force<Viscous>(pairs, k, dt);
     if (result_at_place)
       store_result(result_at_place, f, static_cast<std::size_t>(i));
     else
-      store_result(result, f, k);
+      store_result(pairs.result, f, k);
   }
 }
 
-// One set of pebble pairs for the gather: the range [begin, end) with the given kernel, or the
-// pairs pair_index lists there (a sub-step's set) with the scalar kernel. Many listed pairs are
-// apart: the scalar kernel's early exit costs less than the vector kernel's gathers and scatters
-// of indexed pairs (bench/RESULTS.md, section 3). Orphaned loop, no barrier.
-template <bool Viscous>
-void evaluate_pair_set(World& world, const ForceView& view, PairKernel kernel, std::ptrdiff_t begin,
-                       std::ptrdiff_t end, const std::uint32_t* pair_index,
-                       const TeamBalance* balance = nullptr) {
-  if (pair_index || kernel == PairKernel::scalar)
-    evaluate_scalar_pairs<Viscous>(view, world.pairs, begin, end, pair_index, balance);
-  else if (kernel == PairKernel::automatic)
-    evaluate_disk_pairs(world, view.dt, begin, end, balance);
-  else
-    evaluate_pebble_pairs(world, view.dt, begin, end, balance);
-}
+// The pebble pairs of one set for the gather, with the given kernel: the range [begin, end), or
+// the pairs pair_index lists there (a sub-step's set) with the scalar kernel, or (Near) the near
+// pairs (PairList::near_pair: pair_index, [0, end)), whose sides the vector kernel reads from
+// near_pairs (near_pebble_pair_view) and whose results go to their near places. Many listed
+// pairs are apart: the scalar kernel's early exit costs less than the vector kernel's gathers and
+// scatters of indexed pairs (bench/RESULTS.md, section 3).
+struct PairSet {
+  PairKernel kernel;
+  std::ptrdiff_t begin, end;
+  const std::uint32_t* pair_index;
+  const PebblePairView* near_pairs;  // Near only
+};
 
-// The near pairs (PairList::near_pair) for the gather, with the vector pebble kernel or the
-// scalar one. Orphaned loop, no barrier.
-template <bool Viscous>
-void evaluate_near_pair_set(World& world, const ForceView& view, PairKernel kernel,
-                            const TeamBalance* balance) {
-  PairList& pl = world.pairs;
-  if (kernel == PairKernel::scalar)
-    evaluate_scalar_pairs<Viscous>(view, pl, 0, static_cast<std::ptrdiff_t>(pl.near_pair.size()),
-                                   pl.near_pair.data(), balance, pl.contact_result.data());
-  else
-    evaluate_near_pebble_pairs(world, view.dt, balance);
+// Evaluates one set of pebble pairs (PairSet). Orphaned loop, no barrier.
+template <bool Viscous, bool Near>
+void evaluate_pair_set(const ContactView& view, const PairSet& set, const TeamBalance* balance) {
+  if constexpr (Near) {
+    if (set.kernel == PairKernel::scalar)
+      evaluate_scalar_pairs<Viscous>(view.pairs, view.dt, 0, set.end, set.pair_index, balance,
+                                     view.pairs.result);
+    else
+      evaluate_indexed_pebble_pairs(*set.near_pairs, set.pair_index, set.end, view.options, view.dt,
+                                    balance);
+  } else if (set.pair_index || set.kernel == PairKernel::scalar) {
+    evaluate_scalar_pairs<Viscous>(view.pairs, view.dt, set.begin, set.end, set.pair_index,
+                                   balance);
+  } else if (set.kernel == PairKernel::automatic) {
+    evaluate_disk_pairs(view.pairs, view.options, view.dt, set.begin, set.end, balance);
+  } else {
+    evaluate_pebble_pairs(view.pairs, view.options, view.dt, set.begin, set.end, balance);
+  }
 }
 
 // Evaluates wall pairs [wall_begin, wall_end) (or, given wall_index, pairs wall_index[i] for i in
 // that range); each stores the torque on its body for the gather (its force is stored with the
 // pair). Given places (with wall_index), the i-th pair's pebble and body are pebble_place[i] and
-// body_place[i] in the view's columns (a compact copy's: coarse_contacts_on_copy) instead of the
-// pair list's. Orphaned loop without a barrier; each thread its run (run_of).
+// body_place[i] in the columns of `bodies` (a compact copy's: coarse_contacts_on_copy) instead of
+// the pair list's. Orphaned loop without a barrier; each thread its run (run_of).
 template <bool Viscous>
-void evaluate_wall_pairs(const ForceView& view, PairList& pl, const Walls& walls,
+void evaluate_wall_pairs(const PebblePairView& bodies, const WallPairView& walls, double dt,
                          std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
                          const std::uint32_t* wall_index, const TeamBalance* balance,
                          const std::uint32_t* pebble_place = nullptr,
                          const std::uint32_t* body_place = nullptr) {
-  double* const wall_torque = pl.wall_contact_torque.data();
   const auto [first, last] = run_of(balance, wall_begin, wall_end);
   for (std::ptrdiff_t i = first; i < last; ++i) {
     const std::size_t k = wall_index ? wall_index[i] : static_cast<std::size_t>(i);
-    const std::uint32_t pebble = pebble_place ? pebble_place[i] : pl.wall_pebble[k];
-    const std::uint32_t body = body_place ? body_place[i] : pl.wall_body[k];
-    wall_torque[k] = wall_pair_force_at<Viscous>(view, walls, pl, k, pebble, body).torque_a;
+    const std::uint32_t pebble = pebble_place ? pebble_place[i] : walls.pebble[k];
+    const std::uint32_t body = body_place ? body_place[i] : walls.body[k];
+    walls.torque[k] = wall_pair_force_at<Viscous>(bodies, walls, k, pebble, body, dt).torque_a;
   }
-}
-
-// evaluate_wall_pairs with an equal split, then a barrier.
-template <bool Viscous>
-void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& walls,
-                            std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                            const std::uint32_t* wall_index = nullptr) {
-  evaluate_wall_pairs<Viscous>(view, pl, walls, wall_begin, wall_end, wall_index, nullptr);
-  team_barrier();
 }
 
 // Every body of a set sums its own contacts in the order of its list and adds them to its
@@ -346,38 +318,40 @@ void evaluate_wall_contacts(const ForceView& view, PairList& pl, const Walls& wa
 // entries[start[i] .. start[i + 1]). The summation order per body is fixed, so the bits are the
 // same at any thread count (and any split: each thread its run, run_of). Orphaned loop without
 // a barrier. Sign: sum_contacts'.
+struct GatherSet {
+  const std::uint32_t* bodies;  // Listed only
+  std::ptrdiff_t count;
+  const std::uint32_t *start, *entries;
+};
 template <bool Listed, SideSign Sign = SideSign::branch>
-void gather_in_team(const ForceView& view, const PairList& pl, const std::uint32_t* bodies,
-                    std::ptrdiff_t count, const std::uint32_t* start, const std::uint32_t* entries,
-                    const TeamBalance* balance) {
-  const auto [first, last] = run_of(balance, 0, count);
+void gather_in_team(const ContactView& view, const GatherSet& set, const TeamBalance* balance) {
+  const auto [first, last] = run_of(balance, 0, set.count);
   for (std::ptrdiff_t i = first; i < last; ++i) {
-    const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(bodies[i]) : i;
-    const ContactSum sum = sum_contacts<Sign>(pl, entries, start[i], start[i + 1]);
+    const std::ptrdiff_t b = Listed ? static_cast<std::ptrdiff_t>(set.bodies[i]) : i;
+    const ContactSum sum =
+        sum_contacts<Sign>(view.stored, set.entries, set.start[i], set.start[i + 1]);
     view.fx[b] += sum.fx;
     view.fy[b] += sum.fy;
     view.torque[b] += sum.torque;
   }
 }
 
-// Evaluates one contact set (pebble pairs [pair_begin, pair_end) and wall pairs [wall_begin,
-// wall_end); given pair_index and wall_index, the pairs they list at those places) and ends with
-// a barrier: every result stored. Orphaned loops: called by every thread of a team, or by one
-// thread outside a parallel region. With balance, each thread takes its runs from it and reports
-// the time it spent in them (TeamBalance::add_busy). Near: the pebble pairs are the near pairs
-// (pair_begin, pair_end and pair_index unused).
+// The wall pairs of one set: [begin, end), or the pairs index lists there.
+struct WallSet {
+  std::ptrdiff_t begin, end;
+  const std::uint32_t* index;
+};
+
+// Evaluates one contact set (its pebble pairs and wall pairs) and ends with a barrier: every
+// result stored. Orphaned loops: called by every thread of a team, or by one thread outside a
+// parallel region. With balance, each thread takes its runs from it and reports the time it spent
+// in them (TeamBalance::add_busy). Near: the pebble pairs are the near pairs.
 template <bool Viscous, bool Near = false>
-void evaluate_set_in_team(World& world, const ForceView& view, PairKernel kernel,
-                          std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                          std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                          const std::uint32_t* pair_index, const std::uint32_t* wall_index,
+void evaluate_set_in_team(const ContactView& view, const PairSet& pairs, const WallSet& walls,
                           TeamBalance* balance) {
   const double evaluate_start = balance ? omp_get_wtime() : 0.0;
-  if constexpr (Near)
-    evaluate_near_pair_set<Viscous>(world, view, kernel, balance);
-  else
-    evaluate_pair_set<Viscous>(world, view, kernel, pair_begin, pair_end, pair_index, balance);
-  evaluate_wall_pairs<Viscous>(view, world.pairs, world.walls, wall_begin, wall_end, wall_index,
+  evaluate_pair_set<Viscous, Near>(view, pairs, balance);
+  evaluate_wall_pairs<Viscous>(view.pairs, view.walls, view.dt, walls.begin, walls.end, walls.index,
                                balance);
   if (balance) balance->add_busy(omp_get_wtime() - evaluate_start);
   team_barrier();
@@ -386,18 +360,12 @@ void evaluate_set_in_team(World& world, const ForceView& view, PairKernel kernel
 // evaluate_set_in_team, then every body of the set sums its own contacts (gather_in_team); ends
 // with a barrier unless closing_barrier is false.
 template <bool Viscous, bool Listed, SideSign Sign = SideSign::branch, bool Near = false>
-void evaluate_and_gather_in_team(World& world, const ForceView& view, PairKernel kernel,
-                                 std::ptrdiff_t pair_begin, std::ptrdiff_t pair_end,
-                                 std::ptrdiff_t wall_begin, std::ptrdiff_t wall_end,
-                                 const std::uint32_t* bodies, std::ptrdiff_t count,
-                                 const std::uint32_t* start, const std::uint32_t* entries,
-                                 const std::uint32_t* pair_index = nullptr,
-                                 const std::uint32_t* wall_index = nullptr,
+void evaluate_and_gather_in_team(const ContactView& view, const PairSet& pairs,
+                                 const WallSet& walls, const GatherSet& gather,
                                  TeamBalance* balance = nullptr, bool closing_barrier = true) {
-  evaluate_set_in_team<Viscous, Near>(world, view, kernel, pair_begin, pair_end, wall_begin,
-                                      wall_end, pair_index, wall_index, balance);
+  evaluate_set_in_team<Viscous, Near>(view, pairs, walls, balance);
   const double gather_start = balance ? omp_get_wtime() : 0.0;
-  gather_in_team<Listed, Sign>(view, world.pairs, bodies, count, start, entries, balance);
+  gather_in_team<Listed, Sign>(view, gather, balance);
   if (balance) balance->add_busy(omp_get_wtime() - gather_start);
   if (closing_barrier) team_barrier();
 }
@@ -435,41 +403,47 @@ void record_pair_kernel_time(World& world, PairKernel kernel, bool timed, double
 }
 
 // The slow set's pairs (every pair on one rate) evaluated with `kernel` and gathered onto every
-// body, the threads' runs from world.balance (evaluate_and_gather_in_team). Team-callable.
-// With valid near pairs (broadphase/near_pairs.h), only those, and each body's list without the
-// others: the same bits.
+// body, the threads' runs from balance (evaluate_and_gather_in_team). Team-callable. With valid
+// near pairs (broadphase/near_pairs.h, near_pairs their view), only those, and each body's list
+// without the others: the same bits.
 template <bool Viscous, SideSign Sign>
-void slow_contacts_in_team(World& world, const ForceView& view, PairKernel kernel,
-                           bool closing_barrier) {
-  const PairList& pl = world.pairs;
+void slow_contacts_in_team(const ContactView& view, const PairList& pl,
+                           const PebblePairView& near_pairs, std::ptrdiff_t bodies,
+                           PairKernel kernel, TeamBalance& balance, bool closing_barrier) {
+  const WallSet walls{0, static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr};
   if (pl.near_valid) {
+    const PairSet near{kernel, 0, static_cast<std::ptrdiff_t>(pl.near_pair.size()),
+                       pl.near_pair.data(), &near_pairs};
     evaluate_and_gather_in_team<Viscous, false, Sign, true>(
-        world, view, kernel, 0, 0, 0, static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
-        static_cast<std::ptrdiff_t>(world.bodies.size()), pl.near_body_start.data(),
-        pl.near_body_entries.data(), nullptr, nullptr, &world.balance, closing_barrier);
+        view, near, walls,
+        GatherSet{nullptr, bodies, pl.near_body_start.data(), pl.near_body_entries.data()},
+        &balance, closing_barrier);
     return;
   }
+  const PairSet pairs{kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), nullptr, nullptr};
   evaluate_and_gather_in_team<Viscous, false, Sign>(
-      world, view, kernel, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin), 0,
-      static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr,
-      static_cast<std::ptrdiff_t>(world.bodies.size()), pl.body_start.data(),
-      pl.body_entries.data(), nullptr, nullptr, &world.balance, closing_barrier);
+      view, pairs, walls, GatherSet{nullptr, bodies, pl.body_start.data(), pl.body_entries.data()},
+      &balance, closing_barrier);
 }
 
 // Each contact stores its result; each body then sums its own contacts. Multi-rate: the slow set
 // only (fast_gathered_forces does the rest).
 template <bool Viscous>
 void gathered_forces(World& world) {
-  const ForceView view = make_view(world);
+  const ContactView view = contact_view(world, world.settings.dt);
+  const PebblePairView near_pairs = near_pebble_pair_view(world);
+  const auto bodies = static_cast<std::ptrdiff_t>(world.bodies.size());
   bool timed = false;
   const PairKernel kernel = slow_pair_kernel(world, timed);
   const double start = timed ? omp_get_wtime() : 0.0;
   if (world.scene.has_clumps) {
 #pragma omp parallel
-    slow_contacts_in_team<Viscous, SideSign::table>(world, view, kernel, true);
+    slow_contacts_in_team<Viscous, SideSign::table>(view, world.pairs, near_pairs, bodies, kernel,
+                                                    world.balance, true);
   } else {
 #pragma omp parallel
-    slow_contacts_in_team<Viscous, SideSign::branch>(world, view, kernel, true);
+    slow_contacts_in_team<Viscous, SideSign::branch>(view, world.pairs, near_pairs, bodies, kernel,
+                                                     world.balance, true);
   }
   record_pair_kernel_time(world, kernel, timed, timed ? omp_get_wtime() - start : 0.0);
 }
@@ -479,16 +453,18 @@ void gathered_forces(World& world) {
 // sub-steps run in one team: engine/step.cpp).
 template <bool Viscous>
 void fast_gathered_forces(World& world) {
-  ForceView view = make_view(world);
   const RateClasses& rc = world.rates;
-  view.dt = world.settings.dt / rc.config.substeps;
-  PairList& pl = world.pairs;
-  evaluate_and_gather_in_team<Viscous, true>(
-      world, view, PairKernel::scalar, 0,
-      static_cast<std::ptrdiff_t>(rc.lists.active_fast_pairs.size()), pl.fast_wall_begin,
-      static_cast<std::ptrdiff_t>(pl.wall_pair_count()), rc.lists.fast_gather_bodies.data(),
-      static_cast<std::ptrdiff_t>(rc.lists.fast_gather_bodies.size()), rc.lists.fast_start.data(),
-      rc.lists.fast_entries.data(), rc.lists.active_fast_pairs.data());
+  const ContactView view = contact_view(world, world.settings.dt / rc.config.substeps);
+  const PairList& pl = world.pairs;
+  const PairSet pairs{PairKernel::scalar, 0,
+                      static_cast<std::ptrdiff_t>(rc.lists.active_fast_pairs.size()),
+                      rc.lists.active_fast_pairs.data(), nullptr};
+  const WallSet walls{pl.fast_wall_begin, static_cast<std::ptrdiff_t>(pl.wall_pair_count()),
+                      nullptr};
+  const GatherSet gather{rc.lists.fast_gather_bodies.data(),
+                         static_cast<std::ptrdiff_t>(rc.lists.fast_gather_bodies.size()),
+                         rc.lists.fast_start.data(), rc.lists.fast_entries.data()};
+  evaluate_and_gather_in_team<Viscous, true>(view, pairs, walls, gather);
 }
 
 // Nested sub-steps (RateClasses::Config::inner_substeps): the inner level's contacts, pairs and
@@ -499,13 +475,13 @@ void fast_gathered_forces(World& world) {
 template <bool Viscous>
 void evaluate_level_contacts(World& world, double dt, const std::vector<std::uint32_t>& pairs,
                              const std::vector<std::uint32_t>& wall_pairs) {
-  ForceView view = make_view(world);
-  view.dt = dt;
-  evaluate_pair_set<Viscous>(world, view, PairKernel::scalar, 0,
-                             static_cast<std::ptrdiff_t>(pairs.size()), pairs.data());
-  evaluate_wall_contacts<Viscous>(view, world.pairs, world.walls, 0,
-                                  static_cast<std::ptrdiff_t>(wall_pairs.size()),
-                                  wall_pairs.data());
+  const ContactView view = contact_view(world, dt);
+  evaluate_scalar_pairs<Viscous>(view.pairs, dt, 0, static_cast<std::ptrdiff_t>(pairs.size()),
+                                 pairs.data(), nullptr);
+  evaluate_wall_pairs<Viscous>(view.pairs, view.walls, dt, 0,
+                               static_cast<std::ptrdiff_t>(wall_pairs.size()), wall_pairs.data(),
+                               nullptr);
+  team_barrier();
 }
 
 // Nested sub-steps: the coarse level's contacts, reading positions and velocities from the compact
@@ -521,25 +497,18 @@ template <bool Viscous>
 void coarse_contacts_on_copy(World& world, double dt, TeamBalance* balance) {
   const RateClasses& rc = world.rates;
   const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
-  const RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
-  ForceView view = make_view(world);
-  view.dt = dt;
-  view.px = copy.pebble_x.data();
-  view.py = copy.pebble_y.data();
-  view.radius = m.pebble_radius.data();
-  view.bx = copy.x.data();
-  view.by = copy.y.data();
-  view.bvx = copy.vx.data();
-  view.bvy = copy.vy.data();
-  view.bomega = copy.omega.data();
-  view.inv_mass = m.inv_mass.data();
-  PairList& pl = world.pairs;
+  const PairList& pl = world.pairs;
+  const PebblePairView on_copy = coarse_copy_pair_view(world);
   const double start = balance ? omp_get_wtime() : 0.0;
-  evaluate_coarse_pairs_on_copy(world, dt, balance);
+  if (!rc.lists.coarse_pairs.empty())  // the copy may be empty
+    evaluate_pebble_pairs_in_set(on_copy, m.block_in_set.data(),
+                                 static_cast<std::ptrdiff_t>(pl.pair_count() - pl.fast_pair_begin),
+                                 pair_kernel_options(world), dt, balance);
   if (balance) balance->add_busy(omp_get_wtime() - start);
-  evaluate_wall_pairs<Viscous>(
-      view, pl, world.walls, 0, static_cast<std::ptrdiff_t>(rc.lists.coarse_wall_pairs.size()),
-      rc.lists.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(), m.wall_body.data());
+  evaluate_wall_pairs<Viscous>(on_copy, wall_pair_view(world), dt, 0,
+                               static_cast<std::ptrdiff_t>(rc.lists.coarse_wall_pairs.size()),
+                               rc.lists.coarse_wall_pairs.data(), nullptr, m.wall_pebble.data(),
+                               m.wall_body.data());
   team_barrier();
 }
 
@@ -549,10 +518,8 @@ namespace {
 
 // Per-wall sums of wall pairs [begin, end) (or index[begin .. end)) times weight, in the fixed
 // order of the list (deterministic, and cheap: few wall contacts).
-void add_wall_sums(World& world, std::size_t begin, std::size_t end, double weight,
-                   const std::uint32_t* index = nullptr) {
-  const PairList& pl = world.pairs;
-  Walls& walls = world.walls;
+void add_wall_sums(const PairList& pl, Walls& walls, std::size_t begin, std::size_t end,
+                   double weight, const std::uint32_t* index = nullptr) {
   for (std::size_t i = begin; i < end; ++i) {
     const std::size_t k = index ? index[i] : i;
     if (pl.wall_normal_force[k] == 0.0 && pl.wall_force_x[k] == 0.0 && pl.wall_force_y[k] == 0.0)
@@ -1021,8 +988,13 @@ void compute_contact_forces(World& world) {
         "the others; the strategy was changed afterwards)");
   switch (world.settings.force_strategy) {
     case ForceStrategy::colored:
-      if (world.pairs.color_count > 0)
-        viscous ? colored_forces<true>(world) : colored_forces<false>(world);
+      if (world.pairs.color_count > 0) {
+        const ContactView view = contact_view(world, world.settings.dt);
+        const PairList& pl = world.pairs;
+        (viscous ? colored_forces<true> : colored_forces<false>)(view, pl.pair_color_begin.data(),
+                                                                 pl.wall_color_begin.data(),
+                                                                 pl.color_count);
+      }
       break;
     case ForceStrategy::gather:
       viscous ? gathered_forces<true>(world) : gathered_forces<false>(world);
@@ -1038,17 +1010,14 @@ bool gathers_disks_in_step_team(const World& world) {
 }
 
 void evaluate_disk_contacts_in_team(World& world) {
-  const ForceView view = make_view(world);
+  const ContactView view = contact_view(world, world.settings.dt);
   const PairList& pl = world.pairs;
-  const auto pairs = static_cast<std::ptrdiff_t>(pl.fast_pair_begin);
-  const auto walls = static_cast<std::ptrdiff_t>(pl.fast_wall_begin);
   // As slow_contacts_in_team evaluates a scene of disks (no near pairs), without the gather.
-  if (world.settings.viscous)
-    evaluate_set_in_team<true>(world, view, PairKernel::automatic, 0, pairs, 0, walls, nullptr,
-                               nullptr, &world.balance);
-  else
-    evaluate_set_in_team<false>(world, view, PairKernel::automatic, 0, pairs, 0, walls, nullptr,
-                                nullptr, &world.balance);
+  const PairSet pairs{PairKernel::automatic, 0, static_cast<std::ptrdiff_t>(pl.fast_pair_begin),
+                      nullptr, nullptr};
+  const WallSet walls{0, static_cast<std::ptrdiff_t>(pl.fast_wall_begin), nullptr};
+  (world.settings.viscous ? evaluate_set_in_team<true>
+                          : evaluate_set_in_team<false>)(view, pairs, walls, &world.balance);
 }
 
 void sum_wall_forces(World& world) {
@@ -1056,7 +1025,7 @@ void sum_wall_forces(World& world) {
   std::fill(walls.force_x.begin(), walls.force_x.end(), 0.0);
   std::fill(walls.force_y.begin(), walls.force_y.end(), 0.0);
   std::fill(walls.moment.begin(), walls.moment.end(), 0.0);
-  add_wall_sums(world, 0, world.pairs.fast_wall_begin, 1.0);
+  add_wall_sums(world.pairs, world.walls, 0, world.pairs.fast_wall_begin, 1.0);
 }
 
 void compute_coarse_contact_forces(World& world) {
@@ -1066,8 +1035,8 @@ void compute_coarse_contact_forces(World& world) {
   (world.settings.viscous ? coarse_contacts_on_copy<true>
                           : coarse_contacts_on_copy<false>)(world, h, &world.balance);
 #pragma omp single nowait
-  add_wall_sums(world, 0, rc.lists.coarse_wall_pairs.size(), 1.0 / rc.config.substeps,
-                rc.lists.coarse_wall_pairs.data());
+  add_wall_sums(world.pairs, world.walls, 0, rc.lists.coarse_wall_pairs.size(),
+                1.0 / rc.config.substeps, rc.lists.coarse_wall_pairs.data());
 }
 
 void compute_fine_contact_forces_in_team(World& world) {
@@ -1077,7 +1046,7 @@ void compute_fine_contact_forces_in_team(World& world) {
                           : evaluate_level_contacts<false>)(world, h_inner, rc.lists.fine_pairs,
                                                             rc.lists.fine_wall_pairs);
 #pragma omp single nowait
-  add_wall_sums(world, 0, rc.lists.fine_wall_pairs.size(),
+  add_wall_sums(world.pairs, world.walls, 0, rc.lists.fine_wall_pairs.size(),
                 1.0 / (rc.config.substeps * rc.config.inner_substeps),
                 rc.lists.fine_wall_pairs.data());
 }
@@ -1089,7 +1058,8 @@ void compute_fast_contact_forces(World& world) {
   // The gather ended with a barrier; the next writes of these wall forces come after the
   // integration's barrier.
 #pragma omp single nowait
-  add_wall_sums(world, world.pairs.fast_wall_begin, world.pairs.wall_pair_count(),
+  add_wall_sums(world.pairs, world.walls, world.pairs.fast_wall_begin,
+                world.pairs.wall_pair_count(),
                 1.0 / world.rates.config.substeps);  // the walls report the step's mean force
 }
 

@@ -9,35 +9,10 @@
 #include "contact/kinematics.h"
 #include "contact/linear.h"
 #include "core/parallel.h"
-#include "core/world.h"
 
 namespace gf {
 
 namespace {
-
-// Columns the kernels read and write; restrict: no two alias, which lets the loops vectorize.
-// The disk kernel reads neither the body indices nor the centroids (pebble k is body k).
-struct PairColumns {
-  const std::uint32_t* __restrict pebble_a;
-  const std::uint32_t* __restrict pebble_b;
-  const std::uint32_t* __restrict body_a;
-  const std::uint32_t* __restrict body_b;
-  const std::uint32_t* __restrict params;
-  const double* __restrict px;
-  const double* __restrict py;
-  const double* __restrict radius;
-  const double* __restrict bx;
-  const double* __restrict by;
-  const double* __restrict vx;
-  const double* __restrict vy;
-  const double* __restrict omega;
-  const double* __restrict inv_mass;
-  const PairParams* __restrict pair_params;
-  double* __restrict shear;
-  double* __restrict normal_force;
-  std::uint8_t* __restrict sliding;
-  ContactResult* __restrict result;
-};
 
 // Two pebbles a, b: touching or not, the unit normal from a to b and the overlap (m; negative
 // when apart, and then masked by the caller).
@@ -49,7 +24,7 @@ struct PairGeometry {
 // radius_of(q): pebble q's radius (m), read after the positions (the order the lanes load in
 // matters to the pebble kernels' speed).
 template <class RadiusOf>
-inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColumns& c,
+inline __attribute__((always_inline)) PairGeometry pair_geometry(const PebblePairView& c,
                                                                  std::uint32_t a, std::uint32_t b,
                                                                  RadiusOf radius_of) {
   const double dx = c.px[b] - c.px[a], dy = c.py[b] - c.py[a];
@@ -66,7 +41,7 @@ inline __attribute__((always_inline)) PairGeometry pair_geometry(const PairColum
 // parameters first (one material in the scene), read once instead of per pair. Uniform: every
 // disk is `disk` (SceneInfo::uniform_disks), its radius and inverse mass read once.
 template <bool Viscous, bool OneMaterial, bool Uniform>
-inline __attribute__((always_inline)) std::int32_t disk_pair(const PairColumns& c,
+inline __attribute__((always_inline)) std::int32_t disk_pair(const PebblePairView& c,
                                                              const PairParams& first,
                                                              const UniformDisks& disk, double dt,
                                                              std::ptrdiff_t k) {
@@ -111,7 +86,7 @@ struct PebblePairValues {
 // One pair k of a scene with clumps, from the shear spring it starts the step with: the levers
 // from each body's centroid to the contact point. OneMaterial as above.
 template <bool Viscous, bool OneMaterial>
-inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const PairColumns& c,
+inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const PebblePairView& c,
                                                                           const PairParams& first,
                                                                           double dt,
                                                                           std::ptrdiff_t k,
@@ -154,7 +129,7 @@ inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const 
 // its other outputs are overwritten with that lane's values, so the caller must recompute them
 // before anything reads them (the nested sub-steps' fine pairs: evaluate_coarse_pairs_on_copy).
 template <bool Viscous, bool OneMaterial, bool InSet = false>
-inline __attribute__((always_inline)) std::int32_t pebble_pair(const PairColumns& c,
+inline __attribute__((always_inline)) std::int32_t pebble_pair(const PebblePairView& c,
                                                                const PairParams& first, double dt,
                                                                std::ptrdiff_t k,
                                                                bool in_set = true) {
@@ -177,7 +152,7 @@ enum class Shape { disk, pebble };
 // InSet (pebbles only): pair k keeps its shear unless in_set[k - begin] is 1.0 (pebble_pair).
 // Uniform (disks only): every disk is `disk` (disk_pair).
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false, bool Uniform = false>
-inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& columns,
+inline __attribute__((always_inline)) void evaluate_chunks(const PebblePairView& columns,
                                                            const PairParams& common,
                                                            const UniformDisks& disk, double dt,
                                                            std::ptrdiff_t begin, std::ptrdiff_t end,
@@ -187,7 +162,7 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
   static_assert(!Uniform || S == Shape::disk);
   // Local copies: the vectorizer needs the column pointers loop-invariant, and the stores could
   // alias the caller's struct.
-  const PairColumns c = columns;
+  const PebblePairView c = columns;
   const PairParams first = common;
   const UniformDisks one_disk = disk;
   // Chunks of pairs: a vector loop over the chunk, its sliding flags kept as 32-bit lanes on the
@@ -237,7 +212,7 @@ inline __attribute__((always_inline)) void evaluate_chunks(const PairColumns& co
 #endif
 
 template <bool Viscous, bool OneMaterial, bool Uniform>
-void evaluate_disk_chunks(const PairColumns& columns, const PairParams& common,
+void evaluate_disk_chunks(const PebblePairView& columns, const PairParams& common,
                           const UniformDisks& disk, double dt, std::ptrdiff_t begin,
                           std::ptrdiff_t end, const TeamBalance* balance) {
   evaluate_chunks<Shape::disk, Viscous, OneMaterial, false, Uniform>(columns, common, disk, dt,
@@ -245,7 +220,7 @@ void evaluate_disk_chunks(const PairColumns& columns, const PairParams& common,
 }
 
 template <bool Viscous, bool OneMaterial, bool InSet>
-GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& columns,
+GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PebblePairView& columns,
                                                           const PairParams& common, double dt,
                                                           std::ptrdiff_t begin, std::ptrdiff_t end,
                                                           const TeamBalance* balance,
@@ -254,20 +229,17 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_pebble_chunks(const PairColumns& col
                                                               begin, end, balance, in_set);
 }
 
-// The near pairs (broadphase/near_pairs.h): lane i reads its pebbles, bodies and parameters
-// from the near columns of `columns` at its near place j, where it stores its result too
-// (in contact_result: PairList::near_pair), and its shear at its pair index index[j] in the full
-// columns, where its history goes: a vector loop into the chunk's arrays, then a scalar loop that
+// Indexed pairs (evaluate_indexed_pebble_pairs: the near pairs): lane i reads its pebbles, bodies
+// and parameters at its place j, where it stores its result too, and its shear at its pair index
+// index[j], where its history goes: a vector loop into the chunk's arrays, then a scalar loop that
 // stores them in the pairs' places (scattered stores in the vector loop make an indexed kernel
-// slower than the scalar one: bench/RESULTS.md, section 3). The same operations as
-// pebble_pair's: the same bits.
+// slower than the scalar one: bench/RESULTS.md, section 3). The same operations as pebble_pair's:
+// the same bits.
 template <bool Viscous, bool OneMaterial>
-GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_near_pebble_chunks(const PairColumns& columns,
-                                                               const PairParams& common, double dt,
-                                                               std::ptrdiff_t count_all,
-                                                               const std::uint32_t* full_index,
-                                                               const TeamBalance* balance) {
-  const PairColumns c = columns;
+GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_indexed_pebble_chunks(
+    const PebblePairView& columns, const PairParams& common, double dt, std::ptrdiff_t count_all,
+    const std::uint32_t* full_index, const TeamBalance* balance) {
+  const PebblePairView c = columns;
   const PairParams first = common;
   const std::uint32_t* __restrict index = full_index;
   constexpr std::ptrdiff_t kChunk = 256;
@@ -305,9 +277,9 @@ GRAINFLOW_PEBBLE_VECTOR_WIDTH void evaluate_near_pebble_chunks(const PairColumns
 
 // Disks: with the one disk of a uniform scene (disk.valid) or the columns.
 template <Shape S, bool Viscous, bool OneMaterial, bool InSet = false>
-void evaluate_pairs(const PairColumns& columns, const PairParams& common, const UniformDisks& disk,
-                    double dt, std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
-                    const double* in_set = nullptr) {
+void evaluate_pairs(const PebblePairView& columns, const PairParams& common,
+                    const UniformDisks& disk, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+                    const TeamBalance* balance, const double* in_set = nullptr) {
   if constexpr (S == Shape::disk) {
     if (disk.valid)
       evaluate_disk_chunks<Viscous, OneMaterial, true>(columns, common, disk, dt, begin, end,
@@ -321,114 +293,54 @@ void evaluate_pairs(const PairColumns& columns, const PairParams& common, const 
   }
 }
 
-// Calls kernel(viscous, one_material, common) with std::bool_constant tags for the scene's
-// options, chosen once per call: no branch on a feature inside the loop. One material (every
-// template's): every pair has that material's parameters, `common`, read once instead of per pair.
+// Calls kernel(viscous, one_material) with std::bool_constant tags for the scene's options,
+// chosen once per call: no branch on a feature inside the loop.
 template <class Kernel>
-void with_scene_options(const World& world, Kernel&& kernel) {
-  const std::uint16_t material = world.templates.empty() ? 0 : world.templates[0].material;
-  const bool one_material =
-      std::all_of(world.templates.begin(), world.templates.end(),
-                  [material](const Template& t) { return t.material == material; });
-  const PairParams& common = world.materials.pairs[world.materials.index(material, material)];
-  if (world.settings.viscous)
-    one_material ? kernel(std::true_type{}, std::true_type{}, common)
-                 : kernel(std::true_type{}, std::false_type{}, common);
+void with_options(const PairKernelOptions& options, Kernel&& kernel) {
+  if (options.viscous)
+    options.one_material ? kernel(std::true_type{}, std::true_type{})
+                         : kernel(std::true_type{}, std::false_type{});
   else
-    one_material ? kernel(std::false_type{}, std::true_type{}, common)
-                 : kernel(std::false_type{}, std::false_type{}, common);
+    options.one_material ? kernel(std::false_type{}, std::true_type{})
+                         : kernel(std::false_type{}, std::false_type{});
 }
 
-// The kernel for the scene's options over pairs [begin, end) of `columns`.
+// The kernel for the scene's options over pairs [begin, end) of `pairs`.
 template <Shape S, bool InSet = false>
-void dispatch_columns(const World& world, const PairColumns& columns, double dt,
-                      std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
-                      const double* in_set = nullptr) {
-  with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
+void dispatch(const PebblePairView& pairs, const PairKernelOptions& options, double dt,
+              std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance,
+              const double* in_set = nullptr) {
+  with_options(options, [&](auto viscous, auto one_material) {
     evaluate_pairs<S, decltype(viscous)::value, decltype(one_material)::value, InSet>(
-        columns, common, world.scene.uniform_disks, dt, begin, end, balance, in_set);
+        pairs, options.common, options.disk, dt, begin, end, balance, in_set);
   });
-}
-
-// The pair list's columns and the bodies' and pebbles' ones.
-PairColumns world_columns(World& world) {
-  PairList& pl = world.pairs;
-  const Bodies& bodies = world.bodies;
-  const Pebbles& pebbles = world.pebbles;
-  return {pl.pebble_a.data(),      pl.pebble_b.data(),     pl.body_a.data(),
-          pl.body_b.data(),        pl.params.data(),       pebbles.x.data(),
-          pebbles.y.data(),        pebbles.radius.data(),  bodies.x.data(),
-          bodies.y.data(),         bodies.vx.data(),       bodies.vy.data(),
-          bodies.omega.data(),     bodies.inv_mass.data(), world.materials.pairs.data(),
-          pl.shear.data(),         pl.normal_force.data(), pl.sliding.data(),
-          pl.contact_result.data()};
-}
-
-template <Shape S>
-void dispatch(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
-              const TeamBalance* balance) {
-  dispatch_columns<S>(world, world_columns(world), dt, begin, end, balance);
 }
 
 }  // namespace
 
-void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
-                         const TeamBalance* balance) {
-  dispatch<Shape::disk>(world, dt, begin, end, balance);
+void evaluate_disk_pairs(const PebblePairView& pairs, const PairKernelOptions& options, double dt,
+                         std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
+  dispatch<Shape::disk>(pairs, options, dt, begin, end, balance);
 }
 
-void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
-                           const TeamBalance* balance) {
-  dispatch<Shape::pebble>(world, dt, begin, end, balance);
+void evaluate_pebble_pairs(const PebblePairView& pairs, const PairKernelOptions& options, double dt,
+                           std::ptrdiff_t begin, std::ptrdiff_t end, const TeamBalance* balance) {
+  dispatch<Shape::pebble>(pairs, options, dt, begin, end, balance);
 }
 
-void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* balance) {
-  const PairList& pl = world.pairs;
-  // The near pairs' pebble, body and parameter columns (at their near places); the rest as the
-  // pair list's (the history at each pair's own place, the result at its near place).
-  PairColumns columns = world_columns(world);
-  columns.pebble_a = pl.near_pebble_a.data();
-  columns.pebble_b = pl.near_pebble_b.data();
-  columns.body_a = pl.near_body_a.data();
-  columns.body_b = pl.near_body_b.data();
-  columns.params = pl.near_params.data();
-  const auto count = static_cast<std::ptrdiff_t>(pl.near_pair.size());
-  const std::uint32_t* const index = pl.near_pair.data();
-  with_scene_options(world, [&](auto viscous, auto one_material, const PairParams& common) {
-    evaluate_near_pebble_chunks<decltype(viscous)::value, decltype(one_material)::value>(
-        columns, common, dt, count, index, balance);
+void evaluate_indexed_pebble_pairs(const PebblePairView& pairs, const std::uint32_t* pair_of_place,
+                                   std::ptrdiff_t count, const PairKernelOptions& options,
+                                   double dt, const TeamBalance* balance) {
+  with_options(options, [&](auto viscous, auto one_material) {
+    evaluate_indexed_pebble_chunks<decltype(viscous)::value, decltype(one_material)::value>(
+        pairs, options.common, dt, count, pair_of_place, balance);
   });
 }
 
-void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance) {
-  PairList& pl = world.pairs;
-  const RateClasses::CoarseMotion& m = world.rates.lists.coarse_motion;
-  const RateClasses::CoarseCopy& copy = world.rates.scratch.coarse_copy;
-  if (world.rates.lists.coarse_pairs.empty()) return;  // the copy may be empty
-  // The fast block's columns from its first pair on; the sides' places in the copy.
-  const std::size_t f = pl.fast_pair_begin;
-  const PairColumns columns{m.block_pebble_a.data(),
-                            m.block_pebble_b.data(),
-                            m.block_body_a.data(),
-                            m.block_body_b.data(),
-                            pl.params.data() + f,
-                            copy.pebble_x.data(),
-                            copy.pebble_y.data(),
-                            m.pebble_radius.data(),
-                            copy.x.data(),
-                            copy.y.data(),
-                            copy.vx.data(),
-                            copy.vy.data(),
-                            copy.omega.data(),
-                            m.inv_mass.data(),
-                            world.materials.pairs.data(),
-                            pl.shear.data() + f,
-                            pl.normal_force.data() + f,
-                            pl.sliding.data() + f,
-                            pl.contact_result.data() + f};
-  dispatch_columns<Shape::pebble, true>(world, columns, dt, 0,
-                                        static_cast<std::ptrdiff_t>(pl.pair_count() - f), balance,
-                                        m.block_in_set.data());
+void evaluate_pebble_pairs_in_set(const PebblePairView& pairs, const double* in_set,
+                                  std::ptrdiff_t count, const PairKernelOptions& options, double dt,
+                                  const TeamBalance* balance) {
+  dispatch<Shape::pebble, true>(pairs, options, dt, 0, count, balance, in_set);
 }
 
 }  // namespace gf

@@ -20,30 +20,39 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+
+#include "contact/contact_view.h"
 
 namespace gf {
 
-struct World;
 class TeamBalance;
 
-// Evaluate pebble pairs [begin, end) of world.pairs with dt (s) for the shear increment; each
-// stores its history (shear, normal force, sliding flag) and its result for the gather (force on
-// side a, the torques on both). Orphaned loops without a barrier: called by every thread of a
-// team, or by one thread outside a parallel region. Each thread takes its run of the pairs from
-// balance (core/parallel.h), or an equal split without one.
-void evaluate_disk_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+// Evaluate pebble pairs [begin, end) of `pairs` with dt (s) for the shear increment; each stores
+// its history (shear, normal force, sliding flag) and its result for the gather (force on side a,
+// the torques on both). The scene's options select the instantiation. Orphaned loops without a
+// barrier: called by every thread of a team, or by one thread outside a parallel region. Each
+// thread takes its run of the pairs from balance (core/parallel.h), or an equal split without one.
+void evaluate_disk_pairs(const PebblePairView& pairs, const PairKernelOptions& options, double dt,
+                         std::ptrdiff_t begin, std::ptrdiff_t end,
                          const TeamBalance* balance = nullptr);
-void evaluate_pebble_pairs(World& world, double dt, std::ptrdiff_t begin, std::ptrdiff_t end,
+void evaluate_pebble_pairs(const PebblePairView& pairs, const PairKernelOptions& options, double dt,
+                           std::ptrdiff_t begin, std::ptrdiff_t end,
                            const TeamBalance* balance = nullptr);
-// The near pairs of world.pairs (PairList::near_pair, broadphase/near_pairs.h) with the pebble
-// kernel: each stores its history in its own place, as evaluate_pebble_pairs does, and its result
-// at its near place in contact_result (PairList::near_pair).
-// Orphaned, as above.
-void evaluate_near_pebble_pairs(World& world, double dt, const TeamBalance* balance = nullptr);
-// Nested sub-steps: the coarse pairs with the pebble kernel over the whole fast block, reading
-// the compact copy (RateClasses::CoarseMotion: block_*); the same bits as the scalar kernel. The
-// fine pairs in the block keep their shear but their result, normal force and sliding flag are
-// overwritten: the inner sub-steps evaluate them again before anything reads those.
-void evaluate_coarse_pairs_on_copy(World& world, double dt, const TeamBalance* balance = nullptr);
+// Indexed pairs with the pebble kernel: place j in [0, count) reads its sides and parameters at j
+// (pebble_a .. params) and stores its result at j, but its history at pair_of_place[j] (shear,
+// normal_force, sliding): the near pairs (PairList::near_pair, broadphase/near_pairs.h), whose
+// view is near_pebble_pair_view's. The same bits as evaluate_pebble_pairs. Orphaned, as above.
+void evaluate_indexed_pebble_pairs(const PebblePairView& pairs, const std::uint32_t* pair_of_place,
+                                   std::ptrdiff_t count, const PairKernelOptions& options,
+                                   double dt, const TeamBalance* balance = nullptr);
+// Pebble pairs [0, count) with the pebble kernel, of which only those with in_set[k] = 1.0 keep
+// their new shear; the others keep their shear, but their result, normal force and sliding flag
+// are overwritten, so the caller evaluates them again before anything reads those. The nested
+// sub-steps' coarse pairs over the whole fast block, on the compact copy of their bodies
+// (coarse_copy_pair_view); the same bits as the scalar kernel. Orphaned, as above.
+void evaluate_pebble_pairs_in_set(const PebblePairView& pairs, const double* in_set,
+                                  std::ptrdiff_t count, const PairKernelOptions& options, double dt,
+                                  const TeamBalance* balance = nullptr);
 
 }  // namespace gf

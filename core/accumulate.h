@@ -25,16 +25,27 @@ struct ContactSum {
 // interleave the sides so that the branch mispredicts; on a disk's list the table is the slower
 // one (bench/RESULTS.md, section 3).
 enum class SideSign { branch, table };
+// The stored results a gather reads (PairList: contact_result, wall_force_x/y,
+// wall_contact_torque) and the walls' base 2 P of its entries.
+struct GatherView {
+  const ContactResult* result;
+  const double *wall_force_x, *wall_force_y, *wall_torque;  // N/m, N m/m
+  std::uint32_t wall_base;
+};
+inline GatherView gather_view(const PairList& pl) {
+  return {pl.contact_result.data(), pl.wall_force_x.data(), pl.wall_force_y.data(),
+          pl.wall_contact_torque.data(), static_cast<std::uint32_t>(2 * pl.pair_count())};
+}
 // (With near pairs, the lists number near pair j as j, whose result is stored at j:
 // broadphase/near_pairs.h.)
 template <SideSign Sign = SideSign::branch>
-inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
+inline ContactSum sum_contacts(const GatherView& stored, const std::uint32_t* entries,
                                std::uint32_t begin, std::uint32_t end) {
   // The pebble pairs' entries come first (they are below 2P, the walls' base); a side-b entry
   // adds the force times -1 (the same bits as subtracting it) and its own torque column.
   static constexpr double kSideSign[2] = {1.0, -1.0};
-  const auto wall_base = static_cast<std::uint32_t>(2 * pl.pair_count());
-  const ContactResult* const result = pl.contact_result.data();
+  const std::uint32_t wall_base = stored.wall_base;
+  const ContactResult* const result = stored.result;
   ContactSum sum;
   std::uint32_t e = begin;
   for (; e < end && entries[e] < wall_base; ++e) {
@@ -48,9 +59,9 @@ inline ContactSum sum_contacts(const PairList& pl, const std::uint32_t* entries,
   }
   for (; e < end; ++e) {
     const std::uint32_t j = entries[e] - wall_base;
-    sum.fx -= pl.wall_force_x[j];
-    sum.fy -= pl.wall_force_y[j];
-    sum.torque += pl.wall_contact_torque[j];
+    sum.fx -= stored.wall_force_x[j];
+    sum.fy -= stored.wall_force_y[j];
+    sum.torque += stored.wall_torque[j];
   }
   return sum;
 }

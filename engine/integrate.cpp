@@ -353,9 +353,9 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   const UniformDisks& disk = world.scene.uniform_disks;
   const BodyProperties one_disk{disk.mass, disk.local_damping, disk.inv_mass, disk.inv_inertia};
   Pebbles& p = world.pebbles;
-  const PairList& pl = world.pairs;
-  const std::uint32_t* const start = pl.body_start.data();
-  const std::uint32_t* const entries = pl.body_entries.data();
+  const GatherView stored = gather_view(world.pairs);
+  const std::uint32_t* const start = world.pairs.body_start.data();
+  const std::uint32_t* const entries = world.pairs.body_entries.data();
   double* const px = p.x.data();
   double* const py = p.y.data();
   const double* const x_at_build = p.x_at_build.data();
@@ -377,7 +377,7 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
     if constexpr (Gathers) {
       for (std::ptrdiff_t i = 0; i < count; ++i) {
         const auto k = static_cast<std::size_t>(chunk + i);
-        const ContactSum sum = sum_contacts(pl, entries, start[k], start[k + 1]);
+        const ContactSum sum = sum_contacts(stored, entries, start[k], start[k + 1]);
         sum_fx[i] = sum.fx;
         sum_fy[i] = sum.fy;
         sum_torque[i] = sum.torque;
@@ -1003,10 +1003,11 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   const double* const __restrict mass = m.mass.data();
   const double* const __restrict alpha = m.alpha.data();
   // Each entry's coarse contacts, summed in the order of its list (as every gather sums).
-  const PairList& pl = world.pairs;
+  const GatherView stored = gather_view(world.pairs);
   const std::uint32_t* const start = rc.lists.coarse_start.data() + rc.lists.fine_partner_slots;
   for (std::size_t i = begin; i < end; ++i) {
-    const ContactSum sum = sum_contacts(pl, rc.lists.coarse_entries.data(), start[i], start[i + 1]);
+    const ContactSum sum =
+        sum_contacts(stored, rc.lists.coarse_entries.data(), start[i], start[i + 1]);
     fx[i] += sum.fx;
     fy[i] += sum.fy;
     torque[i] += sum.torque;
@@ -1109,7 +1110,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   const double h = world.settings.dt / rc.config.substeps, h_inner = h / inner;
   const double share = 1.0 / rc.config.substeps, inner_share = share / inner;
   double fast_speed2 = 0.0, partner_speed2 = 0.0, travel = 0.0;  // this thread's maxima
-  const PairList& pl = world.pairs;
+  const GatherView stored = gather_view(world.pairs);
   const bool last_coarse = substep + 1 == rc.config.substeps;
   // The fine partners sum their coarse contacts for their first inner kick; the coarse fast
   // bodies and partners sum theirs and move by h (this thread's share of each; the inner level
@@ -1125,7 +1126,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   for (std::size_t slot = kick_run.first; slot < kick_run.second; ++slot) {
     const std::uint32_t k = rc.lists.coarse_slot_body[slot];
     const ContactSum sum =
-        sum_contacts(pl, rc.lists.coarse_entries.data(), rc.lists.coarse_start[slot],
+        sum_contacts(stored, rc.lists.coarse_entries.data(), rc.lists.coarse_start[slot],
                      rc.lists.coarse_start[slot + 1]);
     a.fx[k] += sum.fx * inner_moves;
     a.fy[k] += sum.fy * inner_moves;
@@ -1146,8 +1147,8 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   auto advance_slot = [&](std::size_t slot, bool every_pebble) __attribute__((always_inline)) {
     const std::uint32_t k = rc.lists.fine_slot_body[slot],
                         partner = rc.lists.fine_slot_partner[slot];
-    const ContactSum sum = sum_contacts(pl, rc.lists.fine_entries.data(), rc.lists.fine_start[slot],
-                                        rc.lists.fine_start[slot + 1]);
+    const ContactSum sum = sum_contacts(stored, rc.lists.fine_entries.data(),
+                                        rc.lists.fine_start[slot], rc.lists.fine_start[slot + 1]);
     a.fx[k] += sum.fx;
     a.fy[k] += sum.fy;
     a.torque[k] += sum.torque;

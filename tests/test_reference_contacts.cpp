@@ -18,6 +18,7 @@
 
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
+#include "contact/vector_kernels.h"
 #include "core/world.h"
 #include "scene_helpers.h"
 
@@ -161,5 +162,90 @@ TEMPLATE_TEST_CASE("reference contacts: every kernel and strategy gives the work
     // The wall receives the opposite of the pebble's force.
     CHECK(w.walls.force_x[0] == near(-e["force_a"][0].get<double>()));
     CHECK(w.walls.force_y[0] == near(-e["force_a"][1].get<double>()));
+  }
+}
+
+// The vector kernels take views of plain arrays, not a world: the two touching pebbles of each
+// pebble-pair case as pebbles 0 and 1 of bodies 0 and 1, their bodies' centroids and velocities,
+// evaluated by the disk kernel (disk cases) and the pebble kernel (every case). Same tolerance.
+TEST_CASE("reference contacts: the vector kernels evaluate views of plain arrays",
+          "[contact_law]") {
+  test::ScopedThreads one(1);
+  for (const json& c : reference()["pairs"]) {
+    INFO(c["name"].get<std::string>());
+    const json& p = c["params"];
+    const double density = p["density"];
+    // Body centroid, the listed pebble's centre (a bar's pebbles sit at +-spacing along its
+    // angle), radius, velocities and inverse mass (a disk's at unit thickness).
+    double bx[2], by[2], px[2], py[2], radius[2], vx[2], vy[2], omega[2], inv_mass[2];
+    bool disks = true;
+    for (int side = 0; side < 2; ++side) {
+      const json& b = c[side == 0 ? "a" : "b"];
+      const double r = b["radius"], angle = b["angle"];
+      bx[side] = b["x"];
+      by[side] = b["y"];
+      vx[side] = b["vx"];
+      vy[side] = b["vy"];
+      omega[side] = b["omega"];
+      radius[side] = r;
+      if (b["kind"] == "disk") {
+        px[side] = bx[side];
+        py[side] = by[side];
+        inv_mass[side] = 1.0 / (density * M_PI * r * r);
+      } else {
+        disks = false;
+        const double s = b["spacing"];
+        const double along = c[side == 0 ? "pebble_a" : "pebble_b"].get<int>() == 0 ? -s : s;
+        px[side] = bx[side] + along * std::cos(angle);
+        py[side] = by[side] + along * std::sin(angle);
+        // A bar's mass enters only the dashpots, which no bar case has.
+        REQUIRE_FALSE(p.contains("normal_ratio"));
+        inv_mass[side] = 0.0;
+      }
+    }
+    PairParams params;
+    params.normal_stiffness = p["kn"];
+    params.shear_stiffness = p["ks"];
+    params.friction = params.case_friction = p["friction"];
+    PairKernelOptions options;
+    options.viscous = p.contains("normal_ratio");
+    if (options.viscous) {
+      params.normal_damping_ratio = p["normal_ratio"];
+      params.shear_damping_ratio = p["shear_ratio"];
+    }
+    options.one_material = true;
+    options.common = params;
+    const std::uint32_t pebble_a[1] = {0}, pebble_b[1] = {1}, body_a[1] = {0}, body_b[1] = {1},
+                        param_index[1] = {0};
+    auto check = [&](bool disk_kernel) {
+      double shear[1] = {c["stored_shear"].get<double>()}, normal_force[1] = {-1.0};
+      std::uint8_t sliding[1] = {2};
+      ContactResult result[1] = {};
+      const PebblePairView view{
+          pebble_a, pebble_b, body_a,  body_b, param_index,  px,      py,    radius, bx, by, vx, vy,
+          omega,    inv_mass, &params, shear,  normal_force, sliding, result};
+      if (disk_kernel)
+        evaluate_disk_pairs(view, options, p["dt"], 0, 1);
+      else
+        evaluate_pebble_pairs(view, options, p["dt"], 0, 1);
+      const json& e = c["expect"];
+      const double scale = p["kn"].get<double>() * 1e-3;
+      const auto near = [&](double v) {
+        return Approx(v).epsilon(0).margin(1e-11 * scale + 1e-14);
+      };
+      CHECK(result[0].force_x == near(e["force_a"][0]));
+      CHECK(result[0].force_y == near(e["force_a"][1]));
+      CHECK(result[0].torque[0] == near(e["torque_a"]));
+      CHECK(result[0].torque[1] == near(e["torque_b"]));
+      CHECK(normal_force[0] == near(e["normal_force"]));
+      CHECK(shear[0] == near(e["shear"]));
+      CHECK(static_cast<bool>(sliding[0]) == e["sliding"].get<bool>());
+    };
+    if (disks) {
+      INFO("disk kernel");
+      check(true);
+    }
+    INFO("pebble kernel");
+    check(false);
   }
 }
