@@ -59,12 +59,24 @@ inline __attribute__((always_inline)) void turn(double& c, double& s, double d) 
   rotate(c, s, cd, sd);
 }
 
+// A pebble's world position from its body's centroid (body_x, body_y; m), (c, s) = (cos, sin) of
+// the body's angle and its offset in the body frame (m).
+struct Position {
+  double x, y;
+};
+inline __attribute__((always_inline)) Position pebble_position(double body_x, double body_y,
+                                                               double c, double s, double offset_x,
+                                                               double offset_y) {
+  return {body_x + c * offset_x - s * offset_y, body_y + s * offset_x + c * offset_y};
+}
+
 // Places pebble q of body `body` at its pose, (c, s) = (cos, sin) of the body's angle.
 inline __attribute__((always_inline)) void place_pebble(const Bodies& b, Pebbles& p,
                                                         std::uint32_t body, double c, double s,
                                                         std::size_t q) {
-  p.x[q] = b.x[body] + c * p.offset_x[q] - s * p.offset_y[q];
-  p.y[q] = b.y[body] + s * p.offset_x[q] + c * p.offset_y[q];
+  const Position at = pebble_position(b.x[body], b.y[body], c, s, p.offset_x[q], p.offset_y[q]);
+  p.x[q] = at.x;
+  p.y[q] = at.y;
 }
 
 // The body arrays one integration kernel touches.
@@ -226,12 +238,10 @@ double advance_run(const BodyArrays& a, const std::uint32_t* __restrict list, st
 
 // Advances the bodies list[0 .. n) (Listed) or 0 .. n (all) by dt. A scene of disks on one rate
 // takes advance_disks instead, which places their pebbles in the same vector loop.
-// Each thread advances its run of the list (world.balance's share) and reports its time there.
+// Each thread advances its run of the list (balance's share) and reports its time there.
 template <DampingMode Mode, bool DampGravity, bool Clumps, bool Listed>
-double advance_bodies(World& world, double dt, const std::uint32_t* list, std::ptrdiff_t n) {
-  // A local copy: the column pointers stay loop-invariant (the stores could alias the world).
-  const BodyArrays arrays(world);
-  TeamBalance& balance = world.balance;
+double advance_bodies(const BodyArrays& arrays, TeamBalance& balance, double dt,
+                      const std::uint32_t* list, std::ptrdiff_t n) {
   double max_speed2 = 0.0;
   // Short lists run on one thread (core/parallel.h).
 #pragma omp parallel reduction(max : max_speed2) if (n > kParallelMinimum)
@@ -246,9 +256,9 @@ double advance_bodies(World& world, double dt, const std::uint32_t* list, std::p
   return std::sqrt(max_speed2);
 }
 
-void advance_walls(World& world) {
-  Walls& w = world.walls;
-  const double dt = world.settings.dt;
+// The moving walls by dt (s); returns the largest displacement of an active wall's end point since
+// the last list build (m).
+double advance_walls(Walls& w, double dt) {
   double max_move2 = 0.0;
   for (std::size_t k = 0; k < w.size(); ++k) {
     if (w.motion[k] == static_cast<std::uint8_t>(WallMotion::fixed)) continue;
@@ -271,7 +281,7 @@ void advance_walls(World& world) {
     max_move2 = std::max({max_move2, moved2(w.x0[k], w.y0[k], w.x0_at_build[k], w.y0_at_build[k]),
                           moved2(w.x1[k], w.y1[k], w.x1_at_build[k], w.y1_at_build[k])});
   }
-  world.list_state.max_wall_displacement = std::sqrt(max_move2);
+  return std::sqrt(max_move2);
 }
 
 // The largest halo excesses (m) at a step's end: over every pebble (distance moved since the
@@ -283,39 +293,69 @@ struct HaloExcess {
   double near = -std::numeric_limits<double>::infinity();  // against near_allow, Near only
 };
 
+// What the pebbles' pass reads and writes: the bodies' poses, the pebbles' bodies and offsets
+// (m), their positions (written), their build positions and halos (m), each body's margin
+// (RateClasses::Scratch::excess_margin: FastSet) and each pebble's near allowance (Near).
+struct PebblePlacement {
+  const double *body_x, *body_y, *cos_angle, *sin_angle;
+  const std::uint32_t* body;
+  const double *offset_x, *offset_y;
+  double *x, *y;
+  const double *x_at_build, *y_at_build, *halo, *margin, *near_allow;
+  std::ptrdiff_t count;
+};
+
+PebblePlacement pebble_placement(World& world) {
+  const Bodies& b = world.bodies;
+  Pebbles& p = world.pebbles;
+  return {b.x.data(),
+          b.y.data(),
+          b.cos_angle.data(),
+          b.sin_angle.data(),
+          p.body.data(),
+          p.offset_x.data(),
+          p.offset_y.data(),
+          p.x.data(),
+          p.y.data(),
+          p.x_at_build.data(),
+          p.y_at_build.data(),
+          p.halo.data(),
+          world.rates.scratch.excess_margin.data(),
+          p.near_allow.data(),
+          static_cast<std::ptrdiff_t>(p.size())};
+}
+
 // Pebble world positions; in a scene of disks only, pebble k is body k at offset zero. FastSet:
 // the fast set's excess too, in the same pass. Near: the near pairs' check too
 // (broadphase/near_pairs.h), from the same distance.
 template <bool Clumps, bool FastSet, bool Near>
-HaloExcess refresh_pebbles(World& world) {
-  const Bodies& b = world.bodies;
-  Pebbles& p = world.pebbles;
-  const double* const margin = world.rates.scratch.excess_margin.data();
-  const double* const near_allow = p.near_allow.data();
-  const auto n = static_cast<std::ptrdiff_t>(p.size());
+HaloExcess refresh_pebbles(const PebblePlacement& placement) {
+  const PebblePlacement p = placement;  // a local copy: the column pointers stay loop-invariant
   double max_excess = -std::numeric_limits<double>::infinity();
   double fast_excess = -std::numeric_limits<double>::infinity();
   double near_excess = -std::numeric_limits<double>::infinity();
 #pragma omp parallel for schedule(static) reduction(max : max_excess, fast_excess, near_excess)
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
+  for (std::ptrdiff_t k = 0; k < p.count; ++k) {
     const std::uint32_t owner = Clumps ? p.body[k] : static_cast<std::uint32_t>(k);
     if constexpr (Clumps) {
-      place_pebble(b, p, owner, b.cos_angle[owner], b.sin_angle[owner],
-                   static_cast<std::size_t>(k));
+      const Position at = pebble_position(p.body_x[owner], p.body_y[owner], p.cos_angle[owner],
+                                          p.sin_angle[owner], p.offset_x[k], p.offset_y[k]);
+      p.x[k] = at.x;
+      p.y[k] = at.y;
     } else {
-      p.x[k] = b.x[k];
-      p.y[k] = b.y[k];
+      p.x[k] = p.body_x[k];
+      p.y[k] = p.body_y[k];
     }
     const double dx = p.x[k] - p.x_at_build[k], dy = p.y[k] - p.y_at_build[k];
     const double moved = std::sqrt(dx * dx + dy * dy);
     max_excess = std::max(max_excess, moved - p.halo[k]);
-    if constexpr (FastSet) fast_excess = std::max(fast_excess, moved + margin[owner] - p.halo[k]);
-    if constexpr (Near) near_excess = std::max(near_excess, moved - near_allow[k]);
+    if constexpr (FastSet) fast_excess = std::max(fast_excess, moved + p.margin[owner] - p.halo[k]);
+    if constexpr (Near) near_excess = std::max(near_excess, moved - p.near_allow[k]);
   }
   return {max_excess, fast_excess, near_excess};
 }
 
-using PebblePass = HaloExcess (*)(World&);
+using PebblePass = HaloExcess (*)(const PebblePlacement&);
 
 // The pebbles' pass for the scene (clumps, multi-rate, near pairs), chosen outside the loop.
 PebblePass select_pebble_pass(const World& world) {
@@ -327,6 +367,33 @@ PebblePass select_pebble_pass(const World& world) {
   const bool near =
       world.pairs.near_valid && world.pebbles.near_allow.size() == world.pebbles.size();
   return passes[world.scene.has_clumps ? 1 : 0][world.rates.config.active ? 1 : 0][near ? 1 : 0];
+}
+
+// What the disk pass reads besides the bodies' columns: a uniform scene's one disk, the stored
+// contact results and each body's list of them (Gathers), the pebbles' positions (written: body k
+// is pebble k), build positions and halos (m), and the number of bodies.
+struct DiskPass {
+  BodyProperties one_disk;
+  GatherView stored;
+  const std::uint32_t *start, *entries;
+  double *x, *y;
+  const double *x_at_build, *y_at_build, *halo;
+  std::ptrdiff_t count;
+};
+
+DiskPass disk_pass(World& world) {
+  const UniformDisks& disk = world.scene.uniform_disks;
+  Pebbles& p = world.pebbles;
+  return {{disk.mass, disk.local_damping, disk.inv_mass, disk.inv_inertia},
+          gather_view(world.pairs),
+          world.pairs.body_start.data(),
+          world.pairs.body_entries.data(),
+          p.x.data(),
+          p.y.data(),
+          p.x_at_build.data(),
+          p.y_at_build.data(),
+          p.halo.data(),
+          static_cast<std::ptrdiff_t>(world.bodies.size())};
 }
 
 // A scene of disks on one rate: every body advanced and its pebble (body k at offset zero)
@@ -348,21 +415,20 @@ PebblePass select_pebble_pass(const World& world) {
 // Uniform (SceneInfo::uniform_disks): every body is the one disk, whose mass, damping and inverses
 // are read once instead of from four columns.
 template <DampingMode Mode, bool DampGravity, bool Gathers, bool Uniform>
-void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
-  const BodyArrays arrays(world);
-  const UniformDisks& disk = world.scene.uniform_disks;
-  const BodyProperties one_disk{disk.mass, disk.local_damping, disk.inv_mass, disk.inv_inertia};
-  Pebbles& p = world.pebbles;
-  const GatherView stored = gather_view(world.pairs);
-  const std::uint32_t* const start = world.pairs.body_start.data();
-  const std::uint32_t* const entries = world.pairs.body_entries.data();
-  double* const px = p.x.data();
-  double* const py = p.y.data();
-  const double* const x_at_build = p.x_at_build.data();
-  const double* const y_at_build = p.y_at_build.data();
-  const double* const halo = p.halo.data();
-  const auto n = static_cast<std::ptrdiff_t>(world.bodies.size());
-  TeamBalance& balance = world.balance;
+void advance_disk_run(const BodyArrays& columns, const DiskPass& pass, TeamBalance& balance,
+                      double dt, DiskMaxima& maxima) {
+  // Local copies: the column pointers stay loop-invariant.
+  const BodyArrays arrays = columns;
+  const BodyProperties one_disk = pass.one_disk;
+  const GatherView stored = pass.stored;
+  const std::uint32_t* const start = pass.start;
+  const std::uint32_t* const entries = pass.entries;
+  double* const px = pass.x;
+  double* const py = pass.y;
+  const double* const x_at_build = pass.x_at_build;
+  const double* const y_at_build = pass.y_at_build;
+  const double* const halo = pass.halo;
+  const std::ptrdiff_t n = pass.count;
   const std::pair<std::size_t, std::size_t> run = balance.share(static_cast<std::size_t>(n));
   const auto first = static_cast<std::ptrdiff_t>(run.first);
   const auto last = static_cast<std::ptrdiff_t>(run.second);
@@ -408,7 +474,7 @@ void advance_disk_run(World& world, double dt, DiskMaxima& maxima) {
   balance.add_busy(omp_get_wtime() - start_time);
 }
 
-using DiskRun = void (*)(World&, double, DiskMaxima&);
+using DiskRun = void (*)(const BodyArrays&, const DiskPass&, TeamBalance&, double, DiskMaxima&);
 
 // The disk pass for the scene's damping options and for a uniform scene or not, with the
 // gather in it (Gathers) or not.
@@ -431,6 +497,8 @@ DiskRun select_disk_run(const World& world) {
 // The disk pass with a team of its own (integrate()); short lists on one thread.
 DiskMaxima advance_disks(World& world) {
   const DiskRun run = select_disk_run(world);
+  const BodyArrays arrays(world);
+  const DiskPass pass = disk_pass(world);
   const double dt = world.settings.dt;
   const DiskMaxima none;  // the maxima of no body
   double max_speed2 = none.speed2, max_excess = none.halo_excess;
@@ -439,14 +507,15 @@ DiskMaxima advance_disks(World& world) {
                                  max_excess) if (world.bodies.size() > kParallelMinimum)
   {
     DiskMaxima mine{max_speed2, max_excess};
-    run(world, dt, mine);
+    run(arrays, pass, world.balance, dt, mine);
     max_speed2 = mine.speed2;
     max_excess = mine.halo_excess;
   }
   return {max_speed2, max_excess};
 }
 
-using Kernel = double (*)(World&, double, const std::uint32_t*, std::ptrdiff_t);
+using Kernel = double (*)(const BodyArrays&, TeamBalance&, double, const std::uint32_t*,
+                          std::ptrdiff_t);
 
 // The scene's options select one kernel here, outside the loops. Over all bodies (Listed
 // false) it serves scenes with clumps; disks on one rate take advance_disks.
@@ -564,26 +633,29 @@ double integrate(World& world) {
     // The slow bodies outside the fast set, and the partner candidates without a fast pair; the
     // partners moved on the sub-steps.
     const Kernel kernel = select_kernel<true>(world);
-    max_speed = std::max(kernel(world, world.settings.dt, rc.lists.free_slow_bodies.data(),
-                                static_cast<std::ptrdiff_t>(rc.lists.free_slow_bodies.size())),
-                         kernel(world, world.settings.dt, rc.lists.idle_partner_bodies.data(),
-                                static_cast<std::ptrdiff_t>(rc.lists.idle_partner_bodies.size())));
+    const BodyArrays arrays(world);
+    max_speed = std::max(
+        kernel(arrays, world.balance, world.settings.dt, rc.lists.free_slow_bodies.data(),
+               static_cast<std::ptrdiff_t>(rc.lists.free_slow_bodies.size())),
+        kernel(arrays, world.balance, world.settings.dt, rc.lists.idle_partner_bodies.data(),
+               static_cast<std::ptrdiff_t>(rc.lists.idle_partner_bodies.size())));
     rc.stats.slow_max_speed = std::max(max_speed, rc.stats.partner_max_speed);
     max_speed = std::max(rc.stats.slow_max_speed, rc.stats.fast_max_speed);
   } else if (!world.scene.has_clumps) {
     return finish_disk_step(world, advance_disks(world));
   } else {
-    max_speed = select_kernel<false>(world)(world, world.settings.dt, nullptr,
-                                            static_cast<std::ptrdiff_t>(world.bodies.size()));
+    max_speed =
+        select_kernel<false>(world)(BodyArrays(world), world.balance, world.settings.dt, nullptr,
+                                    static_cast<std::ptrdiff_t>(world.bodies.size()));
   }
-  advance_walls(world);
+  world.list_state.max_wall_displacement = advance_walls(world.walls, world.settings.dt);
   if (rc.config.active) {
     // The margins read no pebble: taken first, the pebbles' pass checks the fast set with them.
     rc.state.fast_margin = 2.0 * world.settings.dt *
                            std::max(rc.stats.fast_max_speed, 2.0 * rc.stats.partner_max_speed);
     update_travel_margins(world);
   }
-  const HaloExcess excess = select_pebble_pass(world)(world);
+  const HaloExcess excess = select_pebble_pass(world)(pebble_placement(world));
   world.list_state.max_halo_excess = excess.all;
   world.list_state.max_near_excess = excess.near;
   if (rc.config.active) rc.state.fast_halo_excess = excess.fast_set;
@@ -1234,11 +1306,12 @@ void run_sub_step(World& world, int substep, InnerContacts inner_contacts) {
 }  // namespace
 
 void gather_and_advance_disks_in_team(World& world, DiskMaxima& maxima) {
-  select_disk_run<true>(world)(world, world.settings.dt, maxima);
+  select_disk_run<true>(world)(BodyArrays(world), disk_pass(world), world.balance,
+                               world.settings.dt, maxima);
 }
 
 double finish_disk_step(World& world, const DiskMaxima& maxima) {
-  advance_walls(world);
+  world.list_state.max_wall_displacement = advance_walls(world.walls, world.settings.dt);
   world.list_state.max_halo_excess = maxima.halo_excess;
   return std::sqrt(maxima.speed2);
 }
