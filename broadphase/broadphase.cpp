@@ -22,18 +22,18 @@ constexpr int kSearchChunks = 64;
 constexpr int kMaxColors = 63;  // colour bits 0..62 in a 64-bit mask; the rest overflow
 constexpr std::size_t kMaxCells = std::size_t{1} << 24;
 
-void configure_grid(World& world) {
-  CellGrid& g = world.grid;
-  const WorldSettings& s = world.settings;
-  double h = 2.0 * world.scene.max_pebble_radius + s.skin;
-  const double width = s.domain_max.x() - s.domain_min.x();
-  const double height = s.domain_max.y() - s.domain_min.y();
+// The grid over the domain [lo, hi] with cells of at least min_cell (m): the largest pebble's
+// diameter plus the skin.
+void configure_grid(CellGrid& g, Vec2 lo, Vec2 hi, double min_cell) {
+  double h = min_cell;
+  const double width = hi.x() - lo.x();
+  const double height = hi.y() - lo.y();
   // A huge domain with tiny pebbles would need too many cells: coarser cells stay correct.
   while (std::ceil(width / h) * std::ceil(height / h) > static_cast<double>(kMaxCells))
     h *= 1.5;
   g.cell_size = h;
-  g.origin_x = s.domain_min.x();
-  g.origin_y = s.domain_min.y();
+  g.origin_x = lo.x();
+  g.origin_y = lo.y();
   g.nx = std::max(1, static_cast<int>(std::ceil(width / h)));
   g.ny = std::max(1, static_cast<int>(std::ceil(height / h)));
   g.cell_start.assign(g.cell_count() + 1, 0);
@@ -41,11 +41,17 @@ void configure_grid(World& world) {
   g.walls_valid = false;
 }
 
-void bin_pebbles(World& world) {
-  CellGrid& g = world.grid;
-  const Pebbles& p = world.pebbles;
+// Pebbles found outside the domain box [lo, hi] and with a NaN or inf position
+// (WorldConditions).
+struct BinCounts {
+  std::uint64_t escaped = 0, non_finite = 0;
+};
+
+// Each pebble's cell and the cells' lists of pebbles (counting sort, in pebble order); `cursor`
+// is scratch.
+BinCounts bin_pebbles(CellGrid& g, const Pebbles& p, Vec2 lo, Vec2 hi,
+                      std::vector<std::uint32_t>& cursor) {
   const std::size_t n = p.size();
-  const Vec2 lo = world.settings.domain_min, hi = world.settings.domain_max;
   g.pebble_cell.resize(n);
   std::fill(g.cell_start.begin(), g.cell_start.end(), 0);
   std::uint64_t escaped = 0, non_finite = 0;
@@ -72,18 +78,15 @@ void bin_pebbles(World& world) {
   for (std::size_t c = 1; c < g.cell_start.size(); ++c)
     g.cell_start[c] += g.cell_start[c - 1];
   g.cell_pebbles.resize(n);
-  std::vector<std::uint32_t>& fill = world.scratch.color_fill;  // reused as a cursor
-  fill.assign(g.cell_start.begin(), g.cell_start.end() - 1);
+  cursor.assign(g.cell_start.begin(), g.cell_start.end() - 1);
   for (std::uint32_t k = 0; k < n; ++k)
-    g.cell_pebbles[fill[g.pebble_cell[k]]++] = k;
-  world.conditions.escaped_bodies = escaped;
-  world.conditions.non_finite = non_finite;
+    g.cell_pebbles[cursor[g.pebble_cell[k]]++] = k;
+  return {escaped, non_finite};
 }
 
-void rasterize_walls(World& world) {
-  CellGrid& g = world.grid;
-  const Walls& w = world.walls;
-  const double reach = world.scene.max_pebble_radius + world.settings.skin;
+// Each cell's list of the active walls within `reach` (m: the largest pebble's radius plus the
+// skin) of any point of it.
+void rasterize_walls(CellGrid& g, const Walls& w, double reach) {
   const double half_diagonal = 0.5 * std::sqrt(2.0) * g.cell_size;
   const double limit = reach + half_diagonal;
   // Two passes over the same cells: count, then fill.
@@ -121,10 +124,7 @@ void rasterize_walls(World& world) {
 
 // The pebbles' search data in cell order (BroadphaseScratch::placed_*), after the halos. A
 // pebble whose reach exceeds half a cell is wide (why: assign_halos).
-void place_in_cell_order(World& world) {
-  const CellGrid& g = world.grid;
-  const Pebbles& p = world.pebbles;
-  BroadphaseScratch& s = world.scratch;
+void place_in_cell_order(const CellGrid& g, const Pebbles& p, BroadphaseScratch& s) {
   const std::size_t n = p.size();
   s.placed_x.resize(n);
   s.placed_y.resize(n);
@@ -144,20 +144,31 @@ void place_in_cell_order(World& world) {
   }
 }
 
-// Candidate pairs of one chunk of cells, appended as (a, b) with a < b.
-void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_end,
+// The pebbles' search data in cell order (place_in_cell_order): position (m), reach (radius +
+// halo, m), body, wide flag.
+struct PlacedPebbles {
+  const double *x, *y, *reach;
+  const std::uint32_t* body;
+  const std::uint8_t* wide;
+};
+
+PlacedPebbles placed_pebbles(const BroadphaseScratch& s) {
+  return {s.placed_x.data(), s.placed_y.data(), s.placed_reach.data(), s.placed_body.data(),
+          s.placed_wide.data()};
+}
+
+// Candidate pairs of one chunk of cells, appended as (a, b) with a < b, and the pebbles' wall
+// pairs as (pebble, wall); half_skin in m.
+void search_chunk(const CellGrid& g, const PlacedPebbles& placed, const Walls& w, double half_skin,
+                  std::size_t cell_begin, std::size_t cell_end,
                   std::vector<std::uint32_t>& out_pairs, std::vector<std::uint32_t>& out_walls) {
-  const CellGrid& g = world.grid;
-  const Walls& w = world.walls;
-  const BroadphaseScratch& scratch = world.scratch;
-  const double* const px = scratch.placed_x.data();
-  const double* const py = scratch.placed_y.data();
-  const double* const preach = scratch.placed_reach.data();
-  const std::uint32_t* const pbody = scratch.placed_body.data();
-  const std::uint8_t* const pwide = scratch.placed_wide.data();
+  const double* const px = placed.x;
+  const double* const py = placed.y;
+  const double* const preach = placed.reach;
+  const std::uint32_t* const pbody = placed.body;
+  const std::uint8_t* const pwide = placed.wide;
   const std::uint32_t* const cell_start = g.cell_start.data();
   const std::uint32_t* const pebble_at = g.cell_pebbles.data();
-  const double half_skin = 0.5 * world.settings.skin;
   // The box the grid's cells cover (pebbles beyond it are clamped into the border cells).
   const double lo_x = g.origin_x, lo_y = g.origin_y;
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
@@ -291,9 +302,7 @@ void search_chunk(const World& world, std::size_t cell_begin, std::size_t cell_e
   out_walls.swap(found_walls);
 }
 
-void assign_halos(World& world) {
-  Pebbles& p = world.pebbles;
-  const HaloRule rule(world);
+void assign_halos(Pebbles& p, const HaloRule& rule) {
   const std::size_t n = p.size();
   p.halo.resize(n);
   const auto count = static_cast<std::ptrdiff_t>(n);
@@ -306,10 +315,7 @@ void assign_halos(World& world) {
 // increasing pair order within a pebble. The pebble pairs in parallel: each thread counts its
 // static range of pairs per pebble, the places follow from the counts in thread order, and each
 // thread fills its range again; the CSR is the serial one at any thread count.
-void collect_history(World& world) {
-  BroadphaseScratch& s = world.scratch;
-  const PairList& old = world.pairs;
-  const std::size_t n = world.pebbles.size();
+void collect_history(const PairList& old, std::size_t n, BroadphaseScratch& s) {
   s.history_start.resize(n + 1);
   fill_in_thread_order(
       old.pebble_a.size(), n, s.thread_fill, s.history_start.data(), nullptr,
@@ -543,12 +549,17 @@ bool pair_list_stale(const World& world) {
 void rebuild_pair_list(World& world) {
   CellGrid& g = world.grid;
   const double needed_cell = 2.0 * world.scene.max_pebble_radius + world.settings.skin;
-  if (g.cell_size < needed_cell || g.cell_start.size() != g.cell_count() + 1) configure_grid(world);
-  bin_pebbles(world);
-  if (!g.walls_valid || world.walls.any_moving()) rasterize_walls(world);
-  assign_halos(world);
+  if (g.cell_size < needed_cell || g.cell_start.size() != g.cell_count() + 1)
+    configure_grid(g, world.settings.domain_min, world.settings.domain_max, needed_cell);
+  const BinCounts counts = bin_pebbles(g, world.pebbles, world.settings.domain_min,
+                                       world.settings.domain_max, world.scratch.color_fill);
+  world.conditions.escaped_bodies = counts.escaped;
+  world.conditions.non_finite = counts.non_finite;
+  if (!g.walls_valid || world.walls.any_moving())
+    rasterize_walls(g, world.walls, world.scene.max_pebble_radius + world.settings.skin);
+  assign_halos(world.pebbles, HaloRule(world));
   world.scratch.slow_reach = -1.0;  // the fast pairs' rebuild finds it from these halos
-  place_in_cell_order(world);
+  place_in_cell_order(g, world.pebbles, world.scratch);
 
   // Chunk boundaries that split the pebbles evenly over the cells (fixed count, see above).
   BroadphaseScratch& s = world.scratch;
@@ -566,13 +577,15 @@ void rebuild_pair_list(World& world) {
     }
     chunk_cell[kSearchChunks] = g.cell_count();
   }
+  const PlacedPebbles placed = placed_pebbles(s);
+  const double half_skin = 0.5 * world.settings.skin;
 #pragma omp parallel for schedule(dynamic, 1)
   for (int c = 0; c < kSearchChunks; ++c)
-    search_chunk(world, chunk_cell[c], chunk_cell[c + 1], s.thread_pairs[c],
-                 s.thread_wall_pairs[c]);
+    search_chunk(g, placed, world.walls, half_skin, chunk_cell[c], chunk_cell[c + 1],
+                 s.thread_pairs[c], s.thread_wall_pairs[c]);
 
   mark_fast_movers(world);  // at the speeds of this build, kept until the next
-  collect_history(world);
+  collect_history(world.pairs, world.pebbles.size(), s);
   // Concatenate the chunks in chunk order, each with the history looked up, in parallel: every
   // chunk writes its own slice.
   std::array<std::size_t, kSearchChunks + 1> pair_offset{}, wall_offset{};
@@ -621,11 +634,9 @@ void rebuild_pair_list(World& world) {
   ++world.progress.rebuild_count;
 }
 
-void brute_force_pairs(const World& world,
+void brute_force_pairs(const Pebbles& p, const Walls& w, double skin,
                        std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
                        std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs) {
-  const Pebbles& p = world.pebbles;
-  const Walls& w = world.walls;
   pebble_pairs.clear();
   wall_pairs.clear();
   for (std::uint32_t a = 0; a < p.size(); ++a) {
@@ -640,7 +651,7 @@ void brute_force_pairs(const World& world,
       double t;
       const double d2 = distance_squared_to_segment(p.x[a], p.y[a], w.x0[wall], w.y0[wall],
                                                     w.x1[wall], w.y1[wall], t);
-      const double limit = (p.radius[a] + p.halo[a]) + 0.5 * world.settings.skin;
+      const double limit = (p.radius[a] + p.halo[a]) + 0.5 * skin;
       if (d2 < limit * limit) wall_pairs.emplace_back(a, wall);
     }
   }

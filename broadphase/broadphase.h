@@ -22,7 +22,7 @@ void refresh_pair_list(World& world);
 // O(N^2) reference search (tests) with the halos of the last build: every pebble pair of
 // different bodies closer than (radius + halo) + (radius + halo), and every pebble-wall pair
 // closer than radius + halo + half the skin. Pairs are (lower, higher).
-void brute_force_pairs(const World& world,
+void brute_force_pairs(const Pebbles& pebbles, const Walls& walls, double skin,
                        std::vector<std::pair<std::uint32_t, std::uint32_t>>& pebble_pairs,
                        std::vector<std::pair<std::uint32_t, std::uint16_t>>& wall_pairs);
 

@@ -162,17 +162,16 @@ void for_cell_runs(const CellGrid& g, int i0, int i1, int j0, int j1, Visit&& vi
 // The pairs of the fast pebbles fast[begin .. end): against the slow pebbles at their build
 // positions (the last full build's grid), against the fast pebbles of higher index where they
 // are now (fast_cells: (cell << 32 | slot), sorted), against the walls at their build positions.
-// (a, b) with a < b, and (pebble, wall), appended.
-void search_fast_chunk(const World& world, const HaloRule& rule, std::size_t begin, std::size_t end,
-                       double max_slow_reach, double max_fast_reach,
-                       std::vector<std::uint32_t>& pairs, std::vector<std::uint32_t>& walls) {
-  const Pebbles& p = world.pebbles;
-  const CellGrid& g = world.grid;
-  const Walls& w = world.walls;
-  const BroadphaseScratch& s = world.scratch;
+// (a, b) with a < b, and (pebble, wall), appended. The fast pebbles, their halos and cells are
+// the scratch's (fast_pebbles, fast_halo, fast_cells); reaches and half_skin in m.
+void search_fast_chunk(const CellGrid& g, const Pebbles& p, const Walls& w,
+                       const BroadphaseScratch& s, const HaloRule& rule, double half_skin,
+                       std::size_t begin, std::size_t end, double max_slow_reach,
+                       double max_fast_reach, std::vector<std::uint32_t>& pairs,
+                       std::vector<std::uint32_t>& walls) {
   const std::vector<std::uint32_t>& fast = s.fast_pebbles;
   const std::vector<std::uint64_t>& cells = s.fast_cells;
-  const double half_skin = 0.5 * world.settings.skin, half_cell = 0.5 * g.cell_size;
+  const double half_cell = 0.5 * g.cell_size;
   const double lo_x = g.origin_x, lo_y = g.origin_y;
   const double hi_x = g.origin_x + g.nx * g.cell_size, hi_y = g.origin_y + g.ny * g.cell_size;
   pairs.clear();
@@ -262,9 +261,11 @@ void search_fast_pairs(World& world, const HaloRule& rule, double max_slow_reach
   s.thread_pairs.resize(kFastChunks);
   s.thread_wall_pairs.resize(kFastChunks);
   const std::size_t count = fast.size();
+  const double half_skin = 0.5 * world.settings.skin;
 #pragma omp parallel for schedule(dynamic, 1) if (count > kParallelMinimum)
   for (int c = 0; c < kFastChunks; ++c)
-    search_fast_chunk(world, rule, count * static_cast<std::size_t>(c) / kFastChunks,
+    search_fast_chunk(g, p, world.walls, s, rule, half_skin,
+                      count * static_cast<std::size_t>(c) / kFastChunks,
                       count * static_cast<std::size_t>(c + 1) / kFastChunks, max_slow_reach,
                       max_fast_reach, s.thread_pairs[static_cast<std::size_t>(c)],
                       s.thread_wall_pairs[static_cast<std::size_t>(c)]);

@@ -25,21 +25,29 @@ inline constexpr double kFastHaloTravelFactor = 4.0;
 // stencil cannot find its pairs, so it searches every cell its reach can touch.
 class HaloRule {
  public:
+  // skin (m), cell_size (m), travel_time: adaptive_skin_steps x dt (s).
+  HaloRule(const Bodies& bodies, const Pebbles& pebbles, const RateClasses& rates, double skin,
+           double cell_size, double travel_time)
+      : bodies_(bodies),
+        pebbles_(pebbles),
+        rates_(rates),
+        half_skin_(0.5 * skin),
+        half_cell_(0.5 * cell_size),
+        cell_size_(cell_size),
+        travel_time_(travel_time) {}
   explicit HaloRule(const World& world)
-      : world_(world),
-        half_skin_(0.5 * world.settings.skin),
-        half_cell_(0.5 * world.grid.cell_size),
-        travel_time_(world.settings.adaptive_skin_steps * world.settings.dt) {}
+      : HaloRule(world.bodies, world.pebbles, world.rates, world.settings.skin,
+                 world.grid.cell_size, world.settings.adaptive_skin_steps * world.settings.dt) {}
 
   bool fast(std::uint32_t body) const {
-    const RateClasses& rc = world_.rates;
-    return rc.config.active && rc.config.template_fast[world_.bodies.template_id[body]] != 0;
+    const RateClasses& rc = rates_;
+    return rc.config.active && rc.config.template_fast[bodies_.template_id[body]] != 0;
   }
 
   double halo(std::size_t q) const {
-    const Pebbles& p = world_.pebbles;
-    const Bodies& b = world_.bodies;
-    const RateClasses& rc = world_.rates;
+    const Pebbles& p = pebbles_;
+    const Bodies& b = bodies_;
+    const RateClasses& rc = rates_;
     double halo = half_skin_;
     const std::uint32_t owner = p.body[q];
     const bool is_fast = fast(owner);
@@ -55,14 +63,16 @@ class HaloRule {
                            std::abs(b.omega[owner]) * std::sqrt(p.offset_x[q] * p.offset_x[q] +
                                                                 p.offset_y[q] * p.offset_y[q]);
       halo = std::clamp(speed * (is_fast ? kFastHaloTravelFactor * travel_time_ : travel_time_),
-                        halo, std::max(halo, world_.grid.cell_size));
+                        halo, std::max(halo, cell_size_));
     }
     return halo;
   }
 
  private:
-  const World& world_;
-  double half_skin_, half_cell_, travel_time_;  // m, m, s
+  const Bodies& bodies_;
+  const Pebbles& pebbles_;
+  const RateClasses& rates_;
+  double half_skin_, half_cell_, cell_size_, travel_time_;  // m, m, m, s
 };
 
 }  // namespace gf

@@ -17,8 +17,8 @@
 
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
-#include "engine/step.h"
 #include "core/world.h"
+#include "engine/step.h"
 #include "scene_helpers.h"
 
 namespace {
@@ -50,7 +50,7 @@ void check_against_brute_force(World& w) {
   PebblePairs list, brute;
   WallPairs list_walls, brute_walls;
   list_pairs(w, list, list_walls);
-  brute_force_pairs(w, brute, brute_walls);
+  brute_force_pairs(w.pebbles, w.walls, w.settings.skin, brute, brute_walls);
   std::sort(brute.begin(), brute.end());
   std::sort(brute_walls.begin(), brute_walls.end());
   // No duplicates in the list.
