@@ -683,10 +683,8 @@ namespace {
 // shear springs grow by that velocity times the sub-step); kicked here, a partner's first
 // sub-step would slide each dust contact's spring by the slow kick times the sub-step. With moves
 // == 0 (a partner joining within a step, which drifts to catch up) the kick is taken now.
-inline void start_partner_step(World& world, std::size_t i, double dt, double gx, double gy,
-                               bool damp_gravity, double moves) {
-  RateClasses& rc = world.rates;
-  Bodies& b = world.bodies;
+inline void start_partner_step(Bodies& b, RateClasses& rc, std::size_t i, double dt, double gx,
+                               double gy, bool damp_gravity, double moves) {
   const std::uint32_t k = rc.lists.partner_bodies[i];
   rc.scratch.partner_x0[i] = b.x[k];
   rc.scratch.partner_y0[i] = b.y[k];
@@ -716,12 +714,9 @@ inline void start_partner_step(World& world, std::size_t i, double dt, double gx
 // The kick-only slots (the fine partners) and their listed pebbles into the tail of the compact
 // copy, where the coarse contacts read them: after the partners' slow kick, and after each coarse
 // sub-step's inner sub-steps moved them. An equal split of the team; no barrier.
-void load_coarse_tail(World& world) {
-  const RateClasses& rc = world.rates;
-  const RateClasses::CoarseMotion& m = world.rates.lists.coarse_motion;
-  RateClasses::CoarseCopy& copy = world.rates.scratch.coarse_copy;
-  const Bodies& b = world.bodies;
-  const Pebbles& p = world.pebbles;
+void load_coarse_tail(const Bodies& b, const Pebbles& p, RateClasses& rc) {
+  const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
+  RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
   const std::size_t moving = m.size(), listed = m.pebble.size();
   const auto bodies = static_cast<std::ptrdiff_t>(rc.lists.fine_partner_slots);
 #pragma omp for schedule(static) nowait
@@ -746,13 +741,11 @@ void load_coarse_tail(World& world) {
 
 // Nested sub-steps, after the partners' slow kick: the coarse level's moving slots into their
 // compact copy (RateClasses::CoarseMotion), with their listed pebbles and the tail. This thread's
-// share (world.balance's, as the moves take it; the shares change only between steps); no barrier.
-void load_coarse_motion(World& world) {
-  RateClasses& rc = world.rates;
+// share (balance's, as the moves take it; the shares change only between steps); no barrier.
+void load_coarse_motion(Bodies& b, const Pebbles& p, RateClasses& rc, const TeamBalance& balance) {
   const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
   RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
-  Bodies& b = world.bodies;
-  const auto [begin, end] = world.balance.share(m.size());
+  const auto [begin, end] = balance.share(m.size());
   for (std::size_t i = begin; i < end; ++i) {
     const std::uint32_t k = m.body[i], partner = m.partner[i];
     copy.x[i] = b.x[k];
@@ -773,12 +766,11 @@ void load_coarse_motion(World& world) {
     copy.share_torque[i] = is_partner ? rc.scratch.partner_torque[partner] : 0.0;
   }
   // The entries' listed pebbles, where the coarse contacts read them.
-  const Pebbles& p = world.pebbles;
   for (std::uint32_t j = m.pebble_start[begin]; j < m.pebble_start[end]; ++j) {
     copy.pebble_x[j] = p.x[m.pebble[j]];
     copy.pebble_y[j] = p.y[m.pebble[j]];
   }
-  load_coarse_tail(world);
+  load_coarse_tail(b, p, rc);
 }
 
 }  // namespace
@@ -802,7 +794,7 @@ void kick_slow_partners(World& world) {
   const auto n = static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
 #pragma omp for schedule(static) nowait
   for (std::ptrdiff_t j = 0; j < n; ++j)
-    start_partner_step(world, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity,
+    start_partner_step(b, rc, static_cast<std::size_t>(j), dt, gx, gy, damp_gravity,
                        static_cast<double>(rc.config.substeps));
 #pragma omp single nowait
   rc.state.swung_bodies.clear();  // every pending swing taken (build_fast_lists folded the others)
@@ -819,7 +811,7 @@ void kick_slow_partners(World& world) {
       b.fy[k] *= inner;
       b.torque[k] *= inner;
     }
-    load_coarse_motion(world);
+    load_coarse_motion(b, world.pebbles, rc, world.balance);
     team_barrier();
   }
 }
@@ -952,11 +944,11 @@ inline bool beyond_halo(const Bodies& b, const Pebbles& p, std::uint32_t body) {
 
 // After a barrier that published every thread's fast_overrun_seen: one thread counts the step's
 // skin overrun, if any, and clears the flag. No barrier.
-void record_fast_set_overrun(World& world) {
+void record_fast_set_overrun(RateClasses& rc, WorldConditions& conditions) {
 #pragma omp single nowait
   {
-    if (world.rates.scratch.fast_overrun_seen) ++world.conditions.skin_overruns;
-    world.rates.scratch.fast_overrun_seen = false;
+    if (rc.scratch.fast_overrun_seen) ++conditions.skin_overruns;
+    rc.scratch.fast_overrun_seen = false;
   }
 }
 
@@ -964,10 +956,8 @@ void record_fast_set_overrun(World& world) {
 // fast bodies, then the partners, as one range shared by the team (on one thread the others
 // would wait). Orphaned loop; ends with a barrier. (Nested sub-steps check each body as its last
 // move places its pebbles instead.)
-void count_fast_set_overrun(World& world) {
-  RateClasses& rc = world.rates;
-  const Bodies& b = world.bodies;
-  const Pebbles& p = world.pebbles;
+void count_fast_set_overrun(const Bodies& b, const Pebbles& p, RateClasses& rc,
+                            WorldConditions& conditions) {
   const auto fast = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
   const auto count = fast + static_cast<std::ptrdiff_t>(rc.lists.partner_bodies.size());
   bool overrun = false;
@@ -983,7 +973,7 @@ void count_fast_set_overrun(World& world) {
     rc.scratch.fast_overrun_seen = true;
   }
   team_barrier();
-  record_fast_set_overrun(world);
+  record_fast_set_overrun(rc, conditions);
   team_barrier();
 }
 
@@ -991,13 +981,11 @@ void count_fast_set_overrun(World& world) {
 // the fast contacts, drift), each followed by its pebbles: the next sub-step's contacts read
 // them. Orphaned loops, no barrier between the two lists (disjoint bodies); the maxima are
 // merged in a critical section (max is exact in any order: the bits do not depend on it).
+// a: the bodies' columns (b's); dt (s), the step.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
-void advance_fast_set(World& world, int substep) {
-  RateClasses& rc = world.rates;
-  const BodyArrays a(world);
-  const Bodies& b = world.bodies;
-  Pebbles& p = world.pebbles;
-  const double h = world.settings.dt / rc.config.substeps;
+void advance_fast_set(const BodyArrays& a, const Bodies& b, Pebbles& p, RateClasses& rc,
+                      WorldConditions& conditions, double dt, int substep) {
+  const double h = dt / rc.config.substeps;
   const double share = 1.0 / rc.config.substeps;
   double fast_speed2 = 0.0, partner_speed2 = 0.0;
   const auto fast = static_cast<std::ptrdiff_t>(rc.lists.fast_bodies.size());
@@ -1026,7 +1014,7 @@ void advance_fast_set(World& world, int substep) {
   team_barrier();
   // The halo is checked at the step's end, where a pebble has usually come furthest.
   if (substep + 1 < rc.config.substeps) return;
-  count_fast_set_overrun(world);
+  count_fast_set_overrun(b, p, rc, conditions);
 }
 
 // The speed maxima of a coarse move (m^2/s^2, m), merged by the caller.
@@ -1042,19 +1030,17 @@ struct CoarseMaxima {
 // the listed pebbles are placed in the copy, where the next coarse contacts read them; on the
 // step's last move (last) everything goes back instead: the listed pebbles, the bodies' state,
 // the force shares and every pebble of a partner. This thread's share of the entries only; no
-// barrier.
+// barrier. The contacts' stored results in `stored`; gravity (gx, gy) in m/s^2.
 template <DampingMode Mode, bool DampGravity, bool Clumps>
-CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) {
-  RateClasses& rc = world.rates;
+CoarseMaxima move_coarse_slots(Bodies& b, Pebbles& p, RateClasses& rc, const GatherView& stored,
+                               const TeamBalance& balance, double gx, double gy, double h,
+                               double share, bool last) {
   const RateClasses::CoarseMotion& m = rc.lists.coarse_motion;
   RateClasses::CoarseCopy& copy = rc.scratch.coarse_copy;
-  Bodies& b = world.bodies;
-  Pebbles& p = world.pebbles;
   // Not a structured binding: clang 14 refuses one inside an OpenMP loop. The share
   // load_coarse_motion took.
-  const std::pair<std::size_t, std::size_t> range = world.balance.share(m.size());
+  const std::pair<std::size_t, std::size_t> range = balance.share(m.size());
   const std::size_t begin = range.first, end = range.second;
-  const double gx = world.settings.gravity.x(), gy = world.settings.gravity.y();
   double* const __restrict x = copy.x.data();
   double* const __restrict y = copy.y.data();
   double* const __restrict angle = copy.angle.data();
@@ -1075,7 +1061,6 @@ CoarseMaxima move_coarse_slots(World& world, double h, double share, bool last) 
   const double* const __restrict mass = m.mass.data();
   const double* const __restrict alpha = m.alpha.data();
   // Each entry's coarse contacts, summed in the order of its list (as every gather sums).
-  const GatherView stored = gather_view(world.pairs);
   const std::uint32_t* const start = rc.lists.coarse_start.data() + rc.lists.fine_partner_slots;
   for (std::size_t i = begin; i < end; ++i) {
     const ContactSum sum =
@@ -1204,8 +1189,9 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
     a.fy[k] += sum.fy * inner_moves;
     a.torque[k] += sum.torque * inner_moves;
   }
-  const CoarseMaxima coarse =
-      move_coarse_slots<Mode, DampGravity, Clumps>(world, h, share, last_coarse);
+  const CoarseMaxima coarse = move_coarse_slots<Mode, DampGravity, Clumps>(
+      world.bodies, p, rc, stored, world.balance, world.settings.gravity.x(),
+      world.settings.gravity.y(), h, share, last_coarse);
   world.balance.add_busy(omp_get_wtime() - coarse_start);
   fast_speed2 = coarse.fast_speed2;
   partner_speed2 = coarse.partner_speed2;
@@ -1260,7 +1246,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
     team_barrier();
   }
   // The fine partners moved: the next coarse contacts read them from the copy.
-  if (!last_coarse) load_coarse_tail(world);
+  if (!last_coarse) load_coarse_tail(b, p, rc);
 #pragma omp critical(gf_fast_speeds)
   {
     rc.stats.fast_max_speed = std::max(rc.stats.fast_max_speed, std::sqrt(fast_speed2));
@@ -1272,7 +1258,7 @@ void advance_nested_sub_step(World& world, int substep, InnerContacts inner_cont
   // At the step's end, as count_fast_set_overrun counts: the last moves checked every pebble of
   // the fast set (the coarse slots and the fine ones are all of it). Nothing reads the count or
   // the flag before the partners' damping ends at a barrier.
-  if (last_coarse) record_fast_set_overrun(world);
+  if (last_coarse) record_fast_set_overrun(rc, world.conditions);
 }
 
 // The sub-step kernel for the scene's options, selected outside the loops (as select_kernel).
@@ -1281,7 +1267,9 @@ void sub_step(World& world, int substep, InnerContacts inner_contacts) {
   if constexpr (Nested) {
     advance_nested_sub_step<Mode, DampGravity, Clumps>(world, substep, inner_contacts);
   } else {
-    advance_fast_set<Mode, DampGravity, Clumps>(world, substep);
+    advance_fast_set<Mode, DampGravity, Clumps>(BodyArrays(world), world.bodies, world.pebbles,
+                                                world.rates, world.conditions, world.settings.dt,
+                                                substep);
   }
 }
 
