@@ -127,7 +127,7 @@ inline __attribute__((always_inline)) PebblePairValues pebble_pair_values(const 
 // One pair k of a scene with clumps, stored. Returns the sliding flag, stored by the caller.
 // InSet: a pair whose in_set flag is false keeps its shear (its lane is computed and dropped);
 // its other outputs are overwritten with that lane's values, so the caller must recompute them
-// before anything reads them (the nested sub-steps' fine pairs: evaluate_coarse_pairs_on_copy).
+// before anything reads them (the nested sub-steps' fine pairs: evaluate_pebble_pairs_in_set).
 template <bool Viscous, bool OneMaterial, bool InSet = false>
 inline __attribute__((always_inline)) std::int32_t pebble_pair(const PebblePairView& c,
                                                                const PairParams& first, double dt,
