@@ -38,9 +38,9 @@
 #include <utility>
 #include <vector>
 
+#include "core/world.h"
 #include "engine/scenario.h"
 #include "engine/step.h"
-#include "core/world.h"
 
 namespace gf {
 

@@ -15,8 +15,8 @@
 #include <numeric>
 #include <optional>
 
-#include "engine/scenario.h"
 #include "core/timestep.h"
+#include "engine/scenario.h"
 #include "io/case.h"
 #include "io/checkpoint.h"
 #include "io/pictures.h"

@@ -1,12 +1,12 @@
 #include "io/vtk.h"
 
+#include <fmt/format.h>
 #include <bit>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
-#include <fmt/format.h>
 #include <fstream>
 #include <stdexcept>
 #include <type_traits>
@@ -48,12 +48,23 @@ std::string xml_escape(const std::string& s) {
   out.reserve(s.size());
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -61,12 +72,18 @@ std::string xml_escape(const std::string& s) {
 
 template <class T>
 constexpr const char* vtk_type_name() {
-  if constexpr (std::is_same_v<T, double>) return "Float64";
-  else if constexpr (std::is_same_v<T, float>) return "Float32";
-  else if constexpr (std::is_same_v<T, std::int64_t>) return "Int64";
-  else if constexpr (std::is_same_v<T, std::int32_t>) return "Int32";
-  else if constexpr (std::is_same_v<T, std::uint8_t>) return "UInt8";
-  else static_assert(sizeof(T) == 0, "unsupported VTK array type");
+  if constexpr (std::is_same_v<T, double>)
+    return "Float64";
+  else if constexpr (std::is_same_v<T, float>)
+    return "Float32";
+  else if constexpr (std::is_same_v<T, std::int64_t>)
+    return "Int64";
+  else if constexpr (std::is_same_v<T, std::int32_t>)
+    return "Int32";
+  else if constexpr (std::is_same_v<T, std::uint8_t>)
+    return "UInt8";
+  else
+    static_assert(sizeof(T) == 0, "unsupported VTK array type");
 }
 
 // One PolyData piece: the XML goes to `xml_`, the raw blocks (binary) to `appended_`.
@@ -80,7 +97,10 @@ class VtpWriter {
         "  <PolyData>\n";
   }
 
-  void open(const std::string& tag) { xml_ += fmt::format("{}<{}>\n", indent(), tag); ++depth_; }
+  void open(const std::string& tag) {
+    xml_ += fmt::format("{}<{}>\n", indent(), tag);
+    ++depth_;
+  }
   void open(const std::string& tag, const std::string& attributes) {
     xml_ += fmt::format("{}<{} {}>\n", indent(), tag, attributes);
     ++depth_;
@@ -269,8 +289,8 @@ void write_contacts_vtp(const World& world, const std::string& path, bool binary
   for (std::size_t k = 0, m = pebble_pairs_with_forces(pl); k < m; ++k) {
     if (!(pl.normal_force[k] > 0.0)) continue;
     const std::uint32_t a = pl.pebble_a[k], c = pl.pebble_b[k];
-    add_line(p.x[a], p.y[a], p.x[c], p.y[c], pl.normal_force[k], pl.shear[k],
-             pl.sliding[k] ? 1 : 0, 0);
+    add_line(p.x[a], p.y[a], p.x[c], p.y[c], pl.normal_force[k], pl.shear[k], pl.sliding[k] ? 1 : 0,
+             0);
   }
   for (std::size_t k = 0, m = wall_pairs_with_forces(pl); k < m; ++k) {
     if (!(pl.wall_normal_force[k] > 0.0)) continue;
@@ -296,9 +316,9 @@ void write_walls_vtp(const World& world, const std::string& path, bool binary,
                      std::span<const double> wall_pressure) {
   const Walls& walls = world.walls;
   if (!wall_pressure.empty() && wall_pressure.size() != walls.size())
-    throw std::invalid_argument(fmt::format(
-        "write_walls_vtp({}): {} wall pressures given for {} walls", path, wall_pressure.size(),
-        walls.size()));
+    throw std::invalid_argument(
+        fmt::format("write_walls_vtp({}): {} wall pressures given for {} walls", path,
+                    wall_pressure.size(), walls.size()));
   std::vector<double> points, pressure, force;
   std::vector<std::int32_t> index;
   for (std::size_t k = 0; k < walls.size(); ++k) {

@@ -14,9 +14,9 @@
 #include <string>
 
 #include "contact/linear.h"
-#include "engine/integrate.h"
 #include "core/materials.h"
 #include "core/world.h"
+#include "engine/integrate.h"
 #include "scene_helpers.h"
 
 namespace {

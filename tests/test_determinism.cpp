@@ -24,8 +24,8 @@
 
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
-#include "engine/step.h"
 #include "core/world.h"
+#include "engine/step.h"
 #include "io/checkpoint.h"
 #include "scene_helpers.h"
 

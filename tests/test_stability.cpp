@@ -13,8 +13,8 @@
 
 #include <fmt/format.h>
 
-#include "engine/step.h"
 #include "core/world.h"
+#include "engine/step.h"
 #include "scene_helpers.h"
 
 namespace {

@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/step.h"
 #include "core/world.h"
+#include "engine/step.h"
 #include "io/pictures.h"
 #include "io/vtk.h"
 
@@ -63,7 +63,8 @@ struct TempDir {
 
 std::string shell_quote(const std::string& s) {
   std::string out = "'";
-  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  for (char c : s)
+    out += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return out + "'";
 }
 
@@ -83,13 +84,15 @@ json read_with_vtk(const std::string& file, const TempDir& dir) {
   std::string out;
   std::array<char, 65536> buffer{};
   std::size_t n;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) out.append(buffer.data(), n);
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
+    out.append(buffer.data(), n);
   const int status = ::pclose(pipe);
   const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   if (code == 3)
-    FAIL("/usr/bin/python3 cannot import VTK (vtkmodules.vtkIOXML): install python3-vtk9 "
-         "(apt-get install -y python3-vtk9; the CI installs it). Reader said: "
-         << out);
+    FAIL(
+        "/usr/bin/python3 cannot import VTK (vtkmodules.vtkIOXML): install python3-vtk9 "
+        "(apt-get install -y python3-vtk9; the CI installs it). Reader said: "
+        << out);
   if (code != 0 || out.empty())
     FAIL("tests/read_vtp.py failed on " << file << " (exit " << code << ", command " << command
                                         << "): " << read_all(err_file) << out);
@@ -154,7 +157,8 @@ struct Diff {
   }
   std::string text() const {
     std::string s;
-    for (std::size_t k = 0; k < lines.size() && k < 30; ++k) s += lines[k] + "\n";
+    for (std::size_t k = 0; k < lines.size() && k < 30; ++k)
+      s += lines[k] + "\n";
     if (lines.size() > 30) s += "... " + std::to_string(lines.size() - 30) + " more\n";
     return s;
   }
@@ -174,8 +178,8 @@ std::vector<double> array_values(Diff& d, const json& data, const std::string& n
               (type == "Float64" && a["type"] == "double") ||
               (type == "UInt8" && a["type"] == "unsigned char"));
   d.check(name + " components", a["components"] == components);
-  d.check(name + " tuples " + std::to_string(a["tuples"].get<std::size_t>()) + " != " +
-              std::to_string(tuples),
+  d.check(name + " tuples " + std::to_string(a["tuples"].get<std::size_t>()) +
+              " != " + std::to_string(tuples),
           a["tuples"] == tuples);
   std::vector<double> v = a["values"].get<std::vector<double>>();
   if (v.size() != tuples * static_cast<std::size_t>(components)) {
@@ -252,14 +256,14 @@ Diff compare_contacts(const json& r, const gf::World& world) {
   for (std::size_t k = 0; k < pl.pair_count(); ++k) {
     if (!(pl.normal_force[k] > 0.0)) continue;
     const auto a = pl.pebble_a[k], b = pl.pebble_b[k];
-    want.push_back({p.x[a], p.y[a], p.x[b], p.y[b], pl.normal_force[k], pl.shear[k],
-                    pl.sliding[k], 0});
+    want.push_back(
+        {p.x[a], p.y[a], p.x[b], p.y[b], pl.normal_force[k], pl.shear[k], pl.sliding[k], 0});
   }
   for (std::size_t k = 0; k < pl.wall_pair_count(); ++k) {
     if (!(pl.wall_normal_force[k] > 0.0)) continue;
     const auto a = pl.wall_pebble[k];
-    want.push_back({p.x[a], p.y[a], pl.wall_point_x[k], pl.wall_point_y[k],
-                    pl.wall_normal_force[k], pl.wall_shear[k], pl.wall_sliding[k], 1});
+    want.push_back({p.x[a], p.y[a], pl.wall_point_x[k], pl.wall_point_y[k], pl.wall_normal_force[k],
+                    pl.wall_shear[k], pl.wall_sliding[k], 1});
   }
   const std::size_t n = want.size();
   d.check("reader errors: " + r["errors"].dump(), r["errors"].empty());
@@ -354,7 +358,8 @@ PngSize png_size(const std::string& path) {
                    bytes.compare(12, 4, "IHDR") == 0;
   auto be32 = [&](std::size_t at) {
     std::uint32_t v = 0;
-    for (std::size_t k = 0; k < 4; ++k) v = (v << 8) | static_cast<unsigned char>(bytes[at + k]);
+    for (std::size_t k = 0; k < 4; ++k)
+      v = (v << 8) | static_cast<unsigned char>(bytes[at + k]);
     return v;
   };
   s.width = be32(16);
@@ -368,16 +373,19 @@ TEST_CASE("VTK is importable by /usr/bin/python3 (python3-vtk9)", "[vtk]") {
   const int status = std::system(
       (shell_quote(kPython) + " -c 'import vtkmodules.vtkIOXML' >/dev/null 2>&1").c_str());
   if (status != 0)
-    FAIL("/usr/bin/python3 cannot import vtkmodules.vtkIOXML: install python3-vtk9 "
-         "(apt-get install -y python3-vtk9; the CI installs it). The .vtp tests need it.");
+    FAIL(
+        "/usr/bin/python3 cannot import vtkmodules.vtkIOXML: install python3-vtk9 "
+        "(apt-get install -y python3-vtk9; the CI installs it). The .vtp tests need it.");
   SUCCEED();
 }
 
 TEST_CASE("the tiny world has pebble and wall contacts", "[vtk]") {
   const gf::World world = make_world();
   int pebble = 0, wall = 0;
-  for (double f : world.pairs.normal_force) pebble += f > 0.0;
-  for (double f : world.pairs.wall_normal_force) wall += f > 0.0;
+  for (double f : world.pairs.normal_force)
+    pebble += f > 0.0;
+  for (double f : world.pairs.wall_normal_force)
+    wall += f > 0.0;
   CHECK(pebble >= 2);  // ball-ball, grain-ball
   CHECK(wall >= 3);    // two balls and the fines on the floor, fines on the left wall
   CHECK(world.walls.active[2] == 0);
@@ -462,8 +470,7 @@ TEST_CASE("a wrong wall pressure count is refused, an unwritable path names itse
   const std::vector<double> two{1.0, 2.0};
   CHECK_THROWS_AS(gf::write_walls_vtp(world, dir / "w.vtp", true, two), std::invalid_argument);
   const std::string missing = dir / "no_such_dir/particles.vtp";
-  CHECK_THROWS_WITH(gf::write_particles_vtp(world, missing, true),
-                    Catch::Contains(missing));
+  CHECK_THROWS_WITH(gf::write_particles_vtp(world, missing, true), Catch::Contains(missing));
   gf::PvdCollection pvd(dir / "no_such_dir/series.pvd");
   CHECK_THROWS_WITH(pvd.write(), Catch::Contains("no_such_dir/series.pvd"));
 }
