@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "broadphase/broadphase.h"
 #include "contact/forces.h"
@@ -191,7 +192,7 @@ TEST_CASE("reference contacts: the vector kernels evaluate views of plain arrays
       if (b["kind"] == "disk") {
         px[side] = bx[side];
         py[side] = by[side];
-        inv_mass[side] = 1.0 / (density * M_PI * r * r);
+        inv_mass[side] = 1.0 / (density * std::numbers::pi * r * r);
       } else {
         disks = false;
         const double s = b["spacing"];
