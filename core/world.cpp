@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/pose.h"
 #include "core/timestep.h"
 
 namespace gf {
@@ -404,8 +405,9 @@ void update_pebble_positions(World& world) {
   for (std::size_t k = 0; k < p.size(); ++k) {
     const std::uint32_t owner = p.body[k];
     const double c = b.cos_angle[owner], s = b.sin_angle[owner];
-    p.x[k] = b.x[owner] + c * p.offset_x[k] - s * p.offset_y[k];
-    p.y[k] = b.y[owner] + s * p.offset_x[k] + c * p.offset_y[k];
+    const Position at = pebble_position(b.x[owner], b.y[owner], c, s, p.offset_x[k], p.offset_y[k]);
+    p.x[k] = at.x;
+    p.y[k] = at.y;
   }
   // Bodies placed from outside the step: the near pairs are found again before the next one.
   world.pairs.near_valid = false;

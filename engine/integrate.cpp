@@ -7,6 +7,7 @@
 
 #include "core/accumulate.h"
 #include "core/parallel.h"
+#include "core/pose.h"
 
 namespace gf {
 
@@ -57,17 +58,6 @@ inline __attribute__((always_inline)) void turn(double& c, double& s, double d) 
     turn_series(d, cd, sd);
   }
   rotate(c, s, cd, sd);
-}
-
-// A pebble's world position from its body's centroid (body_x, body_y; m), (c, s) = (cos, sin) of
-// the body's angle and its offset in the body frame (m).
-struct Position {
-  double x, y;
-};
-inline __attribute__((always_inline)) Position pebble_position(double body_x, double body_y,
-                                                               double c, double s, double offset_x,
-                                                               double offset_y) {
-  return {body_x + c * offset_x - s * offset_y, body_y + s * offset_x + c * offset_y};
 }
 
 // Places pebble q of body `body` at its pose, (c, s) = (cos, sin) of the body's angle.
@@ -1114,8 +1104,10 @@ CoarseMaxima move_coarse_slots(Bodies& b, Pebbles& p, RateClasses& rc, const Gat
     const std::uint32_t i = m.pebble_entry[j];
     const std::size_t place = last ? m.pebble[j] : j;
     if constexpr (Clumps) {
-      pebble_x[place] = x[i] + cos_angle[i] * m.offset_x[j] - sin_angle[i] * m.offset_y[j];
-      pebble_y[place] = y[i] + sin_angle[i] * m.offset_x[j] + cos_angle[i] * m.offset_y[j];
+      const Position at =
+          pebble_position(x[i], y[i], cos_angle[i], sin_angle[i], m.offset_x[j], m.offset_y[j]);
+      pebble_x[place] = at.x;
+      pebble_y[place] = at.y;
     } else {
       pebble_x[place] = x[i];
       pebble_y[place] = y[i];
